@@ -38,6 +38,7 @@ class SolveResult:
     objective: float | None
     seconds: float
     solver: str
+    bound: float | None = None  # the best proven bound (minimization: a lower bound), if known
 
 
 class Solver:
@@ -71,7 +72,12 @@ class Solver:
         obj = pulp.value(prob.objective) if status.has_solution else None
         if status.has_solution and obj is None:
             obj = 0.0  # an objective with no terms
-        return SolveResult(status, obj, seconds, self.name)
+        bound = obj if status is Status.OPTIMAL else self.bound(prob)
+        return SolveResult(status, obj, seconds, self.name, bound)
+
+    def bound(self, prob: pulp.LpProblem) -> float | None:
+        """The best bound of the last run, when it stopped early (None if unknown)."""
+        return None
 
     install_hint = ""
 
@@ -95,14 +101,15 @@ class CBC(Solver):
     name = "cbc"
     install_hint = ("mtlc uses the CBC binary bundled with PuLP 3.x; reinstall with "
                     "`pip install 'pulp>=3.3,<4'`")
-    # Measured on seven exported sub-task MILPs (q1's five flying rescue sub-tasks, q2/DG,
-    # reach-avoid; docs/performance.md). No single option set is good on all of them: with
-    # cuts, heuristics and strong branching off, q1's window crossings solve in 1-2 s (22.9 s
-    # for the five with CBC's defaults) but reach-avoid takes 40 s; with cuts at the root it
-    # is the other way round. So: try the first for a short budget, then the second.
-    portfolio = (("cuts off", "strong 0", "heur off", "node fewest"),
-                 ("heur off", "node fewest", "cuts root"))
-    first_try_seconds = 6.0
+    # Measured on the exported sub-task MILPs of the rescue's window crossings, reach-avoid
+    # and the narrow passage (docs/performance.md). Cut generation and CBC's heuristics cost
+    # more than they give here (the root bound is ~0.1 % of the optimum whatever the cuts);
+    # a few strong-branching candidates make the search robust: 13.5 s for six hard MILPs,
+    # against 310 s with strong branching off and 38 s with root cuts. A second leg with
+    # root cuts, warm-started from the first leg's incumbent, covers the rest.
+    portfolio = (("cuts off", "strong 5", "heur off", "node fewest"),
+                 ("cuts root", "strong 5", "heur off", "node fewest"))
+    first_try_seconds = 10.0
 
     def __init__(self, *a, **kw):
         super().__init__(*a, **kw)
@@ -117,12 +124,33 @@ class CBC(Solver):
             kw["timeLimit"] = self._limit
         if self.gap is not None:
             kw["gapRel"] = self.gap
+        if not self.msg:  # the log is where the best bound of an early stop is read from
+            kw["logPath"] = self._log_path()
         with warnings.catch_warnings():
-            warnings.simplefilter("ignore", DeprecationWarning)
+            warnings.simplefilter("ignore")
             cmd = pulp.PULP_CBC_CMD(**kw)
         if not cmd.available():
             raise SolverError("the CBC solver is not available", hint=self.install_hint)
         return cmd
+
+    def _log_path(self) -> str:
+        if not hasattr(self, "_log"):
+            import atexit
+            import os
+            import tempfile
+            fd, self._log = tempfile.mkstemp(prefix="mtlc-cbc-", suffix=".log")
+            os.close(fd)
+            atexit.register(lambda p=self._log: os.path.exists(p) and os.remove(p))
+        return self._log
+
+    def bound(self, prob):
+        # CBC's summary ends with "Lower bound: <value>" when it stops before optimality
+        try:
+            with open(self._log_path()) as fh:
+                lines = [ln for ln in fh if ln.startswith("Lower bound:")]
+            return float(lines[-1].split(":", 1)[1]) if lines else None
+        except (OSError, ValueError):
+            return None
 
     def solve(self, prob):
         total = self.time_limit or float("inf")
@@ -130,19 +158,25 @@ class CBC(Solver):
         self._options, self._limit, self._warm = self.portfolio[0], first, False
         r1 = super().solve(prob)
         if r1.status in (Status.OPTIMAL, Status.INFEASIBLE, Status.ERROR) or r1.seconds < first * 0.5:
-            return SolveResult(r1.status, r1.objective, r1.seconds, self.name)
+            return r1
         rest = total - r1.seconds
         if rest <= 0:
             return r1
         # the second run starts from the first one's incumbent, if it found one
         self._options, self._limit, self._warm = self.portfolio[1], rest, r1.status.has_solution
         r2 = super().solve(prob)
-        return SolveResult(r2.status, r2.objective, r1.seconds + r2.seconds, self.name)
+        return SolveResult(r2.status, r2.objective, r1.seconds + r2.seconds, self.name, r2.bound)
 
 
 class HiGHS(Solver):
     name = "highs"
     install_hint = "install HiGHS's Python bindings: `pip install highspy`"
+
+    def bound(self, prob):
+        try:
+            return float(prob.solverModel.getInfo().mip_dual_bound)
+        except Exception:  # noqa: BLE001 - the bound is a report, never a reason to fail
+            return None
 
     def make(self):
         # HiGHS's thread pool is process-wide: setting `threads` once it exists makes every
