@@ -104,6 +104,9 @@ def solve(mission: MissionArg,
           encoding: Encoding = None, solver: SolverOpt = None, time_limit: TimeLimit = None,
           gap: Gap = None, threads: Threads = None, objective: Objective = None,
           clearance: Clearance = None,
+          monolithic: Annotated[bool, typer.Option(
+              "--monolithic", help="Solve the whole mission as one MILP (the baseline; "
+                                   "--time-limit is then for the whole solve).")] = False,
           quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress display.")] = False):
     """Plan the whole mission, verify it with the independent monitor, report and draw it.
 
@@ -119,7 +122,7 @@ def solve(mission: MissionArg,
     if plot_path is not None and plot_path.suffix.lower() not in (".png", ".svg", ".pdf"):
         _fail(_usage(f"cannot draw to `{plot_path.name}`", "use a .png, .svg or .pdf file name"))
     try:
-        plan = _with_progress(m, opts, quiet)
+        plan = _with_progress(m, opts, quiet, monolithic)
     except NoPlanError as e:
         if json_path is not None and e.partial is not None:
             _write_json(json_path, plan_to_json(e.partial, [], status="no_plan", error=e.message))
@@ -141,13 +144,26 @@ def _usage(message, hint=None):
     return UsageError(message, hint=hint)
 
 
-def _with_progress(m, opts, quiet):
+def _with_progress(m, opts, quiet, monolithic=False):
     from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
     from mtlc.compose import plan_mission
     from mtlc.errors import NoPlanError
 
     total = sum(len(v.tasks) for v in m.vehicles)
+    if monolithic:
+        from mtlc.monolithic import plan_monolithic
+        if quiet:
+            return _run(plan_monolithic, m, passthrough=(NoPlanError,), **opts)
+        with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
+                      console=err, transient=True) as progress:
+            bar = progress.add_task(f"building the monolithic MILP ({total} sub-tasks)")
+
+            def built(milp):
+                progress.update(bar, description=f"solving the monolithic MILP "
+                                                 f"({milp.binaries} binaries)")
+
+            return _run(plan_monolithic, m, progress=built, passthrough=(NoPlanError,), **opts)
     if quiet:
         return _run(plan_mission, m, progress=None, passthrough=(NoPlanError,), **opts)
     with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),

@@ -74,6 +74,7 @@ class Plan:
     encoding: str
     solver: str
     wall_seconds: float = 0.0
+    monolithic: object = None  # mtlc.monolithic.MonolithicInfo: one MILP for the mission
 
     @property
     def steps(self) -> int:

@@ -69,6 +69,7 @@ class FormulaEncoder:
         self.prefix = prefix
         self.counts = Counts()
         self._memo: dict = {}
+        self._atoms: dict = {}
         self._names = itertools.count()
         self.infeasible_reasons: list[str] = []
         self.required: set[tuple[str, int]] = set()  # (region, step) already forced true
@@ -97,6 +98,12 @@ class FormulaEncoder:
             self.m_out = self.m_out_hi = max(float(margin), self.eps)
         else:
             self.m_out, self.m_out_hi = margin, margin_hi  # the variable is bounded below by eps
+
+    def atom(self, region: str) -> Formula:
+        """One `in region` formula per region, so indicators of it are shared (memo)."""
+        if region not in self._atoms:
+            self._atoms[region] = F(Op.IN, region=region)
+        return self._atoms[region]
 
     # ------------------------------------------------------------ variables
     def _var(self, binary: bool):
@@ -355,6 +362,18 @@ def _shifted(P: Polytope, shift: float) -> Polytope:
     return P if shift == 0.0 else Polytope(P.A, P.b + shift)
 
 
+class VehicleView:
+    """Another vehicle's positions as seen from a window that starts ``offset`` steps later
+    on the mission clock than ``encoder``'s step 0 (held at its last step once it is done)."""
+
+    def __init__(self, encoder: "FormulaEncoder", offset: int):
+        self.encoder, self.offset = encoder, offset
+
+    def indicator(self, region: str, t: int, pol: int):
+        enc = self.encoder
+        return enc.indicator(enc.atom(region), min(t + self.offset, enc.N), pol)
+
+
 def _enc_true(enc, f, t, pol):
     return 1
 
@@ -365,8 +384,11 @@ def _enc_false(enc, f, t, pol):
 
 def _enc_in(enc: FormulaEncoder, f, t, pol):
     region = enc.regions[f.region]
-    if f.vehicle is not None:  # another vehicle: its positions are known data
-        q = enc.others[f.vehicle][t]
+    if f.vehicle is not None:
+        src = enc.others[f.vehicle]
+        if isinstance(src, VehicleView):  # its positions are variables of the same MILP
+            return src.indicator(f.region, t, pol)
+        q = src[t]  # its positions are known data (a higher-priority vehicle's plan)
         inside = any(np.all(p.A @ q - p.b <= DECIDE_TOL) for p in region.pieces)
         return 1 if inside else 0
     if not enc.pieces_only:
@@ -467,8 +489,9 @@ def _invariant_box(mode, n: int):
 
 
 def reachable_boxes(model, x0, mode, N: int, ws_lo, ws_hi):
-    """Interval over-approximation of the states reachable at each step (sound: the
-    invariant and input bounds only remove states)."""
+    """Interval over-approximation of the states reachable at each step from the state
+    ``x0`` or from any state in the box ``x0 = (lo, hi)`` (sound: the invariant and input
+    bounds only remove states)."""
     n = model.n
     lo_b, hi_b = _invariant_box(mode, n)
     pos = list(model.position)
@@ -476,13 +499,20 @@ def reachable_boxes(model, x0, mode, N: int, ws_lo, ws_hi):
     hi_b[pos] = np.minimum(hi_b[pos], ws_hi)
     du_c, du_r = (mode.du_lo + mode.du_hi) / 2, (mode.du_hi - mode.du_lo) / 2
     du_c = np.where(np.isfinite(du_c), du_c, 0.0)
-    c, r = np.asarray(x0, float).copy(), np.zeros(n)
-    boxes = [(c.copy(), c.copy())]
+    if isinstance(x0, tuple):  # a box of start states (a free hand-off: mtlc.monolithic)
+        lo0, hi0 = (np.asarray(a, float) for a in x0)
+        boxes = [(lo0.copy(), hi0.copy())]
+        fin = np.isfinite(lo0) & np.isfinite(hi0)
+        c = np.where(fin, (lo0 + hi0) / 2, 0.0)
+        r = np.where(fin, (hi0 - lo0) / 2, np.inf)
+    else:
+        c, r = np.asarray(x0, float).copy(), np.zeros(n)
+        boxes = [(c.copy(), c.copy())]
     absA, absB = np.abs(model.Ad), np.abs(model.Bd)
     for _ in range(N):
         c2 = model.Ad @ c + model.Bd @ du_c + model.cd
         with np.errstate(invalid="ignore"):
-            r2 = absA @ r + absB @ du_r
+            r2 = np.nan_to_num(absA @ r + absB @ du_r, nan=np.inf)  # 0 * inf: unbounded
         lo, hi = np.maximum(c2 - r2, lo_b), np.minimum(c2 + r2, hi_b)
         lo, hi = np.minimum(lo, hi), np.maximum(lo, hi)
         boxes.append((lo, hi))
@@ -502,48 +532,14 @@ def build_subtask(mission: Mission, vehicle: Vehicle, task: SubTask, x0, others:
     encoding = encoding or mission.settings.encoding
     mode = vehicle.modes[task.mode]
     model = mode.dynamics
-    N, n, m = task.horizon, model.n, model.m
+    N, n = task.horizon, model.n
     prob = pulp.LpProblem(f"{vehicle.name}_{task.name}".replace("'", "p"), pulp.LpMinimize)
     boxes = reachable_boxes(model, x0, mode, N, mission.workspace_lo, mission.workspace_hi)
-    x = []
-    for k in range(N + 1):
-        row = []
-        for i in range(n):
-            if k == 0:
-                lo = hi = float(x0[i])
-            else:
-                lo, hi = boxes[k][0][i], boxes[k][1][i]
-                lo = float(lo) if np.isfinite(lo) else None
-                hi = float(hi) if np.isfinite(hi) else None
-            row.append(prob.add_variable(f"x_{k}_{i}", lo, hi))
-        x.append(row)
-    # |du| by a split du = dp - dn with dp, dn >= 0: minimizing w (dp + dn) makes one zero
-    weights = task.weights or mission.settings.weights or (1.0,) * m
-    if len(weights) != m:
-        weights = (1.0,) * m
-    du, cost = [], []
-    for k in range(N):
-        row = []
-        for j in range(m):
-            hi = float(max(mode.du_hi[j], 0.0)) if np.isfinite(mode.du_hi[j]) else None
-            lo = float(max(-mode.du_lo[j], 0.0)) if np.isfinite(mode.du_lo[j]) else None
-            dp = prob.add_variable(f"up_{k}_{j}", 0, hi)
-            dn = prob.add_variable(f"un_{k}_{j}", 0, lo)
-            row.append(dp - dn)
-            if weights[j]:
-                cost += [weights[j] * dp, weights[j] * dn]
-        du.append(row)
-    effort = pulp.lpSum(cost)
+    x = state_variables(prob, boxes, first=[float(v) for v in x0])
+    du, effort = input_variables(prob, mode, N, task.weights or mission.settings.weights)
     prob += effort
-    # dynamics: x[k+1] = Ad x[k] + Bd du[k] + cd
-    for k in range(N):
-        for i in range(n):
-            expr = pulp.lpSum(float(model.Ad[i, j]) * x[k][j] for j in range(n)
-                              if abs(model.Ad[i, j]) > 1e-14)
-            expr += pulp.lpSum(float(model.Bd[i, j]) * du[k][j] for j in range(m)
-                               if abs(model.Bd[i, j]) > 1e-14)
-            prob += x[k + 1][i] == expr + float(model.cd[i])
-    _mode_invariant(prob, mode, x, N)
+    add_dynamics(prob, model, x, du)
+    mode_invariant(prob, mode, x, N)
     pos = [[x[k][i] for i in model.position] for k in range(N + 1)]
     pos_boxes = [(b[0][list(model.position)], b[1][list(model.position)]) for b in boxes]
     target = _target_box(mission, handoff)
@@ -597,6 +593,60 @@ def build_subtask(mission: Mission, vehicle: Vehicle, task: SubTask, x0, others:
     ints = sum(1 for v in prob.variables() if v.cat == pulp.const.LpInteger)
     return SubtaskMILP(prob, x, du, N, ints, prob.numConstraints(), len(prob.variables()),
                        time.perf_counter() - t0, enc, effort, rho)
+
+
+def state_variables(prob, boxes, first=None, prefix: str = "x") -> list:
+    """State variables x[k][i] for k = 0..N, bounded by the reachable ``boxes``. ``first``:
+    the given start state (constants, as bounds) or the previous window's last variables."""
+    x = []
+    for k, (blo, bhi) in enumerate(boxes):
+        if k == 0 and first is not None and not isinstance(first[0], (int, float)):
+            x.append(list(first))
+            continue
+        row = []
+        for i in range(len(blo)):
+            if k == 0 and first is not None:
+                lo = hi = float(first[i])
+            else:
+                lo = float(blo[i]) if np.isfinite(blo[i]) else None
+                hi = float(bhi[i]) if np.isfinite(bhi[i]) else None
+            row.append(prob.add_variable(f"{prefix}_{k}_{i}", lo, hi))
+        x.append(row)
+    return x
+
+
+def input_variables(prob, mode, N: int, weights=None, prefix: str = "u"):
+    """Input deviations du[k][j] from the mode's trim and the cost sum_k sum_j w_j |du_j(k)|.
+
+    |du| is split as du = dp - dn with dp, dn >= 0: minimizing w (dp + dn) makes one zero."""
+    m = len(mode.du_lo)
+    if weights is None or len(weights) != m:
+        weights = (1.0,) * m
+    du, cost = [], []
+    for k in range(N):
+        row = []
+        for j in range(m):
+            hi = float(max(mode.du_hi[j], 0.0)) if np.isfinite(mode.du_hi[j]) else None
+            lo = float(max(-mode.du_lo[j], 0.0)) if np.isfinite(mode.du_lo[j]) else None
+            dp = prob.add_variable(f"{prefix}p_{k}_{j}", 0, hi)
+            dn = prob.add_variable(f"{prefix}n_{k}_{j}", 0, lo)
+            row.append(dp - dn)
+            if weights[j]:
+                cost += [weights[j] * dp, weights[j] * dn]
+        du.append(row)
+    return du, pulp.lpSum(cost)
+
+
+def add_dynamics(prob, model, x, du) -> None:
+    """x[k+1] = Ad x[k] + Bd du[k] + cd (the mode's ZOH discretization, docs/dynamics.md)."""
+    n, m = model.n, model.m
+    for k in range(len(du)):
+        for i in range(n):
+            expr = pulp.lpSum(float(model.Ad[i, j]) * x[k][j] for j in range(n)
+                              if abs(model.Ad[i, j]) > 1e-14)
+            expr += pulp.lpSum(float(model.Bd[i, j]) * du[k][j] for j in range(m)
+                               if abs(model.Bd[i, j]) > 1e-14)
+            prob += x[k + 1][i] == expr + float(model.cd[i])
 
 
 def _required_regions(f: Formula | None) -> list[str]:
@@ -660,7 +710,7 @@ def _backward_tighten(boxes, target, step: np.ndarray):
     return out
 
 
-def _mode_invariant(prob, mode, x, N):
+def mode_invariant(prob, mode, x, N, prefix: str = "phase"):
     """G x[k] <= h for k = 1..N; for grasp, phases in order with one binary per step."""
     n = len(x[0])
 
@@ -675,7 +725,7 @@ def _mode_invariant(prob, mode, x, N):
         return
     (G0, h0), (G1, h1) = mode.phases
     hmax = np.maximum(h0, h1)
-    sigma = [None] + [prob.add_variable(f"phase_{k}", 0, 1, cat="Binary") for k in range(1, N + 1)]
+    sigma = [None] + [prob.add_variable(f"{prefix}_{k}", 0, 1, cat="Binary") for k in range(1, N + 1)]
     for k in range(1, N + 1):
         if k < N:
             prob += sigma[k] <= sigma[k + 1]  # descend first, then climb: no way back

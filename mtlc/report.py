@@ -40,10 +40,12 @@ def _fmt_rho(r) -> str:
 def print_plan(plan, checks, console: Console) -> None:
     """The paper's Table I, per vehicle: one row per sub-task, totals, then the checks."""
     m = plan.mission
+    mono = plan.monolithic
     grand_solve = grand_bin = 0
     for vp in plan.vehicles:
+        how = "one monolithic MILP" if mono else f"{plan.encoding} encoding"
         t = Table(title=f"{vp.vehicle.name}: {len(vp.subpaths)} sub-tasks "
-                        f"({plan.solver}, {plan.encoding} encoding)", title_justify="left")
+                        f"({plan.solver}, {how})", title_justify="left")
         for col in ("sub-task", "mode", "formula", "steps", "binaries", "constraints", "status",
                     "cost", "solve s", "monitor", "rho m"):
             t.add_column(col, justify="left" if col in ("sub-task", "mode", "formula", "status",
@@ -53,20 +55,28 @@ def print_plan(plan, checks, console: Console) -> None:
         for sp in vp.subpaths:
             verdict = sp.verdict
             t.add_row(sp.task.name, sp.task.mode, sp.task.text,
-                      f"{sp.start_step}-{sp.end_step}", str(sp.binaries), str(sp.constraints),
+                      f"{sp.start_step}-{sp.end_step}", str(sp.binaries),
+                      "-" if mono else str(sp.constraints),
                       sp.result.status.value, f"{sp.result.objective:.4g}",
-                      f"{sp.result.seconds:.2f}",
+                      "-" if mono else f"{sp.result.seconds:.2f}",
                       ("[green]holds[/]" if verdict.holds else "[red]fails[/]") if verdict else "-",
                       _fmt_rho(verdict.robustness if verdict else None))
             solve += sp.result.seconds
             grand_bin += sp.binaries
         grand_solve += solve
         cost = sum(sp.result.objective for sp in vp.subpaths)
-        t.add_row("total", "", "", f"{vp.end_step} steps", str(sum(s.binaries for s in vp.subpaths)),
-                  str(sum(s.constraints for s in vp.subpaths)), "", f"{cost:.4g}", f"{solve:.2f}",
-                  "", "", style="bold")
+        t.add_row("total", "", "", f"{vp.end_step} steps",
+                  "-" if mono else str(sum(s.binaries for s in vp.subpaths)),
+                  "-" if mono else str(sum(s.constraints for s in vp.subpaths)), "",
+                  f"{cost:.4g}", "-" if mono else f"{solve:.2f}", "", "", style="bold")
         console.print(t)
     ok = all(c.ok for c in checks)
+    if mono:
+        r = mono.result
+        bound = "" if r.bound is None or r.status.value == "optimal" else f", best bound {r.bound:.4g}"
+        console.print(f"monolithic MILP: {mono.binaries} binaries, {mono.constraints} constraints, "
+                      f"{r.status.value}, cost {r.objective:.4g}{bound}")
+        grand_bin, grand_solve = mono.binaries, r.seconds
     console.print(f"mission: {plan.steps} steps ({plan.steps * m.dt:g} s), {grand_bin} binaries, "
                   f"solver time {grand_solve:.2f} s, wall time {plan.wall_seconds:.2f} s")
     failed = [c for c in checks if not c.ok]
@@ -96,6 +106,7 @@ def plan_to_json(plan, checks=None, status: str = "solved", error: str | None = 
         "encoding": plan.encoding,
         "solver": plan.solver,
         "wall_seconds": plan.wall_seconds,
+        "monolithic": _monolithic_json(plan.monolithic),
         "checks": [{"name": c.name, "ok": c.ok, "detail": c.detail} for c in (checks or [])],
         "vehicles": [],
     }
@@ -107,7 +118,8 @@ def plan_to_json(plan, checks=None, status: str = "solved", error: str | None = 
                 "name": sp.task.name, "mode": sp.task.mode, "formula": sp.task.text,
                 "tree": sp.task.formula.to_json(), "start_step": sp.start_step,
                 "end_step": sp.end_step, "status": sp.result.status.value,
-                "objective": sp.result.objective, "solve_seconds": sp.result.seconds,
+                "objective": sp.result.objective,
+                "solve_seconds": None if plan.monolithic else sp.result.seconds,
                 "build_seconds": sp.build_seconds, "binaries": sp.binaries,
                 "constraints": sp.constraints, "variables": sp.variables,
                 "verified": sp.verdict.holds if sp.verdict else None,
@@ -120,6 +132,16 @@ def plan_to_json(plan, checks=None, status: str = "solved", error: str | None = 
                                 "state_names": list(next(iter(v.modes.values())).dynamics.state_names),
                                 "subtasks": subtasks, "trajectory": _trajectory(m, vp, T)})
     return out
+
+
+def _monolithic_json(info) -> dict | None:
+    if info is None:
+        return None
+    r = info.result
+    return {"status": r.status.value, "objective": r.objective, "bound": r.bound,
+            "solve_seconds": r.seconds, "build_seconds": info.build_seconds,
+            "binaries": info.binaries, "constraints": info.constraints,
+            "variables": info.variables}
 
 
 def _finite(x):

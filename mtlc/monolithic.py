@@ -1,0 +1,283 @@
+"""The monolithic baseline: the whole mission as one MILP (docs/composition.md, "Baseline").
+
+Every vehicle's sub-task windows lie back to back on the shared mission clock, exactly as in
+the composed plan, and each window has its own mode's dynamics. What differs is the
+hand-off: the state where window i meets window i + 1 is one set of variables shared by
+both (continuity), constrained only by the switch's guard and the next mode's limits. The
+composed rule of switching at hover rest is dropped; only the mission's end is at rest, as
+in the composed plan. Safety is the same, with both vehicles' positions now variables:
+obstacles, minimum separation between every pair, exclusive regions, and the formulas'
+references to other vehicles (``q1 in C``). The cost is the sum of every window's effort,
+so the optimum is a lower bound on the composed plan's cost: the reference for its gap.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pulp
+
+from mtlc.compose import Plan, SubPath, VehiclePlan, step0_obligation
+from mtlc.encode import (DECIDE_TOL, FormulaEncoder, Handoff, VehicleView, _invariant_box,
+                         _backward_tighten, _max_step, _target_box, add_dynamics,
+                         input_variables, mode_invariant, reachable_boxes, state_variables)
+from mtlc.errors import NoPlanError, SolverError, UsageError
+from mtlc.model import F, Mission, Op
+from mtlc.solver import SolveResult, Status, make_solver
+
+
+@dataclass
+class Window:
+    """One sub-task's stretch of the monolithic MILP."""
+
+    vehicle: int
+    index: int
+    start: int
+    x: list  # (N+1) x n variables; x[0] is the previous window's x[N]
+    du: list
+    effort: object
+    encoder: FormulaEncoder
+
+
+@dataclass
+class MonolithicMILP:
+    prob: pulp.LpProblem
+    windows: list[Window]
+    binaries: int
+    constraints: int
+    variables: int
+    build_seconds: float
+
+
+@dataclass(frozen=True)
+class MonolithicInfo:
+    """What the report says about the single solve (the per-sub-task rows have none)."""
+
+    result: SolveResult
+    binaries: int
+    constraints: int
+    variables: int
+    build_seconds: float
+
+
+def _vehicle_boxes(mission: Mission, v) -> list[list]:
+    """Reachable state boxes per window: forward from the start, each hand-off box cut to
+    the next mode's limits and, backwards, to the regions the hand-off must lie in."""
+    out = []
+    start = v.x0
+    for i, task in enumerate(v.tasks):
+        mode = v.modes[task.mode]
+        model = mode.dynamics
+        boxes = reachable_boxes(model, start, mode, task.horizon,
+                                mission.workspace_lo, mission.workspace_hi)
+        nxt = v.tasks[i + 1] if i + 1 < len(v.tasks) else None
+        parts = [p for p in (task.end, step0_obligation(nxt.formula) if nxt else None) if p]
+        target = _target_box(mission, Handoff(formula=_and(parts))) if parts else None
+        pos = list(model.position)
+        if target is not None:
+            tight = _backward_tighten([(b[0][pos], b[1][pos]) for b in boxes], target,
+                                      _max_step(model, mode))
+            for k in range(1, len(boxes)):
+                lo, hi = boxes[k][0].copy(), boxes[k][1].copy()
+                lo[pos], hi[pos] = tight[k]
+                boxes[k] = (lo, np.maximum(hi, lo))
+        if nxt is not None:
+            nlo, nhi = _invariant_box(v.modes[nxt.mode], model.n)
+            lo = np.fmax(boxes[-1][0], nlo)
+            hi = np.fmin(boxes[-1][1], nhi)
+            boxes[-1] = (lo, np.maximum(hi, lo))
+        out.append(boxes)
+        start = boxes[-1]
+    return out
+
+
+def _and(parts):
+    f = parts[0]
+    for p in parts[1:]:
+        f = F(Op.AND, f, p)
+    return f
+
+
+def build_monolithic(mission: Mission, *, encoding: str | None = None,
+                     clearance: float | None = None) -> MonolithicMILP:
+    """One MILP for the whole mission (module docstring); ``clearance`` as in the composer."""
+    t0 = time.perf_counter()
+    s = mission.settings
+    encoding = encoding or s.encoding
+    prob = pulp.LpProblem(f"{mission.name}_monolithic", pulp.LpMinimize)
+    windows: list[Window] = []
+    gpos, gbox = [], []  # per vehicle: positions and position boxes on the mission clock
+    for vi, v in enumerate(mission.vehicles):
+        boxes_per_window = _vehicle_boxes(mission, v)
+        pos = list(v.position)
+        prev_last = None
+        p_g, b_g = [], []
+        step = 0
+        for i, (task, boxes) in enumerate(zip(v.tasks, boxes_per_window)):
+            mode = v.modes[task.mode]
+            model = mode.dynamics
+            first = [float(a) for a in v.x0] if prev_last is None else prev_last
+            x = state_variables(prob, boxes, first=first, prefix=f"v{vi}w{i}_x")
+            du, effort = input_variables(prob, mode, task.horizon, task.weights or s.weights,
+                                         prefix=f"v{vi}w{i}_u")
+            add_dynamics(prob, model, x, du)
+            mode_invariant(prob, mode, x, task.horizon, prefix=f"v{vi}w{i}_phase")
+            N = task.horizon
+            nxt = v.tasks[i + 1] if i + 1 < len(v.tasks) else None
+            rows = []
+            if nxt is not None:
+                if (task.mode, nxt.mode) in v.automaton.guards:
+                    rows.append(v.automaton.guards[(task.mode, nxt.mode)])
+                rows.append(v.modes[nxt.mode].phases[0])
+            elif task.mode in v.automaton.final:
+                rows.append(v.automaton.final[task.mode])
+            for G, h in rows:
+                for row, rhs in zip(G, h):
+                    if np.any(row):
+                        prob += pulp.lpSum(float(row[j]) * x[N][j] for j in range(model.n)
+                                           if row[j]) <= float(rhs)
+            if nxt is None and v.kind in ("quadrotor", "double_integrator"):
+                for j in range(model.n):  # the mission ends at rest, as composed
+                    if j not in model.position:
+                        prob += x[N][j] == 0.0
+            k0 = 0 if i == 0 else 1
+            p_g += [[x[k][j] for j in pos] for k in range(k0, N + 1)]
+            b_g += [(boxes[k][0][pos], boxes[k][1][pos]) for k in range(k0, N + 1)]
+            windows.append(Window(vi, i, step, x, du, effort, None))
+            step += N
+            prev_last = x[N]
+        gpos.append(p_g)
+        gbox.append(b_g)
+    genc = [FormulaEncoder(prob, gpos[vi], gbox[vi], mission.regions, {}, encoding,
+                           s.big_m, s.epsilon, prefix=f"g{vi}_")
+            for vi in range(len(mission.vehicles))]
+    if clearance is not None:
+        for e in genc:
+            e.set_margin(float(clearance), float(clearance))
+    names = [v.name for v in mission.vehicles]
+    for w in windows:
+        v = mission.vehicles[w.vehicle]
+        task = v.tasks[w.index]
+        N = task.horizon
+        views = {names[o]: VehicleView(genc[o], w.start) for o in range(len(names)) if o != w.vehicle}
+        enc = FormulaEncoder(prob, gpos[w.vehicle][w.start:w.start + N + 1],
+                             gbox[w.vehicle][w.start:w.start + N + 1], mission.regions, views,
+                             encoding, s.big_m, s.epsilon, prefix=f"v{w.vehicle}w{w.index}_k")
+        if clearance is not None:
+            enc.set_margin(float(clearance), float(clearance))
+        enc.require(task.formula, 0)
+        if task.end is not None:
+            enc.require(task.end, N)
+        w.encoder = enc
+    for vi, e in enumerate(genc):
+        for o in mission.obstacles:
+            e.require(F(Op.ALWAYS, F(Op.NOT, F(Op.IN, region=o))), 0)
+    T = max(len(p) for p in gpos) - 1
+    for a in range(len(names)):
+        for b in range(a + 1, len(names)):
+            for g in range(1, T + 1):
+                ka, kb = min(g, len(gpos[a]) - 1), min(g, len(gpos[b]) - 1)
+                if ka < g and kb < g:
+                    break  # both parked: the same constraint as the step before
+                _separate(prob, gpos[a][ka], gbox[a][ka], gpos[b][kb], gbox[b][kb],
+                          s.min_separation, f"sep{a}_{b}_{g}", genc[a])
+                for region in mission.exclusive:
+                    Ka = genc[a].indicator(genc[a].atom(region), ka, -1)
+                    Kb = genc[b].indicator(genc[b].atom(region), kb, -1)
+                    if isinstance(Ka, int) and isinstance(Kb, int):
+                        if Ka + Kb > 1:
+                            genc[a]._impossible(f"{names[a]} and {names[b]} both in {region}")
+                        continue
+                    prob += Ka + Kb <= 1
+    prob += pulp.lpSum(w.effort for w in windows)
+    ints = sum(1 for var in prob.variables() if var.cat == pulp.const.LpInteger)
+    return MonolithicMILP(prob, windows, ints, prob.numConstraints(), len(prob.variables()),
+                          time.perf_counter() - t0)
+
+
+def _separate(prob, pa, box_a, pb, box_b, d: float, name: str, enc: FormulaEncoder) -> None:
+    """||pa - pb||_inf >= d: one binary per axis and side on which they can be that far
+    apart (big-M from both reachable boxes); nothing when the boxes already are."""
+    if d <= 0:
+        return
+    lo = box_a[0] - box_b[1]  # bounds of pa - pb per axis
+    hi = box_a[1] - box_b[0]
+    if np.any(lo >= d - DECIDE_TOL) or np.any(hi <= -d + DECIDE_TOL):
+        return  # apart on some axis whatever the two do
+    terms = []
+    for j in range(len(lo)):
+        diff = pa[j] - pb[j]
+        if hi[j] >= d:  # pa_j - pb_j >= d possible
+            beta = prob.add_variable(f"{name}_{j}p", 0, 1, cat="Binary")
+            prob += diff >= d - float(d - lo[j]) * (1 - beta)
+            terms.append(beta)
+        if lo[j] <= -d:  # pb_j - pa_j >= d possible
+            beta = prob.add_variable(f"{name}_{j}n", 0, 1, cat="Binary")
+            prob += -diff >= d - float(d + hi[j]) * (1 - beta)
+            terms.append(beta)
+    if not terms:
+        enc._impossible(f"the vehicles cannot keep {d:g} m apart ({name})")
+        return
+    prob += pulp.lpSum(terms) >= 1
+
+
+def plan_monolithic(mission: Mission, *, encoding: str | None = None, solver: str | None = None,
+                    time_limit: float | None = None, gap: float | None = None,
+                    threads: int | None = None, objective: str | None = None,
+                    clearance: float | None = None, progress=None, on_build=None) -> Plan:
+    """Build and solve the monolithic MILP, and return it as a :class:`Plan` (one sub-path
+    per window) for the same report, JSON and independent checks as the composed plan.
+
+    ``time_limit`` is the whole solve's limit; by default the per-sub-task limit times the
+    number of sub-tasks, the budget the composed plan has."""
+    t0 = time.perf_counter()
+    s = mission.settings
+    if (objective or s.objective) == "robustness" or any(
+            t.objective == "robustness" for v in mission.vehicles for t in v.tasks):
+        raise UsageError("the monolithic baseline minimizes effort (with an optional clearance)",
+                         hint="drop `--objective robustness`, or drop `--monolithic`")
+    if (encoding or s.encoding) == "paper" and (clearance or s.clearance):
+        raise UsageError("clearances need the fast encoding", hint="drop `--encoding paper`")
+    tasks = sum(len(v.tasks) for v in mission.vehicles)
+    limit = time_limit if time_limit is not None else s.time_limit * tasks
+    slv = make_solver(solver or s.solver, time_limit=limit,
+                      gap=gap if gap is not None else s.gap, threads=threads or s.threads)
+    milp = build_monolithic(mission, encoding=encoding,
+                            clearance=clearance if clearance is not None else s.clearance)
+    if on_build is not None:
+        on_build(milp)
+    if progress is not None:
+        progress(milp)
+    res = slv.solve(milp.prob)
+    if res.status is Status.ERROR:
+        raise SolverError(f"{slv.name} returned no answer for the monolithic MILP",
+                          hint="try `--solver cbc` or `--solver highs`", source=mission.source)
+    plan = Plan(mission, [], encoding or s.encoding, slv.name)
+    plan.monolithic = MonolithicInfo(res, milp.binaries, milp.constraints, milp.variables,
+                                     milp.build_seconds)
+    if not res.status.has_solution:
+        what = ("is infeasible" if res.status is Status.INFEASIBLE else
+                f"found no solution within {limit:g} s" if res.status is Status.TIMEOUT
+                else f"failed ({res.status.value})")
+        hint = ("solve without `--monolithic`: the composed plan names the sub-task that "
+                "cannot be met" if res.status is Status.INFEASIBLE else "raise `--time-limit`")
+        raise NoPlanError(f"the monolithic MILP of mission {mission.name} {what}", None, hint,
+                          partial=plan, source=mission.source)
+    for vi, v in enumerate(mission.vehicles):
+        vp = VehiclePlan(v)
+        plan.vehicles.append(vp)
+        for w in (w for w in milp.windows if w.vehicle == vi):
+            task = v.tasks[w.index]
+            model = v.modes[task.mode].dynamics
+            states = np.array([[var.value() for var in row] for row in w.x], float)
+            du = np.array([[float(e.value()) for e in row] for row in w.du],
+                          float).reshape(task.horizon, -1)
+            cost = float(pulp.value(w.effort) or 0.0)
+            sp = SubPath(task, w.start, states, du + model.u_trim, du,
+                         SolveResult(res.status, cost, 0.0, slv.name), w.encoder.counts.binaries,
+                         0, 0, 0.0)
+            vp.subpaths.append(sp)  # its verdict: mtlc.verify, with the others' positions
+    plan.wall_seconds = time.perf_counter() - t0
+    return plan

@@ -1,0 +1,81 @@
+"""The monolithic baseline: one MILP for the whole mission, checked by the same monitor."""
+
+import json
+
+import pytest
+from typer.testing import CliRunner
+
+from conftest import MISSIONS
+from mtlc.checker import check, load
+from mtlc.cli import app
+from mtlc.compose import plan_mission
+from mtlc.errors import NoPlanError, Source, UsageError
+from mtlc.monolithic import build_monolithic, plan_monolithic
+from mtlc.parser import parse
+from mtlc.verify import verify_plan
+
+runner = CliRunner()
+
+
+def total_cost(plan) -> float:
+    return sum(sp.result.objective for vp in plan.vehicles for sp in vp.subpaths)
+
+
+@pytest.fixture(scope="module")
+def swap():
+    m = load(MISSIONS / "swap.mtl")
+    return m, plan_mission(m), plan_monolithic(m)
+
+
+def test_monolithic_plan_verifies(swap):
+    _, _, mono = swap
+    checks = verify_plan(mono)
+    assert all(c.ok for c in checks), [c for c in checks if not c.ok]
+    assert mono.monolithic.result.status.value == "optimal"
+    # the windows are the composed plan's: back to back on the shared clock
+    for vp in mono.vehicles:
+        for a, b in zip(vp.subpaths, vp.subpaths[1:]):
+            assert a.end_step == b.start_step and (a.states[-1] == b.states[0]).all()
+
+
+def test_monolithic_optimum_bounds_the_composed_cost(swap):
+    """Every composed plan is feasible for the monolithic MILP (it only adds rest at the
+    hand-offs and fixes the higher-priority plan), so the optimum can only be lower."""
+    _, composed, mono = swap
+    assert mono.monolithic.result.objective == pytest.approx(total_cost(mono), abs=1e-6)
+    assert total_cost(mono) <= total_cost(composed) + 1e-6
+    assert total_cost(mono) < total_cost(composed) - 0.1  # free hand-offs do pay here
+
+
+def test_monolithic_couples_the_vehicles(swap):
+    """b's wait depends on a's positions, which are now variables: the monitor, reading the
+    plan's actual positions, must agree the formula holds."""
+    _, _, mono = swap
+    b = mono.vehicles[1]
+    assert b.subpaths[0].verdict.holds
+    milp = build_monolithic(swap[0])
+    # separation and the exclusive door need binaries on both vehicles' positions
+    assert any(v.name.startswith("sep0_1_") for v in milp.prob.variables())
+
+
+def test_impossible_separation_names_the_monolithic_milp():
+    text = (MISSIONS / "swap.mtl").read_text().replace("min_separation 0.5 m", "min_separation 4.5 m")
+    m = check(parse(text, "s.mtl"), Source("s.mtl", text))
+    with pytest.raises(NoPlanError, match="monolithic MILP of mission swap is infeasible"):
+        plan_monolithic(m)
+
+
+def test_monolithic_refuses_the_robustness_objective():
+    with pytest.raises(UsageError):
+        plan_monolithic(load(MISSIONS / "swap.mtl"), objective="robustness")
+
+
+def test_cli_monolithic_json(tmp_path):
+    res = runner.invoke(app, ["solve", str(MISSIONS / "swap.mtl"), "--monolithic", "-q",
+                              "--json", str(tmp_path / "m.json")])
+    assert res.exit_code == 0, res.output
+    assert "monolithic MILP:" in res.output and "16/16 checks pass" in res.output
+    data = json.loads((tmp_path / "m.json").read_text())
+    assert data["monolithic"]["status"] == "optimal"
+    assert data["monolithic"]["bound"] == pytest.approx(data["monolithic"]["objective"])
+    assert all(st["solve_seconds"] is None for v in data["vehicles"] for st in v["subtasks"])
