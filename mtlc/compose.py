@@ -41,6 +41,7 @@ class SubPath:
     objective_kind: str = "effort"
     milp_robustness: float | None = None  # the MILP's rho (robustness objective)
     spec_robustness: float | None = None  # the monitor's rho of formula and obstacles
+    clearance: float | None = None  # metres: the required clearance (objective "clearance")
 
     @property
     def end_step(self) -> int:
@@ -277,6 +278,7 @@ class Composer:
         trace = monitor.Trace(states[:, list(model.position)], self.regions, window_others)
         sp.verdict = monitor.evaluate(task.formula, trace)
         sp.objective_kind, sp.milp_robustness = kind, rho
+        sp.clearance = margin if kind == "clearance" else None
         if kind != "effort":
             spec = task.formula
             for o in self.mission.obstacles:

@@ -2,7 +2,8 @@
 
 Left: the workspace in 3-D, every region drawn and coloured by the vehicle whose sub-tasks
 use it (grey when shared, dark for obstacles), each vehicle's path coloured by sub-task and
-a ring for every step spent waiting in hover. Right: altitude and speed over mission time
+a ring for every step spent waiting in hover; a sub-task planned with a clearance (or for
+robustness) is wrapped in the tube of that radius, which the obstacles never enter. Right: altitude and speed over mission time
 with sub-task boundaries. Both ``mtlc solve --plot`` and ``mtlc plot`` call :func:`plot`.
 """
 
@@ -56,6 +57,51 @@ def _piece_faces(A, b, lo, hi):
     pts = hs.intersections
     hull = ConvexHull(pts)
     return [pts[s] for s in hull.simplices]
+
+
+def subtask_margin(st: dict) -> float | None:
+    """The clearance a sub-task's plan keeps, in metres: its required clearance, or the
+    robustness it achieved when it maximized robustness; None for plain effort."""
+    if st.get("objective_kind") == "clearance":
+        return st.get("clearance")
+    if st.get("objective_kind") == "robustness":
+        return st.get("milp_robustness")
+    return None
+
+
+def _frame(P: np.ndarray):
+    """Unit tangents and two normals along a polyline (rests reuse the last direction)."""
+    T = np.gradient(P, axis=0) if len(P) > 1 else np.zeros_like(P)
+    last = np.eye(P.shape[1])[0]
+    for k in range(len(T)):
+        n = np.linalg.norm(T[k])
+        T[k] = last if n < 1e-9 else T[k] / n
+        last = T[k]
+    if P.shape[1] == 2:
+        return T, np.c_[-T[:, 1], T[:, 0]], None
+    ref = np.where(np.abs(T[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
+    N1 = np.cross(T, ref)
+    N1 /= np.linalg.norm(N1, axis=1, keepdims=True)
+    return T, N1, np.cross(T, N1)
+
+
+def draw_tube(ax, P: np.ndarray, r: float, colour, three_d: bool) -> None:
+    """The set of points within ``r`` of the path (drawn as a tube in 3-D, a band in 2-D)."""
+    if r is None or r <= 0 or len(P) == 0:
+        return
+    _, N1, N2 = _frame(P)
+    if three_d:
+        th = np.linspace(0, 2 * np.pi, 17)
+        ring = (np.cos(th)[None, :, None] * N1[:, None, :] + np.sin(th)[None, :, None] * N2[:, None, :])
+        S = P[:, None, :] + r * ring
+        ax.plot_surface(S[..., 0], S[..., 1], S[..., 2], color=colour, alpha=0.12,
+                        linewidth=0, shade=False)
+    else:
+        from matplotlib.patches import Circle, Polygon
+        band = np.vstack([P + r * N1, (P - r * N1)[::-1]])
+        ax.add_patch(Polygon(band, facecolor=colour, alpha=0.15, edgecolor="none"))
+        for q in (P[0], P[-1]):
+            ax.add_patch(Circle(q, r, facecolor=colour, alpha=0.15, edgecolor="none"))
 
 
 def plot(result: dict, path: str | Path) -> Path:
@@ -115,6 +161,7 @@ def plot(result: dict, path: str | Path) -> Path:
             seg = P[st["start_step"]:st["end_step"] + 1]
             c = cmap(i / max(len(names) - 1, 1))
             ax.plot(*seg.T, color=c, lw=2, label=f"{v['name']}/{st['name']}")
+            draw_tube(ax, seg, subtask_margin(st), c, three_d)  # the clearance it keeps
         # waiting: one ring per step spent hovering at (almost) rest
         states = [r["state"] for r in traj]
         vel = np.array([s[len(P[0]):2 * len(P[0])] for s in states])
@@ -149,7 +196,9 @@ def plot(result: dict, path: str | Path) -> Path:
     ax.set_title(f"{result['mission']}: trajectories by sub-task (rings: steps waiting in hover)")
     ax.legend(fontsize=6, loc="upper left", ncol=2)
     ax3.set_xlabel("mission time [s]"); ax3.set_ylabel("speed [m/s]")
-    ax2.legend(fontsize=8); ax3.legend(fontsize=8)
+    ax3.legend(fontsize=8)
+    if three_d:
+        ax2.legend(fontsize=8)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=130)

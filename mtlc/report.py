@@ -125,6 +125,7 @@ def plan_to_json(plan, checks=None, status: str = "solved", error: str | None = 
                 "verified": sp.verdict.holds if sp.verdict else None,
                 "robustness": _finite(sp.verdict.robustness) if sp.verdict else None,
                 "objective_kind": sp.objective_kind,
+                "clearance": sp.clearance,
                 "milp_robustness": sp.milp_robustness,
                 "spec_robustness": _finite(sp.spec_robustness),
             })

@@ -49,3 +49,30 @@ def test_plot_of_a_non_result_is_a_usage_error(tmp_path):
     (tmp_path / "x.json").write_text("[1, 2]")
     res = runner.invoke(app, ["plot", str(tmp_path / "x.json")])
     assert res.exit_code == 2
+
+
+def test_clearance_is_in_the_json_and_drawn_as_a_tube(tmp_path):
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from mtlc.plot import draw_tube, subtask_margin
+
+    res = runner.invoke(app, ["solve", str(MISSIONS / "reach_avoid.mtl"), "-q", "--objective",
+                              "robustness", "--json", str(tmp_path / "r.json"),
+                              "--plot", str(tmp_path / "r.png")])
+    assert res.exit_code == 0, res.output
+    st = json.loads((tmp_path / "r.json").read_text())["vehicles"][0]["subtasks"][0]
+    assert st["objective_kind"] == "robustness" and subtask_margin(st) == st["milp_robustness"]
+    assert subtask_margin({"objective_kind": "clearance", "clearance": 0.1}) == 0.1
+    assert subtask_margin({"objective_kind": "effort"}) is None
+    # the tube is the path's r-neighbourhood: its band reaches exactly r beside a straight path
+    fig, ax = plt.subplots()
+    P = np.c_[np.linspace(0, 1, 5), np.zeros(5)]
+    draw_tube(ax, P, 0.2, "red", three_d=False)
+    band = ax.patches[0].get_xy()
+    assert np.isclose(band[:, 1].max(), 0.2) and np.isclose(band[:, 1].min(), -0.2)
+    fig3 = plt.figure()
+    ax3 = fig3.add_subplot(projection="3d")
+    draw_tube(ax3, np.c_[P, np.zeros(5)], 0.2, "red", three_d=True)
+    assert ax3.collections
+    plt.close("all")
