@@ -105,10 +105,11 @@ class CBC(Solver):
     # and the narrow passage (docs/performance.md). Cut generation and CBC's heuristics cost
     # more than they give here (the root bound is ~0.1 % of the optimum whatever the cuts);
     # a few strong-branching candidates make the search robust: 13.5 s for six hard MILPs,
-    # against 310 s with strong branching off and 38 s with root cuts. A second leg with
-    # root cuts, warm-started from the first leg's incumbent, covers the rest.
-    portfolio = (("cuts off", "strong 5", "heur off", "node fewest"),
-                 ("cuts root", "strong 5", "heur off", "node fewest"))
+    # against 310 s with strong branching off and 38 s with root cuts; trusting the
+    # pseudo-costs after one strong branch per variable: 11.1 s against 17.1 s in the same
+    # run. A second leg with root cuts covers the rest.
+    portfolio = (("cuts off", "strong 5", "trust 1", "heur off", "node fewest"),
+                 ("cuts root", "strong 5", "trust 1", "heur off", "node fewest"))
     first_try_seconds = 10.0
 
     def __init__(self, *a, **kw):
@@ -162,8 +163,10 @@ class CBC(Solver):
         rest = total - r1.seconds
         if rest <= 0:
             return r1
-        # the second run starts from the first one's incumbent, if it found one
-        self._options, self._limit, self._warm = self.portfolio[1], rest, r1.status.has_solution
+        # The second run starts from scratch: warm-started from the first run's incumbent,
+        # CBC 2.10 (PuLP 3.3's) once claimed optimality for a solution 0.5 % above the
+        # optimum (hop's `go` under the paper encoding; tests/test_solve.py caught it).
+        self._options, self._limit, self._warm = self.portfolio[1], rest, False
         r2 = super().solve(prob)
         return SolveResult(r2.status, r2.objective, r1.seconds + r2.seconds, self.name, r2.bound)
 
