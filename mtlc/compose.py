@@ -255,11 +255,17 @@ class Composer:
         if kind == "robustness" and res.status.has_solution:
             # lexicographic: the best robustness, then the least effort that keeps it
             rho = float(milp.rho.value())
+            best = {var.name: var.varValue for var in milp.prob.variables()}
             milp.prob += milp.rho >= rho - 1e-7
             milp.prob.setObjective(milp.effort)
             res2 = self.solver.solve(milp.prob)
             if res2.status.has_solution:
                 res = SolveResult(res2.status, res2.objective, res.seconds + res2.seconds, res2.solver)
+            else:  # keep the most robust plan; a run without a solution leaves junk values
+                for var in milp.prob.variables():
+                    var.varValue = best[var.name]
+                res = SolveResult(res.status, float(milp.effort.value()), res.seconds + res2.seconds,
+                                  res.solver, res.bound)
         if res.status is Status.ERROR:
             from mtlc.errors import SolverError
             raise SolverError(f"{self.solver.name} returned no answer for {v.name}/{task.name}",

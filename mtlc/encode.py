@@ -70,6 +70,7 @@ class FormulaEncoder:
         self.counts = Counts()
         self._memo: dict = {}
         self._atoms: dict = {}
+        self._faces: dict = {}  # (step, face) -> its "beyond the face" binary
         self._names = itertools.count()
         self.infeasible_reasons: list[str] = []
         self.required: set[tuple[str, int]] = set()  # (region, step) already forced true
@@ -86,6 +87,7 @@ class FormulaEncoder:
         bounded by ``margin_hi``). Regions are then encoded by their convex pieces, whose
         margins are what the monitor's robustness measures."""
         self._memo.clear()
+        self._faces.clear()
         self.required.clear()
         self.pieces_only = True
         # A constant clearance may still exclude a difference by its expression: "outside W
@@ -312,11 +314,25 @@ class FormulaEncoder:
         if len(cand) == 0:
             self._impossible(f"cannot leave {what} at step {t}")
             return
-        betas = [self._var(True) for _ in cand]
-        for beta, i in zip(betas, cand):
-            M = (self.m_out_hi - hmin[i]) if self.fast else self.M
-            self._add(self._lin(P.A[i], t) - float(P.b[i]) >= self.m_out - M * (1 - beta))
+        if self.fast:
+            betas = [self._beyond_face(P.A[i], float(P.b[i]), float(hmin[i]), t) for i in cand]
+        else:
+            betas = [self._var(True) for _ in cand]
+            for beta, i in zip(betas, cand):
+                self._add(self._lin(P.A[i], t) - float(P.b[i]) >= self.m_out - self.M * (1 - beta))
         self._add(pulp.lpSum(betas) >= 1)
+
+    def _beyond_face(self, a, b: float, hmin: float, t: int):
+        """A binary beta with beta = 1 -> a.p(t) - b >= the outside margin. Pieces of one
+        region share faces (the wall's two sides bound all four pieces of W - E), and so
+        do overlapping obstacles: one binary per distinct face and step serves them all."""
+        key = (t, tuple(np.round(a, 12)), round(b, 12))
+        beta = self._faces.get(key)
+        if beta is None:
+            beta = self._faces[key] = self._var(True)
+            M = self.m_out_hi - hmin
+            self._add(self._lin(a, t) - b >= self.m_out - M * (1 - beta))
+        return beta
 
     def piece_indicator(self, P: Polytope, t: int, pol: int):
         if not self.fast:
@@ -339,10 +355,7 @@ class FormulaEncoder:
             if len(cand) == 0:
                 self._add(K >= 1)  # cannot be certified outside: treat as inside
             else:
-                betas = [self._var(True) for _ in cand]
-                for beta, i in zip(betas, cand):
-                    M = self.m_out_hi - hmin[i]
-                    self._add(self._lin(P.A[i], t) - float(P.b[i]) >= self.m_out - M * (1 - beta))
+                betas = [self._beyond_face(P.A[i], float(P.b[i]), float(hmin[i]), t) for i in cand]
                 self._add(pulp.lpSum(betas) >= 1 - K)
         return K
 
@@ -568,9 +581,13 @@ def build_subtask(mission: Mission, vehicle: Vehicle, task: SubTask, x0, others:
     obstacles = [F(Op.ALWAYS, F(Op.NOT, F(Op.IN, region=o))) for o in mission.obstacles]
     rho = None
     if margin == "robustness":
+        # rho cannot exceed how deep the formula's atoms can be entered: a bound that
+        # costs no solution, closes the LP bound and shrinks every big-M and the margin
+        # within which obstacles need binaries at all
         top = float(np.max(mission.workspace_hi - mission.workspace_lo)) / 2
-        rho = prob.add_variable("rho", enc.eps, top)
-        enc.set_margin(rho, top)
+        hi = max(min(top, robustness_bound(formula, mission)), enc.eps)
+        rho = prob.add_variable("rho", enc.eps, hi)
+        enc.set_margin(rho, hi)
         prob.setObjective(-1.0 * rho)
     elif margin is not None:
         enc.set_margin(float(margin), float(margin))
@@ -647,6 +664,45 @@ def add_dynamics(prob, model, x, du) -> None:
             expr += pulp.lpSum(float(model.Bd[i, j]) * du[k][j] for j in range(m)
                                if abs(model.Bd[i, j]) > 1e-14)
             prob += x[k + 1][i] == expr + float(model.cd[i])
+
+
+def robustness_bound(f: Formula, mission: Mission) -> float:
+    """An upper bound on the robustness of ``f`` on any trajectory in the workspace
+    (docs/encoding.md, "Robustness"): an atom `in R` is at most as robust as R is deep
+    (its largest inscribed margin), `and` takes the least, `or` the largest, `next`,
+    `eventually` and `always [0, b]` their body's, `until` its right side's; anything else
+    is unbounded."""
+    op = f.op
+    if op is Op.IN and f.vehicle is None:
+        return max((_depth(P, mission) for P in mission.regions[f.region].pieces), default=-np.inf)
+    if op is Op.AND:
+        return min(robustness_bound(a, mission) for a in f.args)
+    if op is Op.OR:
+        return max(robustness_bound(a, mission) for a in f.args)
+    if op in (Op.NEXT, Op.EVENTUALLY) or (op is Op.ALWAYS and f.lo == 0):
+        return robustness_bound(f.args[0], mission)  # (a later window may be empty: +inf)
+    if op is Op.UNTIL:
+        return robustness_bound(f.args[1], mission)
+    if op is Op.FALSE:
+        return -np.inf
+    return np.inf
+
+
+def _depth(P: Polytope, mission: Mission) -> float:
+    """max over p in the workspace of min_i (b_i - a_i . p): rows are unit-norm, so this is
+    the margin by which p can be inside P (the workspace's own faces do not count)."""
+    key = (id(mission), "depth", P.A.tobytes(), P.b.tobytes())
+    if key not in _BBOX_CACHE:
+        from scipy.optimize import linprog
+        d = P.dim
+        c = np.zeros(d + 1)
+        c[-1] = -1.0
+        res = linprog(c, A_ub=np.hstack([P.A, np.ones((len(P.b), 1))]), b_ub=P.b,
+                      bounds=[(float(a), float(b)) for a, b in zip(mission.workspace_lo,
+                                                                   mission.workspace_hi)]
+                      + [(None, 1e6)], method="highs")
+        _BBOX_CACHE[key] = (mission, float(res.x[-1]) if res.status == 0 else -np.inf)
+    return _BBOX_CACHE[key][1]
 
 
 def _required_regions(f: Formula | None) -> list[str]:

@@ -237,3 +237,14 @@ def test_random_formulas_milp_robustness_equals_monitor(f, positions):
         assert got is None
     else:
         assert got == pytest.approx(min(expected, 2.0), abs=1e-6)
+
+
+@settings(max_examples=300, deadline=None)
+@given(formulas, trajectories)
+def test_robustness_bound_is_an_upper_bound(f, positions):
+    """The bound mtlc puts on the rho variable never cuts a trajectory off."""
+    from mtlc.encode import robustness_bound
+    from mtlc.model import Mission, Settings
+
+    mission = Mission("t", 1.0, LO, HI, REGIONS, (), (), (), Settings())
+    assert monitor.robustness(f, trace(positions)) <= robustness_bound(f, mission) + 1e-9
