@@ -1,0 +1,464 @@
+"""mtlc beside the paper: per-sub-task times, composed vs monolithic, scaling, memory.
+
+    .venv/bin/python benchmarks/run.py                # everything, ~35 min on 2 cores
+    .venv/bin/python benchmarks/run.py --quick        # one repeat, short limits, ~5 min
+    .venv/bin/python benchmarks/run.py --parts subtasks,memory
+
+Writes to benchmarks/results/ (or --out): summary.md (every part measured so far, from
+part_<name>.md), subtasks.csv,
+composed_vs_monolithic.csv, scaling.csv, objectives.csv, memory.csv, machine.txt, and the plots
+subtasks.png and scaling.png. Times are wall clock around each solver call (for CBC that
+includes writing the model and starting the process), medians over the repeats. Not part
+of the test suite: nothing here asserts a time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from generate import rescue as generated  # noqa: E402
+from mtlc.checker import check, load  # noqa: E402
+from mtlc.compose import Composer, _extend  # noqa: E402
+from mtlc.errors import MtlcError, NoPlanError, Source  # noqa: E402
+from mtlc.monolithic import plan_monolithic  # noqa: E402
+from mtlc.parser import parse  # noqa: E402
+
+RESCUE = ROOT / "missions" / "rescue.mtl"
+# Table I of the paper: seconds per sub-task, CPLEX on a 3.7 GHz Core i7.
+PAPER_TABLE_I = {
+    ("q1", "AA'"): 2.7, ("q1", "AC"): 6.3, ("q1", "CF"): 10.3, ("q1", "FF'"): 3.0,
+    ("q1", "FH1"): 5.7, ("q1", "H1H1'"): 2.5,
+    ("q2", "BB'"): 2.7, ("q2", "BD"): 5.8, ("q2", "D"): 2.0, ("q2", "DG"): 11.1,
+    ("q2", "GG'"): 3.0, ("q2", "GH2"): 5.7, ("q2", "H2H2'"): 2.5,
+}
+PAPER_TOTAL = 63.3
+
+
+class Report:
+    """Prints and keeps every line, per part, for summary.md."""
+
+    def __init__(self):
+        self.lines: list[str] = []
+
+    def __call__(self, text: str = "") -> None:
+        print(text, flush=True)
+        self.lines.append(text)
+
+    def take(self) -> list[str]:
+        lines, self.lines = self.lines, []
+        return lines
+
+
+def write_csv(path: Path, rows: list[dict]) -> None:
+    if not rows:
+        return
+    with path.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+
+
+def median(xs):
+    return statistics.median(xs) if xs else float("nan")
+
+
+def machine() -> str:
+    from importlib.metadata import version
+
+    import pulp
+    cpu = next((ln.split(":", 1)[1].strip() for ln in open("/proc/cpuinfo")
+                if ln.startswith("model name")), platform.processor())
+    mem = next((ln.split(":", 1)[1].strip() for ln in open("/proc/meminfo")
+                if ln.startswith("MemTotal")), "?")
+    return (f"date: {time.strftime('%Y-%m-%d %H:%M %Z')}\ncpu: {cpu}, {os.cpu_count()} cores\n"
+            f"memory: {mem}\npython: {platform.python_version()}\npulp: {pulp.__version__} "
+            f"(bundled CBC)\nhighspy: {version('highspy')}\n"
+            f"platform: {platform.platform()}\n")
+
+
+def load_text(text: str, name: str):
+    return check(parse(text, name), Source(name, text))
+
+
+# ------------------------------------------------------------------ 1. per sub-task
+
+def instances(m, plan):
+    """Every sub-task of a composed plan as (vehicle, index, start state, start step,
+    higher-priority positions): the same sub-problems for every solver and encoding."""
+    cap = max(sum(t.horizon for t in v.tasks) for v in m.vehicles) + 1
+    out = []
+    for n, vp in enumerate(plan.vehicles):
+        others = {o.vehicle.name: _extend(o.positions(), cap) for o in plan.vehicles[:n]}
+        x = vp.vehicle.x0
+        for i, sp in enumerate(vp.subpaths):
+            out.append((vp.vehicle, i, x, sp.start_step, others))
+            x = sp.states[-1]
+    return out
+
+
+def part_subtasks(say, out: Path, repeats: int, paper_repeats: int, limit: float) -> None:
+    say("## 1. Per rescue sub-task: mtlc against the paper's Table I")
+    m = load(RESCUE)
+    ref = Composer(m).plan()
+    cases = instances(m, ref)
+    configs = [("cbc", "fast", repeats), ("highs", "fast", repeats),
+               ("cbc", "paper", paper_repeats), ("highs", "paper", paper_repeats)]
+    times: dict = {}
+    rows = []
+    for solver, encoding, reps in configs:
+        comp = Composer(m, solver=solver, encoding=encoding, time_limit=limit)
+        for v, i, x0, start, others in cases:
+            task = v.tasks[i]
+            secs, stats = [], set()
+            for _ in range(reps):
+                milp = comp.build(v, i, x0, start, others, margin=None)
+                res = comp.solver.solve(milp.prob)
+                secs.append(res.seconds)
+                stats.add(res.status.value)
+            times[(v.name, task.name, solver, encoding)] = (median(secs), stats, milp.binaries)
+            rows.append({"vehicle": v.name, "subtask": task.name, "mode": task.mode,
+                         "solver": solver, "encoding": encoding, "repeats": reps,
+                         "median_s": round(median(secs), 4), "min_s": round(min(secs), 4),
+                         "max_s": round(max(secs), 4), "status": "/".join(sorted(stats)),
+                         "objective": res.objective, "binaries": milp.binaries,
+                         "constraints": milp.constraints,
+                         "paper_s": PAPER_TABLE_I.get((v.name, task.name))})
+            print(f"   {v.name}/{task.name} {solver}/{encoding}: {median(secs):.2f} s", flush=True)
+    write_csv(out / "subtasks.csv", rows)
+    say(f"median of {repeats} runs (fast) and {paper_repeats} (paper), time limit {limit:g} s "
+        "per solve; `*` = stopped at the limit. Ratio = paper's time / mtlc CBC fast.")
+    say()
+    say("| sub-task | paper (CPLEX) | CBC fast | HiGHS fast | CBC paper | HiGHS paper | "
+        "ratio | fast binaries |")
+    say("|---|---:|---:|---:|---:|---:|---:|---:|")
+    tot = {c: 0.0 for c in configs}
+    for v, i, *_ in cases:
+        name = v.tasks[i].name
+        cells = []
+        for c in configs:
+            t, stats, _ = times[(v.name, name, c[0], c[1])]
+            tot[c] += t
+            mark = "*" if stats - {"optimal"} else ""
+            cells.append(f"{t:.2f}{mark}")
+        p = PAPER_TABLE_I[(v.name, name)]
+        t0 = times[(v.name, name, "cbc", "fast")][0]
+        say(f"| {v.name}/{name} | {p:.1f} | " + " | ".join(cells) +
+            f" | {p / t0:.1f}x | {times[(v.name, name, 'cbc', 'fast')][2]} |")
+    say(f"| **total** | {PAPER_TOTAL:.1f} | " + " | ".join(f"{tot[c]:.2f}" for c in configs) +
+        f" | {PAPER_TOTAL / tot[configs[0]]:.1f}x | |")
+    fast = [times[(v.name, v.tasks[i].name, "cbc", "fast")][0] for v, i, *_ in cases]
+    say()
+    say(f"CBC fast: median sub-task {median(fast):.2f} s, slowest {max(fast):.2f} s; "
+        f"{sum(t <= 0.25 for t in fast)}/{len(fast)} sub-tasks within the 0.25 s target.")
+    say()
+    _plot_subtasks(out / "subtasks.png", cases, times)
+
+
+def _pyplot():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _plot_subtasks(path, cases, times):
+    import numpy as np
+    plt = _pyplot()
+    labels = [f"{v.name}/{v.tasks[i].name}" for v, i, *_ in cases]
+    series = [("paper (CPLEX)", [PAPER_TABLE_I[(v.name, v.tasks[i].name)] for v, i, *_ in cases])]
+    for s, e in (("cbc", "fast"), ("highs", "fast"), ("cbc", "paper"), ("highs", "paper")):
+        series.append((f"{s} {e}", [times[(v.name, v.tasks[i].name, s, e)][0] for v, i, *_ in cases]))
+    x = np.arange(len(labels))
+    w = 0.8 / len(series)
+    fig, ax = plt.subplots(figsize=(12, 4.5))
+    for k, (name, ys) in enumerate(series):
+        ax.bar(x + (k - len(series) / 2 + 0.5) * w, ys, w, label=name)
+    ax.axhline(0.25, color="k", ls=":", lw=1, label="0.25 s target")
+    ax.set_yscale("log")
+    ax.set_xticks(x, labels, rotation=45, ha="right")
+    ax.set_ylabel("solve time per sub-task [s]")
+    ax.legend(ncol=3, fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+# ------------------------------------------------------------------ 2. composed vs monolithic
+
+def cost(plan) -> float:
+    return sum(sp.result.objective for vp in plan.vehicles for sp in vp.subpaths)
+
+
+def run_composed(m):
+    plan = Composer(m).plan()
+    solve = sum(sp.result.seconds for vp in plan.vehicles for sp in vp.subpaths)
+    return plan, solve
+
+
+def run_monolithic(m, limit):
+    try:
+        plan = plan_monolithic(m, time_limit=limit)
+        info = plan.monolithic
+        return dict(status=info.result.status.value, objective=info.result.objective,
+                    bound=info.result.bound, seconds=info.result.seconds,
+                    wall=plan.wall_seconds, binaries=info.binaries,
+                    constraints=info.constraints)
+    except NoPlanError as e:
+        info = e.partial.monolithic if e.partial is not None else None
+        r = info.result if info else None
+        return dict(status=r.status.value if r else "error", objective=None,
+                    bound=r.bound if r else None, seconds=r.seconds if r else None,
+                    wall=None, binaries=info.binaries if info else None,
+                    constraints=info.constraints if info else None)
+
+
+def end_to_end(path: Path, extra=()) -> tuple[float, int, int]:
+    """Wall seconds, exit code and peak RSS (KiB, the largest process of the tree: mtlc or
+    a solver child) of one `mtlc solve` run."""
+    exe = Path(sys.executable).parent / "mtlc"
+    t0 = time.perf_counter()
+    p = subprocess.Popen([str(exe), "solve", str(path), "-q", *extra],
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    _, status, usage = os.wait4(p.pid, 0)
+    p.returncode = os.waitstatus_to_exitcode(status)
+    return time.perf_counter() - t0, p.returncode, usage.ru_maxrss
+
+
+def part_monolithic(say, out: Path, repeats: int, limit: float) -> None:
+    say("## 2. Composed vs monolithic (rescue, CBC, fast encoding)")
+    m = load(RESCUE)
+    walls, solves, plans = [], [], []
+    for _ in range(repeats):
+        plan, solve = run_composed(m)
+        walls.append(plan.wall_seconds)
+        solves.append(solve)
+        plans.append(plan)
+    e2e = [end_to_end(RESCUE)[0] for _ in range(repeats)]
+    c_cost = cost(plans[0])
+    mono = run_monolithic(m, limit)
+    row = {"composed_wall_s": round(median(walls), 3), "composed_solver_s": round(median(solves), 3),
+           "composed_end_to_end_s": round(median(e2e), 3), "composed_cost": round(c_cost, 6),
+           "composed_binaries": sum(sp.binaries for vp in plans[0].vehicles for sp in vp.subpaths),
+           "monolithic_status": mono["status"], "monolithic_s": mono["seconds"],
+           "monolithic_limit_s": limit, "monolithic_cost": mono["objective"],
+           "monolithic_bound": mono["bound"], "monolithic_binaries": mono["binaries"]}
+    write_csv(out / "composed_vs_monolithic.csv", [row])
+    say(f"composed: {median(walls):.2f} s planning wall (median of {repeats}), solver "
+        f"{median(solves):.2f} s, `mtlc solve` end to end {median(e2e):.2f} s "
+        f"(paper: {PAPER_TOTAL} s); cost {c_cost:.4f}, {row['composed_binaries']} binaries "
+        f"in 13 MILPs")
+    if mono["seconds"] is None:
+        say(f"monolithic: {mono['status']}")
+        return
+    stopped = mono["status"] != "optimal"
+    say(f"monolithic: {mono['status']}{' at the time limit' if stopped else ''} after "
+        f"{mono['seconds']:.1f} s (limit {limit:g} s), {mono['binaries']} binaries in one MILP"
+        + (f", cost {mono['objective']:.4f}" if mono["objective"] is not None else "")
+        + (f", best bound {mono['bound']:.4f}" if mono["bound"] is not None else ""))
+    ratio = mono["seconds"] / median(walls)
+    say(f"time ratio monolithic / composed: {'>= ' if stopped else ''}{ratio:.1f}x")
+    if mono["objective"] is not None:
+        gap = (c_cost - mono["objective"]) / mono["objective"]
+        say(f"cost gap (composed - monolithic) / monolithic: {100 * gap:+.1f} % against the "
+            "monolithic incumbent" + (
+                f"; at most {100 * (c_cost - mono['bound']) / mono['bound']:+.0f} % against "
+                "its bound" if stopped and mono["bound"] else ""))
+    say()
+
+
+# ------------------------------------------------------------------ 3. scaling
+
+def part_scaling(say, out: Path, limit: float, vehicles, steps, pillars) -> None:
+    say("## 3. Scaling (generated rescue missions, benchmarks/generate.py)")
+    say(f"one run per point; monolithic time limit {limit:g} s (`>=` = stopped there)")
+    say()
+    say("| axis | value | composed s | composed binaries | largest MILP rows | "
+        "monolithic s | monolithic binaries | monolithic status |")
+    say("|---|---:|---:|---:|---:|---:|---:|---|")
+    rows = []
+    points = ([("vehicles", k, dict(vehicles=k)) for k in vehicles]
+              + [("window_steps", n, dict(vehicles=1, window_steps=n)) for n in steps]
+              + [("pillars", p, dict(vehicles=1, pillars=p)) for p in pillars])
+    for axis, value, kw in points:
+        m = load_text(generated(**kw), f"{axis}_{value}.mtl")
+        try:
+            plan, _ = run_composed(m)
+            c_s = plan.wall_seconds
+            c_bin = sum(sp.binaries for vp in plan.vehicles for sp in vp.subpaths)
+            c_rows = max(sp.constraints for vp in plan.vehicles for sp in vp.subpaths)
+            c_cost = cost(plan)
+        except MtlcError as e:
+            c_s = c_bin = c_rows = c_cost = None
+            say(f"composed {axis}={value}: {e.message}")
+        mono = run_monolithic(m, limit)
+        row = {"axis": axis, "value": value, "composed_s": c_s, "composed_binaries": c_bin,
+               "composed_largest_rows": c_rows, "composed_cost": c_cost,
+               "monolithic_s": mono["seconds"], "monolithic_binaries": mono["binaries"],
+               "monolithic_status": mono["status"], "monolithic_cost": mono["objective"],
+               "monolithic_bound": mono["bound"]}
+        rows.append(row)
+        ge = ">= " if mono["status"] != "optimal" else ""
+        fmt = (lambda x, f: "-" if x is None else format(x, f))
+        say(f"| {axis} | {value} | {fmt(c_s, '.2f')} | {fmt(c_bin, 'd')} | {fmt(c_rows, 'd')} | "
+            f"{ge}{fmt(mono['seconds'], '.1f')} | {fmt(mono['binaries'], 'd')} | {mono['status']} |")
+    write_csv(out / "scaling.csv", rows)
+    v = {r["value"]: r["composed_s"] for r in rows if r["axis"] == "vehicles"}
+    if v.get(2) and v.get(max(v)):
+        say()
+        say(f"composed time, {max(v)} vehicles / 2 vehicles: {v[max(v)] / v[2]:.1f}x "
+            f"(target <= 5x for 8/2)")
+    say()
+    _plot_scaling(out / "scaling.png", rows, limit)
+
+
+def _plot_scaling(path, rows, limit):
+    plt = _pyplot()
+    axes = ["vehicles", "window_steps", "pillars"]
+    titles = {"vehicles": "vehicles", "window_steps": "steps per 10 s window (N)",
+              "pillars": "pillar obstacles per block"}
+    fig, ax = plt.subplots(2, 3, figsize=(13, 7))
+    for j, a in enumerate(axes):
+        rs = [r for r in rows if r["axis"] == a]
+        xs = [max(r["value"], 0.5) for r in rs]  # 0 pillars drawn at 0.5 on the log axis
+        for key, label, style in (("composed", "composed", "o-"), ("monolithic", "monolithic", "s--")):
+            ys = [r[f"{key}_s"] for r in rs]
+            ax[0, j].plot(xs, [y if y is not None else float("nan") for y in ys], style, label=label)
+            if key == "monolithic":
+                hit = [(x, y) for x, y, r in zip(xs, ys, rs)
+                       if y is not None and r["monolithic_status"] != "optimal"]
+                if hit:
+                    ax[0, j].plot(*zip(*hit), "rv", mfc="none", ms=10, label="stopped at the limit")
+            bs = [r[f"{key}_binaries"] for r in rs]
+            ax[1, j].plot(xs, [b if b is not None else float("nan") for b in bs], style, label=label)
+        ax[0, j].axhline(limit, color="r", ls=":", lw=1)
+        for i in range(2):
+            ax[i, j].set_xscale("log")
+            ax[i, j].set_yscale("log")
+            ax[i, j].set_xlabel(titles[a])
+        ax[0, j].set_ylabel("time [s]")
+        ax[1, j].set_ylabel("binaries")
+        ax[0, j].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+# ------------------------------------------------------------------ 5. objectives
+
+def part_objectives(say, out: Path, limit: float) -> None:
+    say("## 5. Objectives side by side (rescue, CBC, fast encoding, one run each)")
+    m = load(RESCUE)
+    runs = [("effort", dict()), ("robustness", dict(objective="robustness")),
+            ("clearance 0.1 m", dict(clearance=0.1))]
+    results = {}
+    for name, kw in runs:
+        t0 = time.perf_counter()
+        try:
+            plan, failed = Composer(m, time_limit=limit, **kw).plan(), None
+        except NoPlanError as e:
+            plan, failed = e.partial, e.message
+        except MtlcError as e:  # e.g. the monitor rejecting a plan: report, do not hide
+            plan, failed = None, f"{type(e).__name__}: {e.message}"
+        results[name] = (plan, failed, time.perf_counter() - t0)
+        print(f"   {name}: {time.perf_counter() - t0:.1f} s {failed or ''}", flush=True)
+    say(f"time limit {limit:g} s per sub-task; rho = the sub-task's robustness (formula and "
+        "obstacles, metres) as the monitor measures it")
+    say()
+    say("| sub-task | " + " | ".join(f"{n} s | {n} rho" for n, _ in runs) + " |")
+    say("|---|" + "---:|---:|" * len(runs))
+    rows = []
+    names = [(v.name, t.name) for v in m.vehicles for t in v.tasks]
+    for vname, tname in names:
+        cells, row = [], {"subtask": f"{vname}/{tname}"}
+        for n, _ in runs:
+            plan = results[n][0]
+            sp = next((sp for vp in (plan.vehicles if plan else []) if vp.vehicle.name == vname
+                       for sp in vp.subpaths if sp.task.name == tname), None)
+            if sp is None:
+                cells += ["-", "-"]
+                continue
+            rho = sp.spec_robustness
+            cells += [f"{sp.result.seconds:.2f}", "-" if rho is None else f"{rho:.3f}"]
+            row[f"{n} s"], row[f"{n} rho"] = round(sp.result.seconds, 3), rho
+        rows.append(row)
+        say(f"| {vname}/{tname} | " + " | ".join(cells) + " |")
+    write_csv(out / "objectives.csv", rows)
+    for n, _ in runs:
+        plan, failed, wall = results[n]
+        say(f"- {n}: {wall:.1f} s" + (f"; stopped: {failed}" if failed else ""))
+    say()
+
+
+# ------------------------------------------------------------------ 4. memory
+
+def part_memory(say, out: Path, largest: int) -> None:
+    say("## 4. Memory: peak RSS of `mtlc solve` (largest process: mtlc or a solver child)")
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        big = Path(tmp) / f"rescue_{largest}v.mtl"
+        big.write_text(generated(vehicles=largest))
+        cases = [("rescue", RESCUE, ()),
+                 ("rescue --monolithic (30 s limit)", RESCUE, ("--monolithic", "--time-limit", "30")),
+                 (f"generated, {largest} vehicles", big, ())]
+        for name, path, extra in cases:
+            wall, code, rss = end_to_end(path, extra)
+            rows.append({"case": name, "peak_rss_mb": round(rss / 1024, 1),
+                         "wall_s": round(wall, 2), "exit": code})
+            say(f"- {name}: {rss / 1024:.0f} MB peak, {wall:.1f} s, exit {code}")
+    write_csv(out / "memory.csv", rows)
+    say("target: rescue <= 250 MB")
+    say()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
+    ap.add_argument("--parts", default="subtasks,monolithic,scaling,objectives,memory")
+    ap.add_argument("--quick", action="store_true", help="one repeat, short limits")
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args()
+    quick = args.quick
+    reps = 1 if quick else args.repeats
+    args.out.mkdir(parents=True, exist_ok=True)
+    say = Report()
+    (args.out / "machine.txt").write_text(machine())
+    runs = {
+        "subtasks": lambda: part_subtasks(say, args.out, reps, 1, 10.0 if quick else 30.0),
+        "monolithic": lambda: part_monolithic(say, args.out, reps, 60.0 if quick else 600.0),
+        "scaling": lambda: part_scaling(say, args.out, 20.0 if quick else 60.0,
+                                        [1, 2] if quick else [1, 2, 4, 8],
+                                        [10, 20] if quick else [10, 20, 30, 50, 80],
+                                        [0, 2] if quick else [0, 2, 4, 8]),
+        "objectives": lambda: part_objectives(say, args.out, 20.0 if quick else 60.0),
+        "memory": lambda: part_memory(say, args.out, 2 if quick else 8),
+    }
+    for name in args.parts.split(","):
+        t0 = time.perf_counter()
+        runs[name]()
+        say(f"_(part measured {time.strftime('%Y-%m-%d %H:%M')}, {time.perf_counter() - t0:.0f} s)_")
+        say()
+        (args.out / f"part_{name}.md").write_text("\n".join(say.take()) + "\n")
+    # summary.md: every part measured so far, in order (a part can be re-run on its own)
+    head = [f"# mtlc benchmark ({'--quick' if quick else 'full'})", "", "```",
+            *machine().strip().splitlines(), "```", "",
+            "Command: `.venv/bin/python benchmarks/run.py`; discussion: docs/performance.md.", ""]
+    body = [(args.out / f"part_{n}.md").read_text() for n in runs
+            if (args.out / f"part_{n}.md").exists()]
+    (args.out / "summary.md").write_text("\n".join(head) + "\n" + "\n".join(body))
+
+
+if __name__ == "__main__":
+    main()
