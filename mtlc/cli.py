@@ -195,11 +195,14 @@ def export(mission: MissionArg,
            output: Annotated[Path, typer.Option("--output", "-o", help="Directory for the files.")] = Path("lp"),
            mps: Annotated[bool, typer.Option("--mps", help="Also write MPS files.")] = False,
            encoding: Encoding = None, solver: SolverOpt = None, time_limit: TimeLimit = None,
-           gap: Gap = None, threads: Threads = None):
+           gap: Gap = None, threads: Threads = None,
+           monolithic: Annotated[bool, typer.Option(
+               "--monolithic", help="Write the whole mission's one MILP instead (no solve).")] = False):
     """Write one `<vehicle>_<subtask>.lp` per sub-task (and `.mps` with --mps).
 
     A sub-task's MILP starts from the state its predecessor ends in, so the sub-tasks are
-    solved in order to build the next; each file is the model exactly as mtlc solves it."""
+    solved in order to build the next; each file is the model exactly as mtlc solves it.
+    With --monolithic: one `<mission>_monolithic.lp`, built without solving anything."""
     from mtlc.checker import load
     from mtlc.compose import plan_mission
 
@@ -211,15 +214,20 @@ def export(mission: MissionArg,
         _fail(_usage(f"cannot create {output}: {e.strerror}"))
     written = []
 
-    def write(v, task, milp):
-        stem = output / lp_name(v.name, task.name)
-        milp.prob.writeLP(str(stem) + ".lp")
+    def write_prob(prob, stem):
+        prob.writeLP(str(stem) + ".lp")
         written.append(str(stem) + ".lp")
         if mps:
-            milp.prob.writeMPS(str(stem) + ".mps")
+            prob.writeMPS(str(stem) + ".mps")
             written.append(str(stem) + ".mps")
 
-    _run(plan_mission, m, on_build=write, **opts)
+    if monolithic:
+        from mtlc.monolithic import build_monolithic
+        milp = _run(build_monolithic, m, encoding=encoding)
+        _run(write_prob, milp.prob, output / lp_name(m.name, "monolithic"))
+    else:
+        _run(plan_mission, m, on_build=lambda v, task, milp: write_prob(
+            milp.prob, output / lp_name(v.name, task.name)), **opts)
     for w in written:
         out.print(w)
 

@@ -79,3 +79,19 @@ def test_cli_monolithic_json(tmp_path):
     assert data["monolithic"]["status"] == "optimal"
     assert data["monolithic"]["bound"] == pytest.approx(data["monolithic"]["objective"])
     assert all(st["solve_seconds"] is None for v in data["vehicles"] for st in v["subtasks"])
+
+
+def test_export_monolithic_is_the_model_solved(swap, tmp_path):
+    """`mtlc export --monolithic` writes the one MILP without solving; HiGHS reading the
+    file reaches the optimum mtlc's own solve found."""
+    import highspy
+
+    res = runner.invoke(app, ["export", str(MISSIONS / "swap.mtl"), "--monolithic", "-o",
+                              str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    h = highspy.Highs()
+    h.setOptionValue("output_flag", False)
+    assert h.readModel(str(tmp_path / "swap_monolithic.lp")) == highspy.HighsStatus.kOk
+    h.run()
+    assert h.getInfo().objective_function_value == pytest.approx(
+        swap[2].monolithic.result.objective, rel=1e-4, abs=1e-6)
