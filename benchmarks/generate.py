@@ -27,10 +27,11 @@ def _box(x, y, z=None) -> str:
 def rescue(vehicles: int = 2, window_steps: int = 50, pillars: int = 0) -> str:
     """The text of a generated mission (module docstring)."""
     blocks = math.ceil(vehicles / 2)
-    dt = 10.0 / window_steps
+    if window_steps % 2:
+        raise ValueError("window_steps must be even (5 s windows get half)")
     lines = [f"mission rescue_{vehicles}v_{window_steps}n_{pillars}p", "",
              f"workspace [0, 10] x [0, {BLOCK * blocks:g}] x [0, 3]",
-             f"timestep {dt:g} s", "",
+             f"timestep {window_steps / 10:g} Hz", "",
              "settings {", "    horizon 30 steps", "    min_separation 0.5 m",
              "    time_limit 60 s", "}", "",
              f"region W = {_box((4.8, 5.2), (0, BLOCK * blocks), (0, 3))}"]

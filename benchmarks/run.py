@@ -293,7 +293,11 @@ def part_scaling(say, out: Path, limit: float, vehicles, steps, pillars) -> None
               + [("window_steps", n, dict(vehicles=1, window_steps=n)) for n in steps]
               + [("pillars", p, dict(vehicles=1, pillars=p)) for p in pillars])
     for axis, value, kw in points:
-        m = load_text(generated(**kw), f"{axis}_{value}.mtl")
+        try:
+            m = load_text(generated(**kw), f"{axis}_{value}.mtl")
+        except MtlcError as e:
+            say(f"| {axis} | {value} | not generated: {e.message} | | | | | |")
+            continue
         try:
             plan, _ = run_composed(m)
             c_s = plan.wall_seconds

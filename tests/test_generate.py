@@ -17,7 +17,7 @@ def load_text(text):
     return check(parse(text, "g.mtl"), Source("g.mtl", text))
 
 
-@pytest.mark.parametrize("vehicles,steps,pillars", [(1, 50, 0), (3, 20, 2), (8, 50, 8), (1, 80, 4)])
+@pytest.mark.parametrize("vehicles,steps,pillars", [(1, 50, 0), (3, 20, 2), (8, 50, 8), (1, 80, 4), (1, 30, 0)])
 def test_generated_missions_check(vehicles, steps, pillars):
     m = load_text(rescue(vehicles, steps, pillars))
     assert len(m.vehicles) == vehicles
