@@ -119,7 +119,7 @@ class FormulaEncoder:
     def _add(self, constraint):
         self.prob += constraint
 
-    def _impossible(self, why: str):
+    def impossible(self, why: str):
         self.infeasible_reasons.append(why)
         z = self.prob.add_variable(f"{self.prefix}_false{next(self._names)}", 0, 0)
         self._add(z >= 1)
@@ -242,7 +242,7 @@ class FormulaEncoder:
     def _fix(self, K, value: int, f: Formula):
         if _is_const(K):
             if K != value:
-                self._impossible(f"{f.op.value} is decided {'false' if value else 'true'}")
+                self.impossible(f"{f.op.value} is decided {'false' if value else 'true'}")
             return
         self._add(K == value if not self.fast else (K >= 1 if value else K <= 0))
 
@@ -300,7 +300,7 @@ class FormulaEncoder:
     def require_polytope(self, P: Polytope, t: int, what: str = "region") -> None:
         hmax, hmin = self._rows(P, t)
         if np.any(hmin > DECIDE_TOL):
-            self._impossible(f"{what} cannot be reached at step {t}")
+            self.impossible(f"{what} cannot be reached at step {t}")
             return
         for i in np.nonzero(hmax + self.m_in_hi > DECIDE_TOL)[0]:
             self._add(self._lin(P.A[i], t) - float(P.b[i]) + self.m_in <= 0)
@@ -312,7 +312,7 @@ class FormulaEncoder:
             return  # cannot be within the margin of P at this step
         cand = np.nonzero(hmax >= self.eps)[0] if self.fast else range(len(P.b))
         if len(cand) == 0:
-            self._impossible(f"cannot leave {what} at step {t}")
+            self.impossible(f"cannot leave {what} at step {t}")
             return
         if self.fast:
             betas = [self._beyond_face(P.A[i], float(P.b[i]), float(hmin[i]), t) for i in cand]
@@ -482,7 +482,7 @@ class SubtaskMILP:
     rho: object = None  # the robustness variable, when maximizing it
 
 
-def _invariant_box(mode, n: int):
+def invariant_box(mode, n: int):
     """Per-state bounds implied by the axis-aligned rows of the mode's invariant, hulled
     over its phases (grasp moves through two)."""
     los, his = [], []
@@ -506,7 +506,7 @@ def reachable_boxes(model, x0, mode, N: int, ws_lo, ws_hi):
     ``x0`` or from any state in the box ``x0 = (lo, hi)`` (sound: the invariant and input
     bounds only remove states)."""
     n = model.n
-    lo_b, hi_b = _invariant_box(mode, n)
+    lo_b, hi_b = invariant_box(mode, n)
     pos = list(model.position)
     lo_b[pos] = np.maximum(lo_b[pos], ws_lo)
     hi_b[pos] = np.minimum(hi_b[pos], ws_hi)
@@ -555,9 +555,9 @@ def build_subtask(mission: Mission, vehicle: Vehicle, task: SubTask, x0, others:
     mode_invariant(prob, mode, x, N)
     pos = [[x[k][i] for i in model.position] for k in range(N + 1)]
     pos_boxes = [(b[0][list(model.position)], b[1][list(model.position)]) for b in boxes]
-    target = _target_box(mission, handoff)
+    target = target_box(mission, handoff)
     if target is not None:  # backward reachability from where the sub-task must end
-        pos_boxes = _backward_tighten(pos_boxes, target, _max_step(model, mode))
+        pos_boxes = backward_tighten(pos_boxes, target, max_step(model, mode))
         for k in range(1, N + 1):
             for d, i in enumerate(model.position):
                 lo, hi = pos_boxes[k][0][d], pos_boxes[k][1][d]
@@ -715,7 +715,7 @@ def _required_regions(f: Formula | None) -> list[str]:
 _BBOX_CACHE: dict = {}
 
 
-def _target_box(mission: Mission, handoff: Handoff):
+def target_box(mission: Mission, handoff: Handoff):
     names = _required_regions(handoff.formula)
     if not names:
         return None
@@ -731,10 +731,10 @@ def _target_box(mission: Mission, handoff: Handoff):
     return lo, hi
 
 
-def _max_step(model, mode) -> np.ndarray:
+def max_step(model, mode) -> np.ndarray:
     """Per axis, a bound on |p(k+1) - p(k)| over the mode's invariant box and inputs."""
     n = model.n
-    lo_b, hi_b = _invariant_box(mode, n)
+    lo_b, hi_b = invariant_box(mode, n)
     D = model.Ad - np.eye(n)
     out = []
     for i in model.position:
@@ -755,7 +755,7 @@ def _max_step(model, mode) -> np.ndarray:
     return np.array(out)
 
 
-def _backward_tighten(boxes, target, step: np.ndarray):
+def backward_tighten(boxes, target, step: np.ndarray):
     """p(k) lies within (N - k) steps of the target box: intersect with that."""
     N = len(boxes) - 1
     tlo, thi = target

@@ -20,9 +20,9 @@ import numpy as np
 import pulp
 
 from mtlc.compose import Plan, SubPath, VehiclePlan, step0_obligation
-from mtlc.encode import (DECIDE_TOL, FormulaEncoder, Handoff, VehicleView, _invariant_box,
-                         _backward_tighten, _max_step, _target_box, add_dynamics,
-                         input_variables, mode_invariant, reachable_boxes, state_variables)
+from mtlc.encode import (DECIDE_TOL, FormulaEncoder, Handoff, VehicleView, add_dynamics,
+                         backward_tighten, input_variables, invariant_box, max_step,
+                         mode_invariant, reachable_boxes, state_variables, target_box)
 from mtlc.errors import NoPlanError, SolverError, UsageError
 from mtlc.model import F, Mission, Op
 from mtlc.solver import SolveResult, Status, make_solver
@@ -74,17 +74,17 @@ def _vehicle_boxes(mission: Mission, v) -> list[list]:
                                 mission.workspace_lo, mission.workspace_hi)
         nxt = v.tasks[i + 1] if i + 1 < len(v.tasks) else None
         parts = [p for p in (task.end, step0_obligation(nxt.formula) if nxt else None) if p]
-        target = _target_box(mission, Handoff(formula=_and(parts))) if parts else None
+        target = target_box(mission, Handoff(formula=_and(parts))) if parts else None
         pos = list(model.position)
         if target is not None:
-            tight = _backward_tighten([(b[0][pos], b[1][pos]) for b in boxes], target,
-                                      _max_step(model, mode))
+            tight = backward_tighten([(b[0][pos], b[1][pos]) for b in boxes], target,
+                                      max_step(model, mode))
             for k in range(1, len(boxes)):
                 lo, hi = boxes[k][0].copy(), boxes[k][1].copy()
                 lo[pos], hi[pos] = tight[k]
                 boxes[k] = (lo, np.maximum(hi, lo))
         if nxt is not None:
-            nlo, nhi = _invariant_box(v.modes[nxt.mode], model.n)
+            nlo, nhi = invariant_box(v.modes[nxt.mode], model.n)
             lo = np.fmax(boxes[-1][0], nlo)
             hi = np.fmin(boxes[-1][1], nhi)
             boxes[-1] = (lo, np.maximum(hi, lo))
@@ -188,7 +188,7 @@ def build_monolithic(mission: Mission, *, encoding: str | None = None,
                     Kb = genc[b].indicator(genc[b].atom(region), kb, -1)
                     if isinstance(Ka, int) and isinstance(Kb, int):
                         if Ka + Kb > 1:
-                            genc[a]._impossible(f"{names[a]} and {names[b]} both in {region}")
+                            genc[a].impossible(f"{names[a]} and {names[b]} both in {region}")
                         continue
                     prob += Ka + Kb <= 1
     prob += pulp.lpSum(w.effort for w in windows)
@@ -218,7 +218,7 @@ def _separate(prob, pa, box_a, pb, box_b, d: float, name: str, enc: FormulaEncod
             prob += -diff >= d - float(d + hi[j]) * (1 - beta)
             terms.append(beta)
     if not terms:
-        enc._impossible(f"the vehicles cannot keep {d:g} m apart ({name})")
+        enc.impossible(f"the vehicles cannot keep {d:g} m apart ({name})")
         return
     prob += pulp.lpSum(terms) >= 1
 
