@@ -225,16 +225,41 @@ def run_monolithic(m, limit):
                     constraints=info.constraints if info else None)
 
 
+def _status_kib(pid: int, field: str) -> int:
+    try:
+        with open(f"/proc/{pid}/status") as fh:
+            for ln in fh:
+                if ln.startswith(field + ":"):
+                    return int(ln.split()[1])
+    except OSError:
+        pass
+    return 0
+
+
+def _children(pid: int) -> list[int]:
+    try:
+        with open(f"/proc/{pid}/task/{pid}/children") as fh:
+            return [int(c) for c in fh.read().split()]
+    except OSError:
+        return []
+
+
 def end_to_end(path: Path, extra=()) -> tuple[float, int, int]:
     """Wall seconds, exit code and peak RSS (KiB, the largest process of the tree: mtlc or
-    a solver child) of one `mtlc solve` run."""
+    a solver child) of one `mtlc solve` run.
+
+    The peak is polled from /proc (VmHWM) every 20 ms: wait4's ru_maxrss would report this
+    benchmark's own size, which the child inherits at fork and records at exec."""
     exe = Path(sys.executable).parent / "mtlc"
     t0 = time.perf_counter()
     p = subprocess.Popen([str(exe), "solve", str(path), "-q", *extra],
                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    _, status, usage = os.wait4(p.pid, 0)
-    p.returncode = os.waitstatus_to_exitcode(status)
-    return time.perf_counter() - t0, p.returncode, usage.ru_maxrss
+    peak = 0
+    while p.poll() is None:
+        for pid in [p.pid, *_children(p.pid)]:
+            peak = max(peak, _status_kib(pid, "VmHWM"))
+        time.sleep(0.02)
+    return time.perf_counter() - t0, p.returncode, peak
 
 
 def part_monolithic(say, out: Path, repeats: int, limit: float) -> None:
@@ -351,6 +376,8 @@ def _plot_scaling(path, rows, limit):
         for i in range(2):
             ax[i, j].set_xscale("log")
             ax[i, j].set_yscale("log")
+            ax[i, j].set_xticks(xs, [str(r["value"]) for r in rs])
+            ax[i, j].xaxis.set_minor_formatter(plt.NullFormatter())
             ax[i, j].set_xlabel(titles[a])
         ax[0, j].set_ylabel("time [s]")
         ax[1, j].set_ylabel("binaries")
