@@ -476,6 +476,9 @@ def main() -> None:
         "objectives": lambda: part_objectives(say, args.out, 20.0 if quick else 60.0),
         "memory": lambda: part_memory(say, args.out, 2 if quick else 8),
     }
+    unknown = set(args.parts.split(",")) - set(runs)
+    if unknown:
+        ap.error(f"unknown part(s) {', '.join(sorted(unknown))}; choose from {', '.join(runs)}")
     for name in args.parts.split(","):
         t0 = time.perf_counter()
         runs[name]()

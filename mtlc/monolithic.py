@@ -100,9 +100,22 @@ def _and(parts):
     return f
 
 
+def supported(mission: Mission, encoding=None, objective=None, clearance=None) -> None:
+    """Raise a UsageError for what the baseline does not do: the robustness objective, and
+    clearances under the paper encoding."""
+    s = mission.settings
+    if (objective or s.objective) == "robustness" or any(
+            t.objective == "robustness" for v in mission.vehicles for t in v.tasks):
+        raise UsageError("the monolithic baseline minimizes effort (with an optional clearance)",
+                         hint="drop `--objective robustness`, or drop `--monolithic`")
+    if (encoding or s.encoding) == "paper" and (clearance or s.clearance):
+        raise UsageError("clearances need the fast encoding", hint="drop `--encoding paper`")
+
+
 def build_monolithic(mission: Mission, *, encoding: str | None = None,
                      clearance: float | None = None) -> MonolithicMILP:
     """One MILP for the whole mission (module docstring); ``clearance`` as in the composer."""
+    supported(mission, encoding, None, clearance)
     t0 = time.perf_counter()
     s = mission.settings
     encoding = encoding or s.encoding
@@ -234,12 +247,7 @@ def plan_monolithic(mission: Mission, *, encoding: str | None = None, solver: st
     number of sub-tasks, the budget the composed plan has."""
     t0 = time.perf_counter()
     s = mission.settings
-    if (objective or s.objective) == "robustness" or any(
-            t.objective == "robustness" for v in mission.vehicles for t in v.tasks):
-        raise UsageError("the monolithic baseline minimizes effort (with an optional clearance)",
-                         hint="drop `--objective robustness`, or drop `--monolithic`")
-    if (encoding or s.encoding) == "paper" and (clearance or s.clearance):
-        raise UsageError("clearances need the fast encoding", hint="drop `--encoding paper`")
+    supported(mission, encoding, objective, clearance)
     tasks = sum(len(v.tasks) for v in mission.vehicles)
     limit = time_limit if time_limit is not None else s.time_limit * tasks
     slv = make_solver(solver or s.solver, time_limit=limit,
