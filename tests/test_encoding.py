@@ -248,3 +248,16 @@ def test_robustness_bound_is_an_upper_bound(f, positions):
 
     mission = Mission("t", 1.0, LO, HI, REGIONS, (), (), (), Settings())
     assert monitor.robustness(f, trace(positions)) <= robustness_bound(f, mission) + 1e-9
+
+
+def test_robustness_bound_of_the_rescue_sub_tasks():
+    """Depths of the regions each formula must enter: A' is 0.4 m tall, F' 0.3 m, C and H1
+    0.8 m wide; `always not in O` adds no bound."""
+    from conftest import MISSIONS
+    from mtlc.checker import load
+    from mtlc.encode import robustness_bound
+
+    m = load(MISSIONS / "rescue.mtl")
+    got = {t.name: robustness_bound(t.formula, m) for t in m.vehicles[0].tasks}
+    want = {"AA'": 0.2, "AC": 0.4, "CF": 0.4, "FF'": 0.15, "FH1": 0.4, "H1H1'": 0.4}
+    assert got == pytest.approx(want, abs=1e-9)
