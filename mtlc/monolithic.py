@@ -239,7 +239,7 @@ def _separate(prob, pa, box_a, pb, box_b, d: float, name: str, enc: FormulaEncod
 def plan_monolithic(mission: Mission, *, encoding: str | None = None, solver: str | None = None,
                     time_limit: float | None = None, gap: float | None = None,
                     threads: int | None = None, objective: str | None = None,
-                    clearance: float | None = None, progress=None, on_build=None) -> Plan:
+                    clearance: float | None = None, progress=None) -> Plan:
     """Build and solve the monolithic MILP, and return it as a :class:`Plan` (one sub-path
     per window) for the same report, JSON and independent checks as the composed plan.
 
@@ -254,9 +254,7 @@ def plan_monolithic(mission: Mission, *, encoding: str | None = None, solver: st
                       gap=gap if gap is not None else s.gap, threads=threads or s.threads)
     milp = build_monolithic(mission, encoding=encoding,
                             clearance=clearance if clearance is not None else s.clearance)
-    if on_build is not None:
-        on_build(milp)
-    if progress is not None:
+    if progress is not None:  # e.g. the CLI's spinner: the MILP is built, solving starts
         progress(milp)
     res = slv.solve(milp.prob)
     if res.status is Status.ERROR:

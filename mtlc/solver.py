@@ -116,11 +116,9 @@ class CBC(Solver):
         super().__init__(*a, **kw)
         self._options = self.portfolio[0]
         self._limit = self.time_limit
-        self._warm = False
 
     def make(self):
-        kw = dict(msg=self.msg, threads=self.threads, options=list(self._options),
-                  warmStart=self._warm)
+        kw = dict(msg=self.msg, threads=self.threads, options=list(self._options))
         if self._limit:
             kw["timeLimit"] = self._limit
         if self.gap is not None:
@@ -156,7 +154,7 @@ class CBC(Solver):
     def solve(self, prob):
         total = self.time_limit or float("inf")
         first = min(self.first_try_seconds, total)
-        self._options, self._limit, self._warm = self.portfolio[0], first, False
+        self._options, self._limit = self.portfolio[0], first
         r1 = super().solve(prob)
         if r1.status in (Status.OPTIMAL, Status.INFEASIBLE, Status.ERROR) or r1.seconds < first * 0.5:
             return r1
@@ -166,7 +164,7 @@ class CBC(Solver):
         # The second run starts from scratch: warm-started from the first run's incumbent,
         # CBC 2.10 (PuLP 3.3's) once claimed optimality for a solution 0.5 % above the
         # optimum (hop's `go` under the paper encoding; tests/test_solve.py caught it).
-        self._options, self._limit, self._warm = self.portfolio[1], rest, False
+        self._options, self._limit = self.portfolio[1], rest
         r2 = super().solve(prob)
         return SolveResult(r2.status, r2.objective, r1.seconds + r2.seconds, self.name, r2.bound)
 
