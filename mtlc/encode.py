@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pulp
 
-from mtlc.geometry import Polytope
+from mtlc.geometry import Polytope, cells_apart, outside_cells
 from mtlc.model import F, Formula, Mission, Op, SubTask, Vehicle
 
 POS, NEG, BOTH = 1, -1, 0
@@ -55,7 +55,7 @@ class FormulaEncoder:
 
     def __init__(self, prob: pulp.LpProblem, pos, boxes, regions: dict, others: dict,
                  encoding: str = "fast", big_m: float | None = None, epsilon: float = 1e-3,
-                 prefix: str = "k"):
+                 prefix: str = "k", workspace: tuple | None = None, steps: list | None = None):
         self.prob = prob
         self.pos = pos
         self.boxes = boxes
@@ -76,30 +76,35 @@ class FormulaEncoder:
         self.required: set[tuple[str, int]] = set()  # (region, step) already forced true
         # Margins (docs/encoding.md, "Robustness"): positive atoms must hold `m_in` inside
         # their faces, negative ones `m_out` outside. Plain satisfaction: pos 0, neg epsilon.
-        self.m_in, self.m_in_hi = 0.0, 0.0
-        self.m_out, self.m_out_hi = epsilon, epsilon
+        self.m_in, self.m_in_lo, self.m_in_hi = 0.0, 0.0, 0.0
+        self.m_out, self.m_out_lo, self.m_out_hi = epsilon, epsilon, epsilon
         self.pieces_only = not self.fast
-        self.forbid_by_expr = self.fast
         self.diff_eps = epsilon
+        # Free-space cells (forbid_region): the box they are cut from, and per step k a
+        # per-axis bound on |p(k+1) - p(k)| (None: unknown), which rules out cell changes
+        # no step can make.
+        lo = np.min([b[0] for b in boxes], axis=0) if workspace is None else workspace[0]
+        hi = np.max([b[1] for b in boxes], axis=0) if workspace is None else workspace[1]
+        self.bounds = Polytope.box(lo, hi)
+        self.steps = steps or [None] * len(pos)
+        self._labels: dict = {}  # (region, step) -> {cell index: its label}
 
     def set_margin(self, margin, margin_hi: float) -> None:
         """From here on, atoms must hold with robustness ``margin`` (a float, or a variable
-        bounded by ``margin_hi``). Regions are then encoded by their convex pieces, whose
-        margins are what the monitor's robustness measures."""
+        within ``[epsilon, margin_hi]``). Regions are then encoded by their convex pieces,
+        whose margins are what the monitor's robustness measures."""
         self._memo.clear()
         self._faces.clear()
+        self._labels.clear()
         self.required.clear()
         self.pieces_only = True
-        # A constant clearance may still exclude a difference by its expression: "outside W
-        # by r, or inside E by r" implies the pieces' robustness of `not in W - E` is >= r
-        # (docs/encoding.md). The robustness objective needs the exact pieces' value.
-        self.forbid_by_expr = isinstance(margin, (int, float))
         self.diff_eps = 0.0  # the margin (>= epsilon) already keeps the two sides apart
-        self.m_in, self.m_in_hi = margin, margin_hi
         if isinstance(margin, (int, float)):
-            self.m_out = self.m_out_hi = max(float(margin), self.eps)
-        else:
-            self.m_out, self.m_out_hi = margin, margin_hi  # the variable is bounded below by eps
+            self.m_in = self.m_in_lo = self.m_in_hi = float(margin)
+            self.m_out = self.m_out_lo = self.m_out_hi = max(float(margin), self.eps)
+        else:  # a variable, bounded below by epsilon
+            self.m_in, self.m_in_lo, self.m_in_hi = margin, self.eps, margin_hi
+            self.m_out, self.m_out_lo, self.m_out_hi = margin, self.eps, margin_hi
 
     def atom(self, region: str) -> Formula:
         """One `in region` formula per region, so indicators of it are shared (memo)."""
@@ -231,11 +236,8 @@ class FormulaEncoder:
         elif op is Op.IMPLIES:
             self.require(f.args[0], t)
             self.forbid(f.args[1], t)
-        elif op is Op.IN and f.vehicle is None and not self.forbid_by_expr:
-            for piece in self.regions[f.region].pieces:
-                self.forbid_polytope(piece, t, f.region)
         elif op is Op.IN and f.vehicle is None:
-            self.forbid_expr(self.regions[f.region].expr, t, f.region)
+            self.forbid_region(f.region, t)
         else:
             self._fix(self.indicator(f, t, NEG), 0, f)
 
@@ -299,46 +301,97 @@ class FormulaEncoder:
 
     def require_polytope(self, P: Polytope, t: int, what: str = "region") -> None:
         hmax, hmin = self._rows(P, t)
-        if np.any(hmin > DECIDE_TOL):
+        if np.any(hmin + self.m_in_lo > DECIDE_TOL):
             self.impossible(f"{what} cannot be reached at step {t}")
             return
         for i in np.nonzero(hmax + self.m_in_hi > DECIDE_TOL)[0]:
             self._add(self._lin(P.A[i], t) - float(P.b[i]) + self.m_in <= 0)
 
+    def forbid_region(self, name: str, t: int) -> None:
+        """p(t) outside region ``name`` by the outside margin (docs/encoding.md, "Free-space
+        cells"): in exactly one of the convex cells the space outside it splits into, chosen
+        by a binary label per cell. At consecutive steps, labels of cells no step can join
+        exclude each other, so a path through a wall must pass its window."""
+        if (name, t) in self._labels:
+            return
+        region = self.regions[name]
+        rows = [self._rows(P, t) for P in region.pieces]
+        if all(np.any(hmin > self.m_out_hi + DECIDE_TOL) for _, hmin in rows):
+            return  # cannot come within the margin of any piece at this step
+        m_lo = self.m_out_lo
+        cells = outside_cells(region, self.bounds, m_lo)
+        options = []  # (index, cell, its rows that can be violated, their max) if possible
+        for j, C in enumerate(cells):
+            hmax, hmin = self._rows(C, t)
+            if np.all(hmin + m_lo <= DECIDE_TOL):
+                active = np.nonzero(hmax + self.m_out_hi > DECIDE_TOL)[0]
+                options.append((j, C, active, hmax))
+        if not options:
+            self.impossible(f"cannot leave {name} at step {t}")
+            self._labels[(name, t)] = {}
+            return
+        labels = {}
+        for j, C, active, hmax in options:
+            y = 1 if len(options) == 1 else self._var(True)
+            labels[j] = y
+            for i in active:  # y = 1 -> inside the cell by the margin
+                row = self._lin(C.A[i], t) - float(C.b[i]) + self.m_out
+                M = float(hmax[i]) + self.m_out_hi
+                self._add(row <= 0 if _is_const(y) else row <= M * (1 - y))
+        if len(options) > 1:
+            self._add(pulp.lpSum(labels.values()) == 1)
+        self._labels[(name, t)] = labels
+        for a, b, k in (((name, t - 1), (name, t), t - 1), ((name, t), (name, t + 1), t)):
+            if a in self._labels and b in self._labels and 0 <= k < len(self.steps) \
+                    and self.steps[k] is not None:
+                for i, yi in self._labels[a].items():
+                    for j, yj in self._labels[b].items():
+                        if not cells_apart(cells[i], cells[j], self.steps[k], self.bounds, m_lo):
+                            continue
+                        if _is_const(yi) and _is_const(yj):
+                            self.impossible(f"cannot get around {name} from step {k} to {k + 1}")
+                        else:
+                            self._add(yi + yj <= 1)
+
     def forbid_polytope(self, P: Polytope, t: int, what: str = "region") -> None:
-        """x(t) outside P: some halfspace violated by at least epsilon."""
+        """x(t) outside P: some halfspace violated by at least epsilon. This is the plain
+        condition whatever the margin mode: it serves separation from other vehicles and
+        the hand-off's parked vehicles, which robustness and clearance do not shift."""
+        eps = self.eps
         hmax, hmin = self._rows(P, t)
-        if self.fast and np.any(hmin > self.m_out_hi + DECIDE_TOL):
-            return  # cannot be within the margin of P at this step
-        cand = np.nonzero(hmax >= self.eps)[0] if self.fast else range(len(P.b))
+        if self.fast and np.any(hmin > eps + DECIDE_TOL):
+            return  # cannot come within epsilon of P at this step
+        cand = np.nonzero(hmax >= eps)[0] if self.fast else range(len(P.b))
         if len(cand) == 0:
             self.impossible(f"cannot leave {what} at step {t}")
             return
         if self.fast:
-            betas = [self._beyond_face(P.A[i], float(P.b[i]), float(hmin[i]), t) for i in cand]
+            betas = [self._beyond_face(P.A[i], float(P.b[i]), float(hmin[i]), t, plain=True)
+                     for i in cand]
         else:
             betas = [self._var(True) for _ in cand]
             for beta, i in zip(betas, cand):
-                self._add(self._lin(P.A[i], t) - float(P.b[i]) >= self.m_out - self.M * (1 - beta))
+                self._add(self._lin(P.A[i], t) - float(P.b[i]) >= eps - self.M * (1 - beta))
         self._add(pulp.lpSum(betas) >= 1)
 
-    def _beyond_face(self, a, b: float, hmin: float, t: int):
-        """A binary beta with beta = 1 -> a.p(t) - b >= the outside margin. Pieces of one
-        region share faces (the wall's two sides bound all four pieces of W - E), and so
-        do overlapping obstacles: one binary per distinct face and step serves them all."""
-        key = (t, tuple(np.round(a, 12)), round(b, 12))
+    def _beyond_face(self, a, b: float, hmin: float, t: int, plain: bool = False):
+        """A binary beta with beta = 1 -> a.p(t) - b >= the outside margin (epsilon when
+        ``plain``). Overlapping polytopes share faces: one binary per distinct face, step
+        and margin serves them all."""
+        key = (t, tuple(np.round(a, 12)), round(b, 12), plain)
         beta = self._faces.get(key)
         if beta is None:
             beta = self._faces[key] = self._var(True)
-            M = self.m_out_hi - hmin
-            self._add(self._lin(a, t) - b >= self.m_out - M * (1 - beta))
+            m, m_hi = (self.eps, self.eps) if plain else (self.m_out, self.m_out_hi)
+            M = m_hi - hmin
+            self._add(self._lin(a, t) - b >= m - M * (1 - beta))
         return beta
 
     def piece_indicator(self, P: Polytope, t: int, pol: int):
         if not self.fast:
             return self._paper_piece(P, t)
         hmax, hmin = self._rows(P, t)
-        never_inside = bool(np.any(hmin > DECIDE_TOL))
+        never_inside = bool(np.any(hmin + self.m_in_lo > DECIDE_TOL))
         always_clear = bool(np.any(hmin > self.m_out_hi + DECIDE_TOL))  # outside by the margin
         if always_clear or (pol > 0 and never_inside):
             return 0
@@ -351,7 +404,7 @@ class FormulaEncoder:
                 M = float(hmax[i]) + self.m_in_hi
                 self._add(self._lin(P.A[i], t) - float(P.b[i]) + self.m_in <= M * (1 - K))
         if pol <= 0:
-            cand = np.nonzero(hmax >= self.eps)[0]
+            cand = np.nonzero(hmax >= self.m_out_lo)[0]
             if len(cand) == 0:
                 self._add(K >= 1)  # cannot be certified outside: treat as inside
             else:
@@ -564,8 +617,11 @@ def build_subtask(mission: Mission, vehicle: Vehicle, task: SubTask, x0, others:
                 if lo > hi + 1e-9:
                     lo = hi = (lo + hi) / 2  # empty: the MILP is infeasible anyway
                 x[k][i].lowBound, x[k][i].upBound = float(lo), float(max(hi, lo))
+    step = max_step(model, mode)  # from step 1 on, states keep to the mode's limits
     enc = FormulaEncoder(prob, pos, pos_boxes, mission.regions, others, encoding,
-                         mission.settings.big_m, mission.settings.epsilon)
+                         mission.settings.big_m, mission.settings.epsilon,
+                         workspace=(mission.workspace_lo, mission.workspace_hi),
+                         steps=[None] + [step] * (N - 1))
     formula = task.formula
     if drop_conjunct is not None:
         parts = conjuncts(formula)

@@ -189,3 +189,86 @@ def _expr_simplify(e, bounds: Polytope, min_radius: float):
     if a[0] == "empty":
         return a
     return a if b[0] == "empty" else ("diff", a, b)
+
+
+# ------------------------------------------------------------------ free space around a region
+def _key(*polys: Polytope) -> tuple:
+    return tuple((p.A.tobytes(), p.b.tobytes(), p.A.shape) for p in polys)
+
+
+_CELLS: dict = {}
+_APART: dict = {}
+
+
+def _nonempty(A, b, bounds: Polytope) -> bool:
+    if len(b) == 0:
+        return True
+    A = np.vstack([A, bounds.A]); b = np.concatenate([b, bounds.b])
+    res = linprog(np.zeros(A.shape[1]), A_ub=A, b_ub=b, bounds=[(None, None)] * A.shape[1],
+                  method="highs")
+    return res.status == 0
+
+
+def outside_cells(region: Region, bounds: Polytope, margin: float) -> tuple[Polytope, ...]:
+    """Convex cells whose union is the part of ``bounds`` at least ``margin`` outside
+    ``region``, with the same robustness: for p in ``bounds``,
+
+        -margin_of(p in region) = min over pieces of max over their faces of (a.p - b)
+                               = max over cells C of min over C's faces of (a.p - b).
+
+    The second line is the first with min and max swapped: a cell is a choice of one face
+    per piece (the faces it lies beyond), and only the minimal choices that are not empty at
+    ``margin`` within ``bounds`` matter (a superset of faces only lowers the min). The wall
+    W - E gives three: in front of it, behind it, and the corridor through the window.
+    Returns () when no point of ``bounds`` is that far outside."""
+    key = (_key(*region.pieces), _key(bounds), margin)
+    if key in _CELLS:
+        return _CELLS[key]
+    faces: dict = {}  # rounded (a, b) -> the face as a row of a cell: -a . p <= -b
+    per_piece = []
+    for P in region.pieces:
+        mine = set()
+        for a, b in zip(P.A, P.b):
+            if not _nonempty(a[None, :] * -1.0, np.array([-b - margin]), bounds):
+                continue  # nothing in bounds lies beyond this face by the margin
+            k = (tuple(np.round(a, 12)), round(float(b), 12))
+            faces.setdefault(k, (-a, -float(b)))
+            mine.add(k)
+        per_piece.append(frozenset(mine))
+
+    def rows(T):
+        A = np.array([faces[k][0] for k in sorted(T)]).reshape(-1, bounds.dim)
+        return A, np.array([faces[k][1] for k in sorted(T)])
+
+    choices = {frozenset()}
+    for S in per_piece:  # minimal hitting sets of the pieces' face sets, piece by piece
+        grown = set()
+        for T in choices:
+            grown.update([T] if T & S else [T | {k} for k in S])
+        grown = {T for T in grown if _nonempty(rows(T)[0], rows(T)[1] - margin, bounds)}
+        choices = {T for T in grown if not any(U < T for U in grown)}
+    cells = tuple(Polytope(*rows(T)) for T in sorted(choices, key=sorted))
+    _CELLS[key] = cells
+    return cells
+
+
+def cells_apart(P: Polytope, Q: Polytope, step, bounds: Polytope, margin: float) -> bool:
+    """True when no point ``margin`` inside P and point ``margin`` inside Q (both within
+    ``bounds``) are within ``step`` of each other on every axis: one step cannot go from
+    one cell to the other."""
+    step = np.asarray(step, float)
+    if not np.all(np.isfinite(step)):
+        return False
+    key = (_key(P, Q, bounds), step.tobytes(), margin)
+    if key not in _APART:
+        d = P.dim
+        Z = np.zeros
+        A = np.vstack([np.hstack([P.A, Z((len(P.b), d))]), np.hstack([Z((len(Q.b), d)), Q.A]),
+                       np.hstack([bounds.A, Z((len(bounds.b), d))]),
+                       np.hstack([Z((len(bounds.b), d)), bounds.A]),
+                       np.hstack([np.eye(d), -np.eye(d)]), np.hstack([-np.eye(d), np.eye(d)])])
+        b = np.concatenate([P.b - margin, Q.b - margin, bounds.b, bounds.b, step, step])
+        res = linprog(np.zeros(2 * d), A_ub=A, b_ub=b, bounds=[(None, None)] * (2 * d),
+                      method="highs")
+        _APART[key] = res.status == 2  # infeasible
+    return _APART[key]

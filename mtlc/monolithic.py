@@ -122,11 +122,13 @@ def build_monolithic(mission: Mission, *, encoding: str | None = None,
     prob = pulp.LpProblem(f"{mission.name}_monolithic", pulp.LpMinimize)
     windows: list[Window] = []
     gpos, gbox = [], []  # per vehicle: positions and position boxes on the mission clock
+    gstep = []  # per vehicle and global step g: a bound on |p(g+1) - p(g)| (None: unknown)
+    ws = (mission.workspace_lo, mission.workspace_hi)
     for vi, v in enumerate(mission.vehicles):
         boxes_per_window = _vehicle_boxes(mission, v)
         pos = list(v.position)
         prev_last = None
-        p_g, b_g = [], []
+        p_g, b_g, s_g = [], [], []
         step = 0
         for i, (task, boxes) in enumerate(zip(v.tasks, boxes_per_window)):
             mode = v.modes[task.mode]
@@ -158,13 +160,18 @@ def build_monolithic(mission: Mission, *, encoding: str | None = None,
             k0 = 0 if i == 0 else 1
             p_g += [[x[k][j] for j in pos] for k in range(k0, N + 1)]
             b_g += [(boxes[k][0][pos], boxes[k][1][pos]) for k in range(k0, N + 1)]
+            # from a hand-off on, states keep to this window's mode limits; the very first
+            # state is the vehicle's start
+            ms = max_step(model, mode)
+            s_g += [ms if step + k > 0 else None for k in range(N)]
             windows.append(Window(vi, i, step, x, du, effort, None))
             step += N
             prev_last = x[N]
         gpos.append(p_g)
         gbox.append(b_g)
+        gstep.append(s_g + [None])
     genc = [FormulaEncoder(prob, gpos[vi], gbox[vi], mission.regions, {}, encoding,
-                           s.big_m, s.epsilon, prefix=f"g{vi}_")
+                           s.big_m, s.epsilon, prefix=f"g{vi}_", workspace=ws, steps=gstep[vi])
             for vi in range(len(mission.vehicles))]
     if clearance is not None:
         for e in genc:
@@ -177,7 +184,8 @@ def build_monolithic(mission: Mission, *, encoding: str | None = None,
         views = {names[o]: VehicleView(genc[o], w.start) for o in range(len(names)) if o != w.vehicle}
         enc = FormulaEncoder(prob, gpos[w.vehicle][w.start:w.start + N + 1],
                              gbox[w.vehicle][w.start:w.start + N + 1], mission.regions, views,
-                             encoding, s.big_m, s.epsilon, prefix=f"v{w.vehicle}w{w.index}_k")
+                             encoding, s.big_m, s.epsilon, prefix=f"v{w.vehicle}w{w.index}_k",
+                             workspace=ws, steps=gstep[w.vehicle][w.start:w.start + N + 1])
         if clearance is not None:
             enc.set_margin(float(clearance), float(clearance))
         enc.require(task.formula, 0)

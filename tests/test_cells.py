@@ -1,0 +1,96 @@
+"""Free-space cells: the convex cells outside a region, and the labels the encoder gives them.
+
+The cells must measure exactly what the monitor measures (the pieces' robustness of `not in
+R`), and the encoder's label transitions must exclude precisely the moves no step can make.
+"""
+
+import warnings
+
+import numpy as np
+import pulp
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mtlc.encode import FormulaEncoder
+from mtlc.geometry import Polytope, Region, cells_apart, outside_cells
+from mtlc.model import F, Op
+
+WS3 = Polytope.box([0, 0, 0], [10, 10, 3])
+WALL = Region.convex(Polytope.box([4.8, 0, 0], [5.2, 10, 3])).difference(
+    Region.convex(Polytope.box([4.5, 4.4, 1.0], [5.5, 5.6, 2.0]))).simplified(WS3)
+
+WS2 = Polytope.box([0, 0], [4, 4])
+RING = Region.convex(Polytope.box([0, 0], [3, 3])).difference(
+    Region.convex(Polytope.box([1, 0.5], [2, 2.5]))).simplified(WS2)
+TWO = Region.convex(Polytope.box([0, 0], [1, 1])).union(
+    Region.convex(Polytope.box([2.5, 2.5], [4, 4]))).simplified(WS2)
+
+
+def test_the_wall_with_a_window_has_three_cells():
+    """In front of the wall, behind it, and the corridor through the window: the four
+    pieces' 6^4 face choices reduce to these."""
+    cells = outside_cells(WALL, WS3, 1e-3)
+    assert len(cells) == 3
+    probes = {(3.0, 1.0, 0.5): 1.8, (6.0, 1.0, 0.5): 0.8, (5.0, 5.0, 1.5): 0.5, (5.0, 4.5, 1.2): 0.1}
+    for p, depth in probes.items():
+        assert max(C.margin(p) for C in cells) == pytest.approx(depth)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.sampled_from([(WALL, WS3), (RING, WS2), (TWO, WS2)]), st.data())
+def test_cells_measure_the_pieces_robustness(case, data):
+    """max over cells of the cell's margin = -margin(p in region) wherever the latter is at
+    least the cells' margin, and stays below it elsewhere."""
+    region, ws = case
+    lo, hi = -ws.b[1::2], ws.b[0::2]
+    p = np.array([data.draw(st.floats(float(a), float(b))) for a, b in zip(lo, hi)])
+    cells = outside_cells(region, ws, 1e-3)
+    outside = -region.margin(p)
+    best = max((C.margin(p) for C in cells), default=-np.inf)
+    if outside >= 1e-3:
+        assert best == pytest.approx(outside, abs=1e-9)
+    else:
+        assert best < 1e-3 + 1e-9
+
+
+def test_a_step_cannot_cross_the_wall():
+    slow, fast = [0.1, 0.1, 0.06], [0.5, 0.5, 0.5]
+    one_sided = [C for C in outside_cells(WALL, WS3, 1e-3) if len(C.b) == 1]
+    a, b = one_sided
+    assert cells_apart(a, b, slow, WS3, 1e-3)
+    assert not cells_apart(a, b, fast, WS3, 1e-3)  # 0.5 m steps jump the 0.4 m wall
+    window = next(C for C in outside_cells(WALL, WS3, 1e-3) if len(C.b) == 4)
+    assert not cells_apart(a, window, slow, WS3, 1e-3)
+    assert not cells_apart(window, b, slow, WS3, 1e-3)
+    assert not cells_apart(a, b, [np.inf, 0.1, 0.1], WS3, 1e-3)
+
+
+def _feasible(positions, steps) -> bool:
+    """Is `always not in O` satisfiable by this fixed trajectory, given the step bounds?"""
+    prob = pulp.LpProblem("cells", pulp.LpMinimize)
+    pos = [[prob.add_variable(f"p{k}_{i}", float(p[i]), float(p[i])) for i in range(3)]
+           for k, p in enumerate(positions)]
+    lo, hi = np.array([0, 0, 0.0]), np.array([10, 10, 3.0])
+    enc = FormulaEncoder(prob, pos, [(lo, hi)] * len(positions), {"O": WALL}, {}, "fast",
+                         None, 1e-3, workspace=(lo, hi), steps=steps)
+    enc.require(F(Op.ALWAYS, F(Op.NOT, F(Op.IN, region="O"))), 0)
+    if enc.infeasible_reasons:
+        return False
+    prob += pulp.lpSum([])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        prob.solve(pulp.PULP_CBC_CMD(msg=0))
+    return prob.status == pulp.LpStatusOptimal
+
+
+def test_labels_follow_the_trajectory_through_the_window():
+    """Every position is outside the wall either way; the step bound decides whether the
+    low path (hopping over the wall between two samples) is a path at all."""
+    low = [(4.0, 2.0, 0.5), (4.7, 2.0, 0.5), (5.3, 2.0, 0.5), (6.0, 2.0, 0.5)]
+    window = [(4.0, 5.0, 1.5), (4.7, 5.0, 1.5), (5.0, 5.0, 1.5), (5.3, 5.0, 1.5)]
+    step = np.array([0.8, 0.8, 0.8])
+    assert _feasible(low, None)
+    assert _feasible(low, [step] * 3)  # 0.8 m steps can clear the 0.4 m wall
+    assert not _feasible(low, [step / 2] * 3)
+    assert _feasible(window, [step / 2] * 3)
