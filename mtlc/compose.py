@@ -16,6 +16,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+import pulp
 
 from mtlc import monitor
 from mtlc.encode import Handoff, build_subtask, conjuncts
@@ -250,22 +251,14 @@ class Composer:
         kind, margin = self.objective_of(task)
         milp = self.build(v, i, x0, start, others, margin=margin)
         self.on_build(v, task, milp)
-        res = self.solver.solve(milp.prob)
         rho = None
-        if kind == "robustness" and res.status.has_solution:
-            # lexicographic: the best robustness, then the least effort that keeps it
-            rho = float(milp.rho.value())
-            best = {var.name: var.varValue for var in milp.prob.variables()}
-            milp.prob += milp.rho >= rho - 1e-7
-            milp.prob.setObjective(milp.effort)
-            res2 = self.solver.solve(milp.prob)
-            if res2.status.has_solution:
-                res = SolveResult(res2.status, res2.objective, res.seconds + res2.seconds, res2.solver)
-            else:  # keep the most robust plan; a run without a solution leaves junk values
-                for var in milp.prob.variables():
-                    var.varValue = best[var.name]
-                res = SolveResult(res.status, float(milp.effort.value()), res.seconds + res2.seconds,
-                                  res.solver, res.bound)
+        if kind == "robustness":
+            res = self.solver.solve(milp.prob, search="robustness")
+            if res.status.has_solution:
+                rho = float(milp.rho.value())
+                res = self.least_effort(milp, rho, res)
+        else:
+            res = self.solver.solve(milp.prob)
         if res.status is Status.ERROR:
             from mtlc.errors import SolverError
             raise SolverError(f"{self.solver.name} returned no answer for {v.name}/{task.name}",
@@ -299,6 +292,52 @@ class Composer:
                 source=self.mission.source)
         return sp
 
+    # The least-effort stage of the robustness objective is a refinement, not the goal:
+    # on the rescue's crossings the MILP rarely improves on the LP within the first
+    # stage's time (HiGHS: 3 of 4 ended without a better plan), so it gets a few seconds.
+    EFFORT_STAGE_SECONDS = 5.0
+
+    def least_effort(self, milp, rho: float, res: SolveResult) -> SolveResult:
+        """Among plans as robust as the one found, one with little effort (docs/encoding.md,
+        "Robustness"). With rho held at the value found, first an LP over the plan's own
+        discrete choices (its binaries fixed), then the MILP over all of them for as long as
+        the first stage took (at least 1 s, at most EFFORT_STAGE_SECONDS); the plan with
+        less effort wins. The result's status is the first stage's: whether rho is optimal."""
+        prob = milp.prob
+        prob += milp.rho >= rho - 1e-7, "robustness_floor"
+        prob.setObjective(milp.effort)
+        spent = res.seconds
+        best = self._values(prob)
+        fixed = [(var, var.lowBound, var.upBound) for var in prob.variables()
+                 if var.cat == pulp.const.LpInteger]
+        for var, _, _ in fixed:
+            var.lowBound = var.upBound = round(var.varValue)
+        lp = self.solver.solve(prob)
+        for var, lo, hi in fixed:
+            var.lowBound, var.upBound = lo, hi
+        spent += lp.seconds
+        if lp.status.has_solution:
+            best = self._values(prob)
+        effort = float(milp.effort.value()) if lp.status.has_solution else None
+        budget = min(max(1.0, res.seconds), self.EFFORT_STAGE_SECONDS)
+        if self.solver.time_limit:
+            budget = min(budget, self.solver.time_limit)
+        mip = self.solver.solve(prob, time_limit=budget)
+        spent += mip.seconds
+        if mip.status.has_solution and (effort is None or mip.objective <= effort):
+            best, effort = self._values(prob), mip.objective
+        for var in prob.variables():  # a run that ends without a better plan leaves junk
+            var.varValue = best[var.name]
+        if effort is None:
+            effort = float(milp.effort.value())
+        return SolveResult(res.status, effort, spent, res.solver,
+                           effort if res.status is Status.OPTIMAL and mip.status is Status.OPTIMAL
+                           else None)
+
+    @staticmethod
+    def _values(prob) -> dict:
+        return {var.name: var.varValue for var in prob.variables()}
+
     def check_margin(self, v, task, kind, margin, rho, measured):
         """The MILP's rho and the monitor's robustness must agree (docs/encoding.md)."""
         gap = self.solver.gap or 0.0
@@ -318,7 +357,7 @@ class Composer:
         task = v.tasks[i]
         best = None
         milp = self.build(v, i, x0, start, others, margin="robustness")
-        res = self.solver.solve(milp.prob)
+        res = self.solver.solve(milp.prob, search="robustness")
         if res.status.has_solution:
             best = float(milp.rho.value())
         hint = (f"the best achievable robustness is {best:.3g} m" if best is not None else

@@ -50,11 +50,20 @@ class Solver:
     def __init__(self, time_limit: float | None = None, gap: float | None = None,
                  threads: int = 1, msg: bool = False):
         self.time_limit, self.gap, self.threads, self.msg = time_limit, gap, threads, msg
+        self._limit = time_limit
 
     def make(self):
         raise NotImplementedError
 
-    def solve(self, prob: pulp.LpProblem) -> SolveResult:
+    def solve(self, prob: pulp.LpProblem, search: str = "effort",
+              time_limit: float | None = None) -> SolveResult:
+        """Solve ``prob`` in place. ``search`` says what the objective is like, for solvers
+        whose best settings differ: "effort" (a cost) or "robustness" (a margin to raise);
+        ``time_limit`` overrides the solver's own for this run."""
+        self._limit = time_limit or self.time_limit
+        return self._run(prob)
+
+    def _run(self, prob: pulp.LpProblem) -> SolveResult:
         cmd = self.make()
         t0 = time.perf_counter()
         try:
@@ -66,7 +75,7 @@ class Solver:
                               hint=self.install_hint) from None
         seconds = time.perf_counter() - t0
         status = self.status(prob)
-        limit = getattr(self, "_limit", self.time_limit)  # this run's limit (CBC portfolio)
+        limit = self._limit  # this run's limit (CBC: this leg's)
         if status is Status.TIMEOUT and limit and seconds < 0.5 * limit:
             status = Status.ERROR  # "not solved" long before the limit: the solver gave up
         obj = pulp.value(prob.objective) if status.has_solution else None
@@ -108,13 +117,23 @@ class CBC(Solver):
     # against 310 s with strong branching off and 38 s with root cuts; trusting the
     # pseudo-costs after one strong branch per variable: 11.1 s against 17.1 s in the same
     # run. A second leg with root cuts covers the rest.
-    portfolio = (("cuts off", "strong 5", "trust 1", "heur off", "node fewest"),
-                 ("cuts root", "strong 5", "trust 1", "heur off", "node fewest"))
+    #
+    # Maximizing robustness is the other way round: the LP bound is often the optimum
+    # already (how deep the goal can be entered), and what takes time is a plan that reaches
+    # it. CBC's feasibility pump often finds one at the root (q1/CF: 2.1 s against 15 s
+    # with the heuristics off) but can also settle on a poor one (q2/DG: rho 0.034 after
+    # 40 s, where the search without heuristics reaches the optimum 0.4), so the second
+    # leg is that search.
+    _effort = ("cuts off", "strong 5", "trust 1", "heur off", "node fewest")
+    portfolios = {
+        "effort": (_effort, ("cuts root", "strong 5", "trust 1", "heur off", "node fewest")),
+        "robustness": (("cuts off", "strong 5", "trust 1", "node fewest"), _effort),
+    }
     first_try_seconds = 10.0
 
     def __init__(self, *a, **kw):
         super().__init__(*a, **kw)
-        self._options = self.portfolio[0]
+        self._options = self.portfolios["effort"][0]
         self._limit = self.time_limit
 
     def make(self):
@@ -151,11 +170,12 @@ class CBC(Solver):
         except (OSError, ValueError):
             return None
 
-    def solve(self, prob):
-        total = self.time_limit or float("inf")
+    def solve(self, prob, search: str = "effort", time_limit: float | None = None):
+        portfolio = self.portfolios[search]
+        total = time_limit or self.time_limit or float("inf")
         first = min(self.first_try_seconds, total)
-        self._options, self._limit = self.portfolio[0], first
-        r1 = super().solve(prob)
+        self._options, self._limit = portfolio[0], first
+        r1 = self._run(prob)
         if r1.status in (Status.OPTIMAL, Status.INFEASIBLE, Status.ERROR) or r1.seconds < first * 0.5:
             return r1
         rest = total - r1.seconds
@@ -164,8 +184,8 @@ class CBC(Solver):
         # The second run starts from scratch: warm-started from the first run's incumbent,
         # CBC 2.10 (PuLP 3.3's) once claimed optimality for a solution 0.5 % above the
         # optimum (hop's `go` under the paper encoding; tests/test_solve.py caught it).
-        self._options, self._limit = self.portfolio[1], rest
-        r2 = super().solve(prob)
+        self._options, self._limit = portfolio[1], rest
+        r2 = self._run(prob)
         return SolveResult(r2.status, r2.objective, r1.seconds + r2.seconds, self.name, r2.bound)
 
 
@@ -186,8 +206,8 @@ class HiGHS(Solver):
         kw = dict(msg=self.msg)
         if self.threads and self.threads > 1:
             kw["threads"] = self.threads
-        if self.time_limit:
-            kw["timeLimit"] = self.time_limit
+        if self._limit:
+            kw["timeLimit"] = self._limit
         if self.gap is not None:
             kw["gapRel"] = self.gap
         cmd = pulp.HiGHS(**kw)

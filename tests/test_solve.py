@@ -145,6 +145,17 @@ def test_reach_avoid_robustness_is_half_the_goal_width():
     assert all(c.ok for c in verify_plan(plan))
 
 
+def test_robustness_then_the_least_effort_that_keeps_it():
+    """The second stage: among plans with the optimal rho, the least effort. It matches the
+    effort-optimal plan at (just below) that clearance, found by an independent solve."""
+    m = load(MISSIONS / "reach_avoid.mtl")
+    robust = plan_mission(m, objective="robustness").vehicles[0].subpaths[0]
+    kept = plan_mission(m, clearance=0.5 - 1e-5).vehicles[0].subpaths[0]
+    assert robust.result.status.value == "optimal"
+    assert kept.result.objective <= robust.result.objective + 1e-6
+    assert robust.result.objective == pytest.approx(kept.result.objective, rel=1e-2)
+
+
 def test_clearance_is_kept_or_explained():
     m = load(MISSIONS / "hop.mtl")
     plan = plan_mission(m, clearance=0.1)
