@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pulp
 
-from mtlc.geometry import Polytope, cells_apart, outside_cells
+from mtlc.geometry import Polytope, cells_apart, disjoint, outside_cells
 from mtlc.model import F, Formula, Mission, Op, SubTask, Vehicle
 
 POS, NEG, BOTH = 1, -1, 0
@@ -88,6 +88,7 @@ class FormulaEncoder:
         self.bounds = Polytope.box(lo, hi)
         self.steps = steps or [None] * len(pos)
         self._labels: dict = {}  # (region, step) -> {cell index: its label}
+        self._inside: list = []  # (polytope, step, indicator): K = 1 -> p(step) inside it
 
     def set_margin(self, margin, margin_hi: float) -> None:
         """From here on, atoms must hold with robustness ``margin`` (a float, or a variable
@@ -96,6 +97,7 @@ class FormulaEncoder:
         self._memo.clear()
         self._faces.clear()
         self._labels.clear()
+        self._inside.clear()
         self.required.clear()
         self.pieces_only = True
         self.diff_eps = 0.0  # the margin (>= epsilon) already keeps the two sides apart
@@ -306,6 +308,7 @@ class FormulaEncoder:
             return
         for i in np.nonzero(hmax + self.m_in_hi > DECIDE_TOL)[0]:
             self._add(self._lin(P.A[i], t) - float(P.b[i]) + self.m_in <= 0)
+        self._inside.append((P, t, 1))
 
     def forbid_region(self, name: str, t: int) -> None:
         """p(t) outside region ``name`` by the outside margin (docs/encoding.md, "Free-space
@@ -352,6 +355,23 @@ class FormulaEncoder:
                             self.impossible(f"cannot get around {name} from step {k} to {k + 1}")
                         else:
                             self._add(yi + yj <= 1)
+
+    def finish(self) -> None:
+        """Conflicts at one step between being inside a polytope (required, or an
+        indicator's K = 1) and a free-space label whose cell cannot meet it (with both
+        margins): K + y <= 1, or y = 0 where the polytope is required. Valid for every
+        trajectory; it ties "in H1 at step k" to "on H1's side of the wall at step k"."""
+        by_step: dict = {}
+        for (name, k), labels in self._labels.items():
+            by_step.setdefault(k, []).append((name, labels))
+        for P, t, K in self._inside:
+            for name, labels in by_step.get(t, ()):
+                cells = outside_cells(self.regions[name], self.bounds, self.m_out_lo)
+                for j, y in labels.items():
+                    if _is_const(y) or not disjoint(P, cells[j], self.bounds, self.m_in_lo,
+                                                    self.m_out_lo):
+                        continue
+                    self._add(y <= 0 if _is_const(K) else K + y <= 1)
 
     def forbid_polytope(self, P: Polytope, t: int, what: str = "region") -> None:
         """x(t) outside P: some halfspace violated by at least epsilon. This is the plain
@@ -400,6 +420,7 @@ class FormulaEncoder:
             return 1  # inside by the margin over the whole reachable box
         K = self._var(pol >= 0)
         if pol >= 0:
+            self._inside.append((P, t, K))
             for i in active:  # K = 1 -> inside by the margin (M from the reachable box)
                 M = float(hmax[i]) + self.m_in_hi
                 self._add(self._lin(P.A[i], t) - float(P.b[i]) + self.m_in <= M * (1 - K))
@@ -663,6 +684,7 @@ def build_subtask(mission: Mission, vehicle: Vehicle, task: SubTask, x0, others:
                 prob += x[N][i] == 0.0
     for P, label in handoff.parked_clear:
         enc.forbid_polytope(P, N, label)
+    enc.finish()
     ints = sum(1 for v in prob.variables() if v.cat == pulp.const.LpInteger)
     return SubtaskMILP(prob, x, du, N, ints, prob.numConstraints(), len(prob.variables()),
                        time.perf_counter() - t0, enc, effort, rho)

@@ -272,3 +272,15 @@ def cells_apart(P: Polytope, Q: Polytope, step, bounds: Polytope, margin: float)
                       method="highs")
         _APART[key] = res.status == 2  # infeasible
     return _APART[key]
+
+
+_DISJOINT: dict = {}
+
+
+def disjoint(P: Polytope, Q: Polytope, bounds: Polytope, margin_p: float, margin_q: float) -> bool:
+    """True when no point of ``bounds`` is ``margin_p`` inside P and ``margin_q`` inside Q."""
+    key = (_key(P, Q, bounds), margin_p, margin_q)
+    if key not in _DISJOINT:
+        A = np.vstack([P.A, Q.A]); b = np.concatenate([P.b - margin_p, Q.b - margin_q])
+        _DISJOINT[key] = not _nonempty(A, b, bounds)
+    return _DISJOINT[key]

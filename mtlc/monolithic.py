@@ -212,6 +212,8 @@ def build_monolithic(mission: Mission, *, encoding: str | None = None,
                             genc[a].impossible(f"{names[a]} and {names[b]} both in {region}")
                         continue
                     prob += Ka + Kb <= 1
+    for e in genc + [w.encoder for w in windows]:
+        e.finish()
     prob += pulp.lpSum(w.effort for w in windows)
     ints = sum(1 for var in prob.variables() if var.cat == pulp.const.LpInteger)
     return MonolithicMILP(prob, windows, ints, prob.numConstraints(), len(prob.variables()),

@@ -94,3 +94,32 @@ def test_labels_follow_the_trajectory_through_the_window():
     assert _feasible(low, [step] * 3)  # 0.8 m steps can clear the 0.4 m wall
     assert not _feasible(low, [step / 2] * 3)
     assert _feasible(window, [step / 2] * 3)
+
+
+def test_a_required_region_rules_out_the_cells_it_cannot_meet():
+    """`in F` behind the wall at step 0 fixes the "in front of the wall" label to 0 even in
+    the LP relaxation, where its big-M row alone would let it be fractional."""
+    lo, hi = np.array([0, 0, 0.0]), np.array([10, 10, 3.0])
+    regions = {"O": WALL, "F": Region.convex(Polytope.box([6.2, 3.4, 0], [7.0, 4.2, 3]))}
+    prob = pulp.LpProblem("conflict", pulp.LpMaximize)
+    pos = [[prob.add_variable(f"p{i}", float(lo[i]), float(hi[i])) for i in range(3)]]
+    enc = FormulaEncoder(prob, pos, [(lo, hi)], regions, {}, "fast", None, 1e-3,
+                         workspace=(lo, hi))
+    enc.require(F(Op.IN, region="F"), 0)
+    enc.require(F(Op.NOT, F(Op.IN, region="O")), 0)
+    labels = enc._labels[("O", 0)]
+    front = next(j for j, C in enumerate(outside_cells(WALL, enc.bounds, 1e-3))
+                 if len(C.b) == 1 and C.A[0][0] > 0)
+    prob.setObjective(labels[front])
+
+    def relaxed_max():
+        for v in prob.variables():
+            v.cat = pulp.const.LpContinuous
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            prob.solve(pulp.PULP_CBC_CMD(msg=0))
+        return labels[front].value()
+
+    assert relaxed_max() > 0.1
+    enc.finish()
+    assert relaxed_max() == pytest.approx(0.0, abs=1e-9)
