@@ -256,6 +256,9 @@ class Composer:
             res = self.solver.solve(milp.prob, search="robustness")
             if res.status.has_solution:
                 rho = float(milp.rho.value())
+                self.check_margin(v, task, kind, None, rho,
+                                  self.measure(v, task, milp, start, others)[1],
+                                  exact=res.status is Status.OPTIMAL)
                 res = self.least_effort(milp, rho, res)
         else:
             res = self.solver.solve(milp.prob)
@@ -273,17 +276,12 @@ class Composer:
         model = v.modes[task.mode].dynamics
         sp = SubPath(task, start, states, du + model.u_trim, du, res, milp.binaries,
                      milp.constraints, milp.variables, milp.build_seconds)
-        window_others = {n: traj[start:start + task.horizon + 1] for n, traj in others.items()}
-        trace = monitor.Trace(states[:, list(model.position)], self.regions, window_others)
-        sp.verdict = monitor.evaluate(task.formula, trace)
+        sp.verdict, measured = self.measure(v, task, milp, start, others)
         sp.objective_kind, sp.milp_robustness = kind, rho
         sp.clearance = margin if kind == "clearance" else None
         if kind != "effort":
-            spec = task.formula
-            for o in self.mission.obstacles:
-                spec = F(Op.AND, spec, F(Op.ALWAYS, F(Op.NOT, F(Op.IN, region=o))))
-            sp.spec_robustness = monitor.robustness(spec, trace)
-            self.check_margin(v, task, kind, margin, rho, sp.spec_robustness)
+            sp.spec_robustness = measured
+            self.check_margin(v, task, kind, margin, rho, measured, exact=False)
         if not sp.verdict.holds:
             raise InternalError(
                 f"the monitor rejects the solver's plan for {v.name}/{task.name}: "
@@ -296,6 +294,9 @@ class Composer:
     # on the rescue's crossings the MILP rarely improves on the LP within the first
     # stage's time (HiGHS: 3 of 4 ended without a better plan), so it gets a few seconds.
     EFFORT_STAGE_SECONDS = 5.0
+    # How far below the robustness found the least-effort plan may be: inside the 1e-6 of
+    # the agreement check, with room for the solvers' 1e-7 feasibility tolerance.
+    ROBUSTNESS_FLOOR = 5e-7
 
     def least_effort(self, milp, rho: float, res: SolveResult) -> SolveResult:
         """Among plans as robust as the one found, one with little effort (docs/encoding.md,
@@ -304,7 +305,7 @@ class Composer:
         the first stage took (at least 1 s, at most EFFORT_STAGE_SECONDS); the plan with
         less effort wins. The result's status is the first stage's: whether rho is optimal."""
         prob = milp.prob
-        prob += milp.rho >= rho - 1e-7, "robustness_floor"
+        prob += milp.rho >= rho - self.ROBUSTNESS_FLOOR, "robustness_floor"
         prob.setObjective(milp.effort)
         spent = res.seconds
         best = self._values(prob)
@@ -338,13 +339,27 @@ class Composer:
     def _values(prob) -> dict:
         return {var.name: var.varValue for var in prob.variables()}
 
-    def check_margin(self, v, task, kind, margin, rho, measured):
-        """The MILP's rho and the monitor's robustness must agree (docs/encoding.md)."""
+    def measure(self, v: Vehicle, task: SubTask, milp, start: int, others: dict):
+        """The monitor on the MILP's current solution: the formula's verdict, and the
+        robustness of the formula with the obstacles (what rho measures)."""
+        model = v.modes[task.mode].dynamics
+        states = np.array([[var.value() for var in row] for row in milp.x], float)
+        window_others = {n: traj[start:start + task.horizon + 1] for n, traj in others.items()}
+        trace = monitor.Trace(states[:, list(model.position)], self.regions, window_others)
+        spec = task.formula
+        for o in self.mission.obstacles:
+            spec = F(Op.AND, spec, F(Op.ALWAYS, F(Op.NOT, F(Op.IN, region=o))))
+        return monitor.evaluate(task.formula, trace), monitor.robustness(spec, trace)
+
+    def check_margin(self, v, task, kind, margin, rho, measured, exact: bool):
+        """The MILP's rho and the monitor's robustness must agree (docs/encoding.md): to
+        1e-6 for the robustness solve when it is optimal (``exact``; below, a plan may be
+        more robust than its rho says), within 1e-6 below rho for the least-effort plan."""
         gap = self.solver.gap or 0.0
         if kind == "clearance":
             ok = measured >= margin - 1e-6
         else:
-            ok = measured >= rho - 1e-6 and (gap > 0 or measured <= rho + 1e-6)
+            ok = measured >= rho - 1e-6 and (not exact or gap > 0 or measured <= rho + 1e-6)
         if not ok:
             want = f"clearance {margin:g} m" if kind == "clearance" else f"robustness {rho:.6g} m"
             raise InternalError(
