@@ -390,9 +390,10 @@ def _plot_scaling(path, rows, limit):
 # ------------------------------------------------------------------ 5. objectives
 
 def part_objectives(say, out: Path, limit: float) -> None:
-    say("## 5. Objectives side by side (rescue, CBC, fast encoding, one run each)")
+    say("## 5. Objectives side by side (rescue, fast encoding, one run each)")
     m = load(RESCUE)
     runs = [("effort", dict()), ("robustness", dict(objective="robustness")),
+            ("robustness HiGHS", dict(objective="robustness", solver="highs")),
             ("clearance 0.1 m", dict(clearance=0.1))]
     results = {}
     for name, kw in runs:
@@ -405,8 +406,9 @@ def part_objectives(say, out: Path, limit: float) -> None:
             plan, failed = None, f"{type(e).__name__}: {e.message}"
         results[name] = (plan, failed, time.perf_counter() - t0)
         print(f"   {name}: {time.perf_counter() - t0:.1f} s {failed or ''}", flush=True)
-    say(f"time limit {limit:g} s per sub-task; rho = the sub-task's robustness (formula and "
-        "obstacles, metres) as the monitor measures it")
+    say(f"CBC unless named; time limit {limit:g} s per sub-task and stage; rho = the "
+        "sub-task's robustness (formula and obstacles, metres) as the monitor measures it; "
+        "(limit): stopped with a plan that is not proven optimal")
     say()
     say("| sub-task | " + " | ".join(f"{n} s | {n} rho" for n, _ in runs) + " |")
     say("|---|" + "---:|---:|" * len(runs))
@@ -422,8 +424,11 @@ def part_objectives(say, out: Path, limit: float) -> None:
                 cells += ["-", "-"]
                 continue
             rho = sp.spec_robustness
-            cells += [f"{sp.result.seconds:.2f}", "-" if rho is None else f"{rho:.3f}"]
+            done = sp.result.status.value == "optimal"
+            cells += [f"{sp.result.seconds:.2f}" + ("" if done else " (limit)"),
+                      "-" if rho is None else f"{rho:.3f}"]
             row[f"{n} s"], row[f"{n} rho"] = round(sp.result.seconds, 3), rho
+            row[f"{n} optimal"] = done
         rows.append(row)
         say(f"| {vname}/{tname} | " + " | ".join(cells) + " |")
     write_csv(out / "objectives.csv", rows)
