@@ -25,7 +25,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pulp
 
-from mtlc.geometry import Polytope, cells_apart, disjoint, outside_cells
+from mtlc.geometry import (Polytope, bounding_box, cells_apart, depth, disjoint,
+                           outside_cells)
 from mtlc.model import F, Formula, Mission, Op, SubTask, Vehicle
 
 POS, NEG, BOTH = 1, -1, 0
@@ -87,7 +88,8 @@ class FormulaEncoder:
         hi = np.max([b[1] for b in boxes], axis=0) if workspace is None else workspace[1]
         self.bounds = Polytope.box(lo, hi)
         self.steps = steps or [None] * len(pos)
-        self._labels: dict = {}  # (region, step) -> {cell index: its label}
+        self._done: set = set()  # (region, step) already kept out of
+        self._labels: dict = {}  # (region, group, step) -> (its cells, {cell index: label})
         self._inside: list = []  # (polytope, step, indicator): K = 1 -> p(step) inside it
 
     def set_margin(self, margin, margin_hi: float) -> None:
@@ -96,6 +98,7 @@ class FormulaEncoder:
         whose margins are what the monitor's robustness measures."""
         self._memo.clear()
         self._faces.clear()
+        self._done.clear()
         self._labels.clear()
         self._inside.clear()
         self.required.clear()
@@ -311,18 +314,23 @@ class FormulaEncoder:
         self._inside.append((P, t, 1))
 
     def forbid_region(self, name: str, t: int) -> None:
-        """p(t) outside region ``name`` by the outside margin (docs/encoding.md, "Free-space
-        cells"): in exactly one of the convex cells the space outside it splits into, chosen
-        by a binary label per cell. At consecutive steps, labels of cells no step can join
-        exclude each other, so a path through a wall must pass its window."""
-        if (name, t) in self._labels:
+        """p(t) outside region ``name`` by the outside margin (docs/encoding.md, rule 4):
+        for each group of touching pieces, in exactly one of the convex cells the space
+        outside them splits into, chosen by a binary label per cell. At consecutive steps,
+        labels of cells no step can join exclude each other, so a path through a wall must
+        pass its window."""
+        if (name, t) in self._done:
             return
+        self._done.add((name, t))
         region = self.regions[name]
         rows = [self._rows(P, t) for P in region.pieces]
         if all(np.any(hmin > self.m_out_hi + DECIDE_TOL) for _, hmin in rows):
             return  # cannot come within the margin of any piece at this step
+        for g, cells in enumerate(outside_cells(region, self.bounds, self.m_out_lo)):
+            self._label(name, g, cells, t)
+
+    def _label(self, name: str, g: int, cells, t: int) -> None:
         m_lo = self.m_out_lo
-        cells = outside_cells(region, self.bounds, m_lo)
         options = []  # (index, cell, its rows that can be violated, their max) if possible
         for j, C in enumerate(cells):
             hmax, hmin = self._rows(C, t)
@@ -331,8 +339,9 @@ class FormulaEncoder:
                 options.append((j, C, active, hmax))
         if not options:
             self.impossible(f"cannot leave {name} at step {t}")
-            self._labels[(name, t)] = {}
             return
+        if any(len(active) == 0 for *_, active, _ in options):
+            return  # a cell holds over the whole reachable box
         labels = {}
         for j, C, active, hmax in options:
             y = 1 if len(options) == 1 else self._var(True)
@@ -343,18 +352,19 @@ class FormulaEncoder:
                 self._add(row <= 0 if _is_const(y) else row <= M * (1 - y))
         if len(options) > 1:
             self._add(pulp.lpSum(labels.values()) == 1)
-        self._labels[(name, t)] = labels
-        for a, b, k in (((name, t - 1), (name, t), t - 1), ((name, t), (name, t + 1), t)):
-            if a in self._labels and b in self._labels and 0 <= k < len(self.steps) \
-                    and self.steps[k] is not None:
-                for i, yi in self._labels[a].items():
-                    for j, yj in self._labels[b].items():
-                        if not cells_apart(cells[i], cells[j], self.steps[k], self.bounds, m_lo):
-                            continue
-                        if _is_const(yi) and _is_const(yj):
-                            self.impossible(f"cannot get around {name} from step {k} to {k + 1}")
-                        else:
-                            self._add(yi + yj <= 1)
+        self._labels[(name, g, t)] = (cells, labels)
+        for k in (t - 1, t):  # the steps k -> k + 1 this step is part of
+            a, b = self._labels.get((name, g, k)), self._labels.get((name, g, k + 1))
+            if a is None or b is None or not 0 <= k < len(self.steps) or self.steps[k] is None:
+                continue
+            for i, yi in a[1].items():
+                for j, yj in b[1].items():
+                    if not cells_apart(cells[i], cells[j], self.steps[k], self.bounds, m_lo):
+                        continue
+                    if _is_const(yi) and _is_const(yj):
+                        self.impossible(f"cannot get around {name} from step {k} to {k + 1}")
+                    else:
+                        self._add(yi + yj <= 1)
 
     def finish(self) -> None:
         """Conflicts at one step between being inside a polytope (required, or an
@@ -362,11 +372,10 @@ class FormulaEncoder:
         margins): K + y <= 1, or y = 0 where the polytope is required. Valid for every
         trajectory; it ties "in H1 at step k" to "on H1's side of the wall at step k"."""
         by_step: dict = {}
-        for (name, k), labels in self._labels.items():
-            by_step.setdefault(k, []).append((name, labels))
+        for (_, _, k), entry in self._labels.items():
+            by_step.setdefault(k, []).append(entry)
         for P, t, K in self._inside:
-            for name, labels in by_step.get(t, ()):
-                cells = outside_cells(self.regions[name], self.bounds, self.m_out_lo)
+            for cells, labels in by_step.get(t, ()):
                 for j, y in labels.items():
                     if _is_const(y) or not disjoint(P, cells[j], self.bounds, self.m_in_lo,
                                                     self.m_out_lo):
@@ -767,20 +776,7 @@ def robustness_bound(f: Formula, mission: Mission) -> float:
 
 
 def _depth(P: Polytope, mission: Mission) -> float:
-    """max over p in the workspace of min_i (b_i - a_i . p): rows are unit-norm, so this is
-    the margin by which p can be inside P (the workspace's own faces do not count)."""
-    key = (id(mission), "depth", P.A.tobytes(), P.b.tobytes())
-    if key not in _BBOX_CACHE:
-        from scipy.optimize import linprog
-        d = P.dim
-        c = np.zeros(d + 1)
-        c[-1] = -1.0
-        res = linprog(c, A_ub=np.hstack([P.A, np.ones((len(P.b), 1))]), b_ub=P.b,
-                      bounds=[(float(a), float(b)) for a, b in zip(mission.workspace_lo,
-                                                                   mission.workspace_hi)]
-                      + [(None, 1e6)], method="highs")
-        _BBOX_CACHE[key] = (mission, float(res.x[-1]) if res.status == 0 else -np.inf)
-    return _BBOX_CACHE[key][1]
+    return depth(P, mission.workspace_lo, mission.workspace_hi)
 
 
 def _required_regions(f: Formula | None) -> list[str]:
@@ -790,21 +786,13 @@ def _required_regions(f: Formula | None) -> list[str]:
     return [c.region for c in conjuncts(f) if c.op is Op.IN and c.vehicle is None]
 
 
-_BBOX_CACHE: dict = {}
-
-
 def target_box(mission: Mission, handoff: Handoff):
     names = _required_regions(handoff.formula)
     if not names:
         return None
     lo, hi = mission.workspace_lo.copy(), mission.workspace_hi.copy()
     for name in names:
-        key = (id(mission), name)
-        if key not in _BBOX_CACHE:
-            region = mission.regions[name]
-            los, his = zip(*(P.bounding_box(mission.workspace) for P in region.pieces))
-            _BBOX_CACHE[key] = (mission, np.nanmin(los, axis=0), np.nanmax(his, axis=0))
-        _, rlo, rhi = _BBOX_CACHE[key]
+        rlo, rhi = bounding_box(mission.regions[name], mission.workspace)
         lo, hi = np.maximum(lo, rlo), np.minimum(hi, rhi)
     return lo, hi
 

@@ -209,24 +209,67 @@ def _nonempty(A, b, bounds: Polytope) -> bool:
     return res.status == 0
 
 
-def outside_cells(region: Region, bounds: Polytope, margin: float) -> tuple[Polytope, ...]:
-    """Convex cells whose union is the part of ``bounds`` at least ``margin`` outside
-    ``region``, with the same robustness: for p in ``bounds``,
+# A group of touching pieces whose face choices would give more cells than this is split
+# into single pieces (exact either way; see outside_cells).
+MAX_CELLS = 64
+
+
+def outside_cells(region: Region, bounds: Polytope,
+                  margin: float) -> tuple[tuple[Polytope, ...], ...]:
+    """Groups of convex cells: p in ``bounds`` is ``margin`` outside ``region`` iff it is
+    in some cell of every group, with the same robustness: for p in ``bounds``,
 
         -margin_of(p in region) = min over pieces of max over their faces of (a.p - b)
-                               = max over cells C of min over C's faces of (a.p - b).
+                               = min over groups of max over the group's cells C
+                                 of min over C's faces of (a.p - b).
 
-    The second line is the first with min and max swapped: a cell is a choice of one face
-    per piece (the faces it lies beyond), and only the minimal choices that are not empty at
-    ``margin`` within ``bounds`` matter (a superset of faces only lowers the min). The wall
-    W - E gives three: in front of it, behind it, and the corridor through the window.
-    Returns () when no point of ``bounds`` is that far outside."""
+    The pieces are split into groups that touch (any split is exact, since a min over
+    pieces is a min over groups); within a group, the min and max are swapped: a cell is a
+    choice of one face per piece (the faces it lies beyond), and only the minimal choices
+    that are not empty at ``margin`` within ``bounds`` matter (a superset of faces only
+    lowers the min). The wall W - E is one group of three cells: in front of it, behind
+    it, and the corridor through the window; separate pillars are a group each. A group
+    with no cell means no point of ``bounds`` is that far outside."""
     key = (_key(*region.pieces), _key(bounds), margin)
-    if key in _CELLS:
-        return _CELLS[key]
+    if key not in _CELLS:
+        out = []
+        for group in _touching(region.pieces, bounds):
+            cells = _choices(group, bounds, margin)
+            if cells is None:  # too many choices: avoid each piece on its own
+                out += [_choices([P], bounds, margin) for P in group]
+            else:
+                out.append(cells)
+        _CELLS[key] = tuple(out)
+    return _CELLS[key]
+
+
+def _touching(pieces, bounds: Polytope) -> list[list[Polytope]]:
+    """Connected components of the pieces under "their closures meet within bounds"."""
+    n = len(pieces)
+    parent = list(range(n))
+
+    def root(i):
+        while parent[i] != i:
+            i = parent[i]
+        return i
+
+    for i in range(n):
+        for j in range(i + 1, n):
+            if root(i) != root(j) and _nonempty(np.vstack([pieces[i].A, pieces[j].A]),
+                                                 np.concatenate([pieces[i].b, pieces[j].b])
+                                                 + 1e-9, bounds):
+                parent[root(j)] = root(i)
+    groups: dict = {}
+    for i in range(n):
+        groups.setdefault(root(i), []).append(pieces[i])
+    return list(groups.values())
+
+
+def _choices(pieces, bounds: Polytope, margin: float) -> tuple[Polytope, ...] | None:
+    """The minimal non-empty choices of one face per piece, as cells; None past MAX_CELLS."""
     faces: dict = {}  # rounded (a, b) -> the face as a row of a cell: -a . p <= -b
     per_piece = []
-    for P in region.pieces:
+    for P in pieces:
         mine = set()
         for a, b in zip(P.A, P.b):
             if not _nonempty(a[None, :] * -1.0, np.array([-b - margin]), bounds):
@@ -245,11 +288,11 @@ def outside_cells(region: Region, bounds: Polytope, margin: float) -> tuple[Poly
         grown = set()
         for T in choices:
             grown.update([T] if T & S else [T | {k} for k in S])
+        if len(grown) > MAX_CELLS and len(pieces) > 1:
+            return None
         grown = {T for T in grown if _nonempty(rows(T)[0], rows(T)[1] - margin, bounds)}
         choices = {T for T in grown if not any(U < T for U in grown)}
-    cells = tuple(Polytope(*rows(T)) for T in sorted(choices, key=sorted))
-    _CELLS[key] = cells
-    return cells
+    return tuple(Polytope(*rows(T)) for T in sorted(choices, key=sorted))
 
 
 def cells_apart(P: Polytope, Q: Polytope, step, bounds: Polytope, margin: float) -> bool:
@@ -284,3 +327,32 @@ def disjoint(P: Polytope, Q: Polytope, bounds: Polytope, margin_p: float, margin
         A = np.vstack([P.A, Q.A]); b = np.concatenate([P.b - margin_p, Q.b - margin_q])
         _DISJOINT[key] = not _nonempty(A, b, bounds)
     return _DISJOINT[key]
+
+
+_DEPTH: dict = {}
+_BOX: dict = {}
+
+
+def depth(P: Polytope, lo, hi) -> float:
+    """max over p in the box [lo, hi] of min_i (b_i - a_i . p): rows are unit-norm, so this
+    is the margin by which a point of the box can be inside P (the box's own faces do not
+    count); -inf when P misses the box."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    key = (_key(P), lo.tobytes(), hi.tobytes())
+    if key not in _DEPTH:
+        c = np.zeros(P.dim + 1)
+        c[-1] = -1.0
+        res = linprog(c, A_ub=np.hstack([P.A, np.ones((len(P.b), 1))]), b_ub=P.b,
+                      bounds=[(float(a), float(b)) for a, b in zip(lo, hi)] + [(None, 1e6)],
+                      method="highs")
+        _DEPTH[key] = float(res.x[-1]) if res.status == 0 else -np.inf
+    return _DEPTH[key]
+
+
+def bounding_box(region: Region, bounds: Polytope) -> tuple[np.ndarray, np.ndarray]:
+    """The smallest box around the region's pieces within ``bounds``."""
+    key = (_key(*region.pieces), _key(bounds))
+    if key not in _BOX:
+        los, his = zip(*(P.bounding_box(bounds) for P in region.pieces))
+        _BOX[key] = (np.nanmin(los, axis=0), np.nanmax(his, axis=0))
+    return _BOX[key]

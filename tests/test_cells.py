@@ -30,7 +30,7 @@ TWO = Region.convex(Polytope.box([0, 0], [1, 1])).union(
 def test_the_wall_with_a_window_has_three_cells():
     """In front of the wall, behind it, and the corridor through the window: the four
     pieces' 6^4 face choices reduce to these."""
-    cells = outside_cells(WALL, WS3, 1e-3)
+    (cells,) = outside_cells(WALL, WS3, 1e-3)  # one group: the four pieces touch
     assert len(cells) == 3
     probes = {(3.0, 1.0, 0.5): 1.8, (6.0, 1.0, 0.5): 0.8, (5.0, 5.0, 1.5): 0.5, (5.0, 4.5, 1.2): 0.1}
     for p, depth in probes.items():
@@ -40,27 +40,41 @@ def test_the_wall_with_a_window_has_three_cells():
 @settings(max_examples=200, deadline=None)
 @given(st.sampled_from([(WALL, WS3), (RING, WS2), (TWO, WS2)]), st.data())
 def test_cells_measure_the_pieces_robustness(case, data):
-    """max over cells of the cell's margin = -margin(p in region) wherever the latter is at
-    least the cells' margin, and stays below it elsewhere."""
+    """min over groups of max over the group's cells of the cell's margin = -margin(p in
+    region) wherever the latter is at least the cells' margin, and stays below it
+    elsewhere."""
     region, ws = case
     lo, hi = -ws.b[1::2], ws.b[0::2]
     p = np.array([data.draw(st.floats(float(a), float(b))) for a, b in zip(lo, hi)])
-    cells = outside_cells(region, ws, 1e-3)
+    groups = outside_cells(region, ws, 1e-3)
     outside = -region.margin(p)
-    best = max((C.margin(p) for C in cells), default=-np.inf)
+    best = min(max((C.margin(p) for C in cells), default=-np.inf) for cells in groups)
     if outside >= 1e-3:
         assert best == pytest.approx(outside, abs=1e-9)
     else:
         assert best < 1e-3 + 1e-9
 
 
+def test_separate_pieces_are_avoided_separately():
+    """Pieces that do not touch are groups of their own (any split is exact), so a union
+    of k pillars costs k small label sets, not the 4^k choices of one face per pillar."""
+    assert [len(g) for g in outside_cells(TWO, WS2, 1e-3)] == [2, 2]
+    pillars = [Region.convex(Polytope.box([x, 1, 0], [x + 0.3, 1.3, 3])) for x in range(1, 9)]
+    union = pillars[0]
+    for P in pillars[1:]:
+        union = union.union(P)
+    groups = outside_cells(union, WS3, 1e-3)
+    assert len(groups) == 8 and all(len(g) == 4 for g in groups)
+
+
 def test_a_step_cannot_cross_the_wall():
     slow, fast = [0.1, 0.1, 0.06], [0.5, 0.5, 0.5]
-    one_sided = [C for C in outside_cells(WALL, WS3, 1e-3) if len(C.b) == 1]
+    (cells,) = outside_cells(WALL, WS3, 1e-3)
+    one_sided = [C for C in cells if len(C.b) == 1]
     a, b = one_sided
     assert cells_apart(a, b, slow, WS3, 1e-3)
     assert not cells_apart(a, b, fast, WS3, 1e-3)  # 0.5 m steps jump the 0.4 m wall
-    window = next(C for C in outside_cells(WALL, WS3, 1e-3) if len(C.b) == 4)
+    window = next(C for C in cells if len(C.b) == 4)
     assert not cells_apart(a, window, slow, WS3, 1e-3)
     assert not cells_apart(window, b, slow, WS3, 1e-3)
     assert not cells_apart(a, b, [np.inf, 0.1, 0.1], WS3, 1e-3)
@@ -107,8 +121,8 @@ def test_a_required_region_rules_out_the_cells_it_cannot_meet():
                          workspace=(lo, hi))
     enc.require(F(Op.IN, region="F"), 0)
     enc.require(F(Op.NOT, F(Op.IN, region="O")), 0)
-    labels = enc._labels[("O", 0)]
-    front = next(j for j, C in enumerate(outside_cells(WALL, enc.bounds, 1e-3))
+    labels = enc._labels[("O", 0, 0)][1]
+    front = next(j for j, C in enumerate(outside_cells(WALL, enc.bounds, 1e-3)[0])
                  if len(C.b) == 1 and C.A[0][0] > 0)
     prob.setObjective(labels[front])
 
