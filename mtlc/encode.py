@@ -89,6 +89,7 @@ class FormulaEncoder:
         self.bounds = Polytope.box(lo, hi)
         self.steps = steps or [None] * len(pos)
         self._done: set = set()  # (region, step) already kept out of
+        self._face_labels: dict = {}  # (step, face) -> its shared label
         self._labels: dict = {}  # (region, group, step) -> (its cells, {cell index: label})
         self._inside: list = []  # (polytope, step, indicator): K = 1 -> p(step) inside it
 
@@ -99,6 +100,7 @@ class FormulaEncoder:
         self._memo.clear()
         self._faces.clear()
         self._done.clear()
+        self._face_labels.clear()
         self._labels.clear()
         self._inside.clear()
         self.required.clear()
@@ -342,15 +344,29 @@ class FormulaEncoder:
             return
         if any(len(active) == 0 for *_, active, _ in options):
             return  # a cell holds over the whole reachable box
+        # A group whose cells are single faces (one convex piece: "beyond this face") shares
+        # its labels with every other such group that has the face, as pillars in a row
+        # share a face plane; then a label means "beyond the face" and a group needs one
+        # or more (exactly one could be infeasible for three groups sharing pairwise).
+        # Other groups (a wall with a window) keep their own labels, exactly one of them.
+        shared = len(options) > 1 and all(len(C.b) == 1 for _, C, _, _ in options)
         labels = {}
         for j, C, active, hmax in options:
+            key = (t, C.A.tobytes(), C.b.tobytes())
+            if shared and key in self._face_labels:
+                labels[j] = self._face_labels[key]
+                continue
             y = 1 if len(options) == 1 else self._var(True)
+            if shared:
+                self._face_labels[key] = y
             labels[j] = y
             for i in active:  # y = 1 -> inside the cell by the margin
                 row = self._lin(C.A[i], t) - float(C.b[i]) + self.m_out
                 M = float(hmax[i]) + self.m_out_hi
                 self._add(row <= 0 if _is_const(y) else row <= M * (1 - y))
-        if len(options) > 1:
+        if shared:
+            self._add(pulp.lpSum(labels.values()) >= 1)
+        elif len(options) > 1:
             self._add(pulp.lpSum(labels.values()) == 1)
         self._labels[(name, g, t)] = (cells, labels)
         for k in (t - 1, t):  # the steps k -> k + 1 this step is part of

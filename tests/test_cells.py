@@ -137,3 +137,22 @@ def test_a_required_region_rules_out_the_cells_it_cannot_meet():
     assert relaxed_max() > 0.1
     enc.finish()
     assert relaxed_max() == pytest.approx(0.0, abs=1e-9)
+
+
+def test_pillars_in_a_row_share_their_common_faces():
+    """Two boxes side by side with the same y-faces: "beyond y = 1.3" is one label for both,
+    so avoiding them costs 6 labels, not 8, and the point between them is still allowed."""
+    lo, hi = np.array([0, 0, 0.0]), np.array([10, 10, 3.0])
+    row = Region.convex(Polytope.box([1, 1, 0], [1.3, 1.3, 3])).union(
+        Region.convex(Polytope.box([3, 1, 0], [3.3, 1.3, 3])))
+    prob = pulp.LpProblem("row", pulp.LpMinimize)
+    pos = [[prob.add_variable(f"p{i}", v, v) for i, v in enumerate((2.0, 1.15, 1.0))]]
+    enc = FormulaEncoder(prob, pos, [(lo, hi)], {"P": row}, {}, "fast", None, 1e-3,
+                         workspace=(lo, hi))
+    enc.require(F(Op.NOT, F(Op.IN, region="P")), 0)
+    assert enc.counts.binaries == 6
+    prob += pulp.lpSum([])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        prob.solve(pulp.PULP_CBC_CMD(msg=0))
+    assert prob.status == pulp.LpStatusOptimal
