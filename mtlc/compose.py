@@ -294,6 +294,7 @@ class Composer:
     # on the rescue's crossings the MILP rarely improves on the LP within the first
     # stage's time (HiGHS: 3 of 4 ended without a better plan), so it gets a few seconds.
     EFFORT_STAGE_SECONDS = 5.0
+    EFFORT_STAGE_MIN_SECONDS = 1.0
     # How far below the robustness found the least-effort plan may be: inside the 1e-6 of
     # the agreement check, with room for the solvers' 1e-7 feasibility tolerance.
     ROBUSTNESS_FLOOR = 5e-7
@@ -302,8 +303,8 @@ class Composer:
         """Among plans as robust as the one found, one with little effort (docs/encoding.md,
         "Robustness"). With rho held at the value found, first an LP over the plan's own
         discrete choices (its binaries fixed), then the MILP over all of them for as long as
-        the first stage took (at least 1 s, at most EFFORT_STAGE_SECONDS); the plan with
-        less effort wins. The result's status is the first stage's: whether rho is optimal."""
+        the first stage took (within EFFORT_STAGE_MIN_SECONDS..EFFORT_STAGE_SECONDS); the
+        plan with less effort wins. The result's status is the first stage's: whether rho is optimal."""
         prob = milp.prob
         prob += milp.rho >= rho - self.ROBUSTNESS_FLOOR, "robustness_floor"
         prob.setObjective(milp.effort)
@@ -320,7 +321,8 @@ class Composer:
         if lp.status.has_solution:
             best = self._values(prob)
         effort = float(milp.effort.value()) if lp.status.has_solution else None
-        budget = min(max(1.0, res.seconds), self.EFFORT_STAGE_SECONDS)
+        budget = min(max(self.EFFORT_STAGE_MIN_SECONDS, res.seconds),
+                     self.EFFORT_STAGE_SECONDS)
         if self.solver.time_limit:
             budget = min(budget, self.solver.time_limit)
         mip = self.solver.solve(prob, time_limit=budget)

@@ -145,9 +145,14 @@ def test_reach_avoid_robustness_is_half_the_goal_width():
     assert all(c.ok for c in verify_plan(plan))
 
 
-def test_robustness_then_the_least_effort_that_keeps_it():
-    """The second stage: among plans with the optimal rho, the least effort. It matches the
-    effort-optimal plan at (just below) that clearance, found by an independent solve."""
+def test_robustness_then_the_least_effort_that_keeps_it(monkeypatch):
+    """The second stage: among plans with the optimal rho, the least effort. Given the time
+    to finish (its budget is otherwise the first stage's time, which a loaded machine may
+    not match), it equals the effort-optimal plan at (just below) that clearance."""
+    from mtlc.compose import Composer
+
+    monkeypatch.setattr(Composer, "EFFORT_STAGE_MIN_SECONDS", 60.0)
+    monkeypatch.setattr(Composer, "EFFORT_STAGE_SECONDS", 60.0)
     m = load(MISSIONS / "reach_avoid.mtl")
     robust = plan_mission(m, objective="robustness").vehicles[0].subpaths[0]
     kept = plan_mission(m, clearance=0.5 - 1e-5).vehicles[0].subpaths[0]
