@@ -304,7 +304,8 @@ class Composer:
         "Robustness"). With rho held at the value found, first an LP over the plan's own
         discrete choices (its binaries fixed), then the MILP over all of them for as long as
         the first stage took (within EFFORT_STAGE_MIN_SECONDS..EFFORT_STAGE_SECONDS); the
-        plan with less effort wins. The result's status is the first stage's: whether rho is optimal."""
+        plan with less effort wins. The result's status is the first stage's: whether rho
+        is optimal."""
         prob = milp.prob
         prob += milp.rho >= rho - self.ROBUSTNESS_FLOOR, "robustness_floor"
         prob.setObjective(milp.effort)
