@@ -257,7 +257,7 @@ class Composer:
             if res.status.has_solution:
                 rho = float(milp.rho.value())
                 self.check_margin(v, task, kind, None, rho,
-                                  self.measure(v, task, milp, start, others)[1],
+                                  self.measure(v, task, _states(milp), start, others)[1],
                                   exact=res.status is Status.OPTIMAL)
                 res = self.least_effort(milp, rho, res)
         else:
@@ -271,12 +271,12 @@ class Composer:
             if kind == "clearance" and res.status is Status.INFEASIBLE:
                 raise self.explain_clearance(v, i, x0, start, others, margin, plan)
             raise self.explain(v, i, x0, start, others, res, plan)
-        states = np.array([[var.value() for var in row] for row in milp.x], float)
+        states = _states(milp)
         du = np.array([[float(e.value()) for e in row] for row in milp.du], float).reshape(task.horizon, -1)
         model = v.modes[task.mode].dynamics
         sp = SubPath(task, start, states, du + model.u_trim, du, res, milp.binaries,
                      milp.constraints, milp.variables, milp.build_seconds)
-        sp.verdict, measured = self.measure(v, task, milp, start, others)
+        sp.verdict, measured = self.measure(v, task, states, start, others)
         sp.objective_kind, sp.milp_robustness = kind, rho
         sp.clearance = margin if kind == "clearance" else None
         if kind != "effort":
@@ -342,11 +342,10 @@ class Composer:
     def _values(prob) -> dict:
         return {var.name: var.varValue for var in prob.variables()}
 
-    def measure(self, v: Vehicle, task: SubTask, milp, start: int, others: dict):
-        """The monitor on the MILP's current solution: the formula's verdict, and the
-        robustness of the formula with the obstacles (what rho measures)."""
+    def measure(self, v: Vehicle, task: SubTask, states, start: int, others: dict):
+        """The monitor on a sub-task's states: the formula's verdict, and the robustness of
+        the formula with the obstacles (what rho measures)."""
         model = v.modes[task.mode].dynamics
-        states = np.array([[var.value() for var in row] for row in milp.x], float)
         window_others = {n: traj[start:start + task.horizon + 1] for n, traj in others.items()}
         trace = monitor.Trace(states[:, list(model.position)], self.regions, window_others)
         spec = task.formula
@@ -492,6 +491,11 @@ def _distance_to(region, p, mission) -> float | None:
             d = float(np.sqrt(r.fun))
             best = d if best is None else min(best, d)
     return best
+
+
+def _states(milp) -> np.ndarray:
+    """The state trajectory of the MILP's current solution, (N+1) x n."""
+    return np.array([[var.value() for var in row] for row in milp.x], float)
 
 
 def plan_mission(mission: Mission, **kw) -> Plan:

@@ -777,7 +777,8 @@ def robustness_bound(f: Formula, mission: Mission) -> float:
     is unbounded."""
     op = f.op
     if op is Op.IN and f.vehicle is None:
-        return max((_depth(P, mission) for P in mission.regions[f.region].pieces), default=-np.inf)
+        lo, hi = mission.workspace_lo, mission.workspace_hi
+        return max((depth(P, lo, hi) for P in mission.regions[f.region].pieces), default=-np.inf)
     if op is Op.AND:
         return min(robustness_bound(a, mission) for a in f.args)
     if op is Op.OR:
@@ -789,10 +790,6 @@ def robustness_bound(f: Formula, mission: Mission) -> float:
     if op is Op.FALSE:
         return -np.inf
     return np.inf
-
-
-def _depth(P: Polytope, mission: Mission) -> float:
-    return depth(P, mission.workspace_lo, mission.workspace_hi)
 
 
 def _required_regions(f: Formula | None) -> list[str]:

@@ -134,7 +134,6 @@ class CBC(Solver):
     def __init__(self, *a, **kw):
         super().__init__(*a, **kw)
         self._options = self.portfolios["effort"][0]
-        self._limit = self.time_limit
 
     def make(self):
         kw = dict(msg=self.msg, threads=self.threads, options=list(self._options))
