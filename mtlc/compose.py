@@ -255,6 +255,7 @@ class Composer:
         if kind == "robustness":
             res = self.solver.solve(milp.prob, search="robustness")
             if res.status.has_solution:
+                res = self.settle(milp.prob, res)
                 rho = float(milp.rho.value())
                 self.check_margin(v, task, kind, None, rho,
                                   self.measure(v, task, _states(milp), start, others)[1],
@@ -262,6 +263,8 @@ class Composer:
                 res = self.least_effort(milp, rho, res)
         else:
             res = self.solver.solve(milp.prob)
+            if kind == "clearance" and res.status.has_solution:
+                res = self.settle(milp.prob, res)
         if res.status is Status.ERROR:
             from mtlc.errors import SolverError
             raise SolverError(f"{self.solver.name} returned no answer for {v.name}/{task.name}",
@@ -311,22 +314,18 @@ class Composer:
         prob.setObjective(milp.effort)
         spent = res.seconds
         best = self._values(prob)
-        fixed = [(var, var.lowBound, var.upBound) for var in prob.variables()
-                 if var.cat == pulp.const.LpInteger]
-        for var, _, _ in fixed:
-            var.lowBound = var.upBound = round(var.varValue)
-        lp = self.solver.solve(prob)
-        for var, lo, hi in fixed:
-            var.lowBound, var.upBound = lo, hi
+        lp = self.settle(prob, None)
         spent += lp.seconds
         if lp.status.has_solution:
             best = self._values(prob)
-        effort = float(milp.effort.value()) if lp.status.has_solution else None
+        effort = lp.objective if lp.status.has_solution else None
         budget = min(max(self.EFFORT_STAGE_MIN_SECONDS, res.seconds),
                      self.EFFORT_STAGE_SECONDS)
         if self.solver.time_limit:
             budget = min(budget, self.solver.time_limit)
         mip = self.solver.solve(prob, time_limit=budget)
+        if mip.status.has_solution:
+            mip = self.settle(prob, mip)
         spent += mip.seconds
         if mip.status.has_solution and (effort is None or mip.objective <= effort):
             best, effort = self._values(prob), mip.objective
@@ -337,6 +336,38 @@ class Composer:
         return SolveResult(res.status, effort, spent, res.solver,
                            effort if res.status is Status.OPTIMAL and mip.status is Status.OPTIMAL
                            else None)
+
+    def settle(self, prob, res: SolveResult | None) -> SolveResult:
+        """Re-solve ``prob`` as an LP with its integer variables fixed at their rounded
+        values, and keep that plan: the one whose rho and clearance the monitor checks.
+
+        A MILP solver accepts an integer within its integrality tolerance (1e-6 for CBC and
+        HiGHS) of a whole number, and a big-M of M metres turns that into up to M * 1e-6 of
+        slack: q2/DG under HiGHS ended 1.4e-6 m short of the rho it reported. With the
+        choices fixed, the plan meets every constraint to the LP's feasibility tolerance.
+        ``res``: the MILP run whose plan is settled (its status is kept, the time added), or
+        None to fix the values the variables hold. If the LP finds no solution, the MILP's
+        values stay and the LP's status is returned for ``res=None``."""
+        before = self._values(prob)
+        fixed = [(var, var.lowBound, var.upBound) for var in prob.variables()
+                 if var.cat == pulp.const.LpInteger]
+        for var, _, _ in fixed:
+            var.lowBound = var.upBound = round(var.varValue)
+        try:
+            lp = self.solver.solve(prob)
+        finally:
+            for var, lo, hi in fixed:
+                var.lowBound, var.upBound = lo, hi
+        if not lp.status.has_solution:
+            for var in prob.variables():
+                var.varValue = before[var.name]
+        if res is None:
+            return lp
+        if not lp.status.has_solution:
+            return SolveResult(res.status, res.objective, res.seconds + lp.seconds, res.solver,
+                               res.bound)
+        return SolveResult(res.status, lp.objective, res.seconds + lp.seconds, res.solver,
+                           res.bound)
 
     @staticmethod
     def _values(prob) -> dict:

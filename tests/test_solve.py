@@ -161,6 +161,36 @@ def test_robustness_then_the_least_effort_that_keeps_it(monkeypatch):
     assert robust.result.objective == pytest.approx(kept.result.objective, rel=1e-2)
 
 
+@pytest.mark.parametrize("solver", ["cbc", "highs"])
+def test_settle_fixes_the_choices_exactly(solver):
+    """A MILP solver may return a binary 1e-6 away from a whole number; through a big-M
+    that is metres * 1e-6 of slack. settle() re-solves with the binaries fixed, so the
+    plan meets its constraints exactly and rho is what the continuous part gives."""
+    import pulp
+
+    from mtlc.compose import Composer
+    from mtlc.solver import SolveResult, Status, make_solver
+
+    prob = pulp.LpProblem("t", pulp.LpMinimize)
+    x, rho = prob.add_variable("x", 0, 10), prob.add_variable("rho", 0, 1)
+    y = prob.add_variable("y", 0, 1, cat="Binary")
+    M = 10.0
+    prob += -rho
+    prob += x - 3 + rho <= M * (1 - y)  # y = 1 -> x <= 3 - rho
+    prob += x >= 2.5
+    prob += y >= 1
+    y.varValue, x.varValue, rho.varValue = 1 - 1e-6, 2.5, 0.5 + 1e-5  # tolerance-exact only
+    composer = Composer.__new__(Composer)
+    composer.solver = make_solver(solver)
+    res = composer.settle(prob, SolveResult(Status.OPTIMAL, -rho.varValue, 1.0, solver))
+    assert y.varValue == 1
+    assert rho.varValue == pytest.approx(0.5, abs=1e-9)
+    assert x.varValue - 3 + rho.varValue <= 1e-9
+    assert res.status is Status.OPTIMAL and res.objective == pytest.approx(-0.5, abs=1e-9)
+    assert res.seconds > 1.0
+    assert (y.lowBound, y.upBound) == (0, 1)
+
+
 def test_clearance_is_kept_or_explained():
     m = load(MISSIONS / "hop.mtl")
     plan = plan_mission(m, clearance=0.1)
