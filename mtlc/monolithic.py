@@ -21,10 +21,10 @@ import pulp
 
 from mtlc.compose import Plan, SubPath, VehiclePlan, step0_obligation
 from mtlc.encode import (DECIDE_TOL, FormulaEncoder, Handoff, VehicleView, add_dynamics,
-                         backward_tighten, input_variables, invariant_box, max_step,
-                         mode_invariant, reachable_boxes, state_variables, target_box)
+                         input_variables, mode_invariant, state_variables, target_box)
 from mtlc.errors import NoPlanError, SolverError, UsageError
 from mtlc.model import F, Mission, Op
+from mtlc.reach import backward_tighten, invariant_box, max_step, reachable_boxes
 from mtlc.solver import SolveResult, Status, make_solver
 
 
