@@ -136,7 +136,13 @@ class CBC(Solver):
         self._options = self.portfolios["effort"][0]
 
     def make(self):
-        kw = dict(msg=self.msg, threads=self.threads, options=list(self._options))
+        kw = dict(msg=self.msg, options=list(self._options))
+        # `-threads 1` is not CBC's serial search but its parallel one with one worker, and
+        # CBC 2.10 there once called a plan 0.16 % above the optimum optimal (q1/CF's
+        # effort MILP; the serial search and HiGHS agree on the optimum). Serial unless
+        # more threads are asked for.
+        if self.threads and self.threads > 1:
+            kw["threads"] = self.threads
         if self._limit:
             kw["timeLimit"] = self._limit
         if self.gap is not None:
