@@ -25,10 +25,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import pulp
 
-from mtlc.geometry import (Polytope, bounding_box, cells_apart, depth, disjoint,
+from mtlc.geometry import (Polytope, Region, bounding_box, cells_apart, depth, disjoint,
                            outside_cells)
 from mtlc.model import F, Formula, Mission, Op, SubTask, Vehicle
-from mtlc.reach import backward_tighten, max_step, reachable_boxes
+from mtlc.reach import backward_tighten, free_space_reach, max_step, reachable_boxes
 
 POS, NEG, BOTH = 1, -1, 0
 PAPER_BIG_M = 100.0
@@ -89,15 +89,19 @@ class FormulaEncoder:
         hi = np.max([b[1] for b in boxes], axis=0) if workspace is None else workspace[1]
         self.bounds = Polytope.box(lo, hi)
         self.steps = steps or [None] * len(pos)
+        # (region, margin) -> per group, per step, the cells the vehicle can be in there
+        # (reach.free_space_reach); cells missing from it get no label
+        self.cell_hints: dict = {}
         self._done: set = set()  # (region, step) already kept out of
         self._face_labels: dict = {}  # (step, face) -> its shared label
         self._labels: dict = {}  # (region, group, step) -> (its cells, {cell index: label})
         self._inside: list = []  # (polytope, step, indicator): K = 1 -> p(step) inside it
 
-    def set_margin(self, margin, margin_hi: float) -> None:
+    def set_margin(self, margin, margin_hi: float, margin_lo: float | None = None) -> None:
         """From here on, atoms must hold with robustness ``margin`` (a float, or a variable
-        within ``[epsilon, margin_hi]``). Regions are then encoded by their convex pieces,
-        whose margins are what the monitor's robustness measures."""
+        within ``[margin_lo, margin_hi]``, margin_lo defaulting to epsilon). Regions are
+        then encoded by their convex pieces, whose margins are what the monitor's
+        robustness measures."""
         self._memo.clear()
         self._faces.clear()
         self._done.clear()
@@ -110,9 +114,10 @@ class FormulaEncoder:
         if isinstance(margin, (int, float)):
             self.m_in = self.m_in_lo = self.m_in_hi = float(margin)
             self.m_out = self.m_out_lo = self.m_out_hi = max(float(margin), self.eps)
-        else:  # a variable, bounded below by epsilon
-            self.m_in, self.m_in_lo, self.m_in_hi = margin, self.eps, margin_hi
-            self.m_out, self.m_out_lo, self.m_out_hi = margin, self.eps, margin_hi
+        else:  # a variable, bounded below by margin_lo (at least epsilon)
+            lo = max(self.eps, margin_lo or 0.0)
+            self.m_in, self.m_in_lo, self.m_in_hi = margin, lo, margin_hi
+            self.m_out, self.m_out_lo, self.m_out_hi = margin, lo, margin_hi
 
     def atom(self, region: str) -> Formula:
         """One `in region` formula per region, so indicators of it are shared (memo)."""
@@ -334,8 +339,11 @@ class FormulaEncoder:
 
     def _label(self, name: str, g: int, cells, t: int) -> None:
         m_lo = self.m_out_lo
+        hint = self.cell_hints.get((name, m_lo))
         options = []  # (index, cell, its rows that can be violated, their max) if possible
         for j, C in enumerate(cells):
+            if hint is not None and j not in hint[g][t]:
+                continue  # no trajectory gets there (free-space reachability)
             hmax, hmin = self._rows(C, t)
             if np.all(hmin + m_lo <= DECIDE_TOL):
                 active = np.nonzero(hmax + self.m_out_hi > DECIDE_TOL)[0]
@@ -585,7 +593,8 @@ class SubtaskMILP:
 def build_subtask(mission: Mission, vehicle: Vehicle, task: SubTask, x0, others: dict,
                   handoff: Handoff, *, start_step: int = 0, encoding: str | None = None,
                   extra_obstacles: dict | None = None, include_formula=True,
-                  drop_conjunct: int | None = None, margin=None) -> SubtaskMILP:
+                  drop_conjunct: int | None = None, margin=None,
+                  rho_lo: float | None = None) -> SubtaskMILP:
     """The MILP of one sub-task (paper Problem 3): dynamics, mode limits, formula, obstacles,
     separation from higher-priority vehicles (``extra_obstacles[k]``: polytopes to avoid at
     window step k), the hand-off conditions, and cost sum_k sum_j w_j |du_j(k)|."""
@@ -604,19 +613,39 @@ def build_subtask(mission: Mission, vehicle: Vehicle, task: SubTask, x0, others:
     pos = [[x[k][i] for i in model.position] for k in range(N + 1)]
     pos_boxes = [(b[0][list(model.position)], b[1][list(model.position)]) for b in boxes]
     target = target_box(mission, handoff)
-    if target is not None:  # backward reachability from where the sub-task must end
-        pos_boxes = backward_tighten(pos_boxes, target, max_step(model, mode))
-        for k in range(1, N + 1):
-            for d, i in enumerate(model.position):
-                lo, hi = pos_boxes[k][0][d], pos_boxes[k][1][d]
-                if lo > hi + 1e-9:
-                    lo = hi = (lo + hi) / 2  # empty: the MILP is infeasible anyway
-                x[k][i].lowBound, x[k][i].upBound = float(lo), float(max(hi, lo))
     step = max_step(model, mode)  # from step 1 on, states keep to the mode's limits
+    if target is not None:  # backward reachability from where the sub-task must end
+        pos_boxes = backward_tighten(pos_boxes, target, step)
+    workspace = (mission.workspace_lo, mission.workspace_hi)
+    eps = mission.settings.epsilon
+    if margin == "robustness":
+        clear = max(rho_lo or 0.0, eps)
+    else:
+        clear = max(float(margin or 0.0), eps)
+    hints = {}
+    if encoding == "fast" and mission.obstacles:
+        boxes = [(b[0].copy(), b[1].copy()) for b in boxes]
+        for (lo, hi), (plo, phi) in zip(boxes, pos_boxes):
+            lo[list(model.position)], hi[list(model.position)] = plo, phi
+        boxes, hints = obstacle_reach(model, mode, boxes, mission, step, clear)
+        pos_boxes = [(b[0][list(model.position)], b[1][list(model.position)]) for b in boxes]
+        dims = range(n)
+    else:
+        dims = model.position
+    for k in range(1, N + 1):
+        for i in dims:
+            lo, hi = boxes[k][0][i], boxes[k][1][i]
+            if i in model.position:
+                d = list(model.position).index(i)
+                lo, hi = pos_boxes[k][0][d], pos_boxes[k][1][d]
+            if lo > hi + 1e-9:
+                lo = hi = (lo + hi) / 2  # empty: the MILP is infeasible anyway
+            x[k][i].lowBound = float(lo) if np.isfinite(lo) else None
+            x[k][i].upBound = float(max(hi, lo)) if np.isfinite(hi) else None
     enc = FormulaEncoder(prob, pos, pos_boxes, mission.regions, others, encoding,
-                         mission.settings.big_m, mission.settings.epsilon,
-                         workspace=(mission.workspace_lo, mission.workspace_hi),
+                         mission.settings.big_m, eps, workspace=workspace,
                          steps=[None] + [step] * (N - 1))
+    enc.cell_hints = hints
     formula = task.formula
     if drop_conjunct is not None:
         parts = conjuncts(formula)
@@ -637,8 +666,8 @@ def build_subtask(mission: Mission, vehicle: Vehicle, task: SubTask, x0, others:
         # within which obstacles need binaries at all
         top = float(np.max(mission.workspace_hi - mission.workspace_lo)) / 2
         hi = max(min(top, robustness_bound(formula, mission)), enc.eps)
-        rho = prob.add_variable("rho", enc.eps, hi)
-        enc.set_margin(rho, hi)
+        rho = prob.add_variable("rho", min(clear, hi), hi)
+        enc.set_margin(rho, hi, min(clear, hi))
         prob.setObjective(-1.0 * rho)
     elif margin is not None:
         enc.set_margin(float(margin), float(margin))
@@ -662,6 +691,30 @@ def build_subtask(mission: Mission, vehicle: Vehicle, task: SubTask, x0, others:
     ints = sum(1 for v in prob.variables() if v.cat == pulp.const.LpInteger)
     return SubtaskMILP(prob, x, du, N, ints, prob.numConstraints(), len(prob.variables()),
                        time.perf_counter() - t0, enc, effort, rho)
+
+
+def obstacle_reach(model, mode, boxes, mission: Mission, step, margin: float):
+    """Tighten the state boxes by reachability through the free space of each obstacle
+    (reach.free_space_reach, one group of cells at a time: each pass is sound on its own,
+    so their composition is). Returns the boxes and the hints for FormulaEncoder:
+    {(obstacle, margin): [per group, per step, the cells the vehicle can be in]}."""
+    bounds = Polytope.box(mission.workspace_lo, mission.workspace_hi)
+    hints = {}
+    for name in mission.obstacles:
+        per_group = []
+        for cells in outside_cells(mission.regions[name], bounds, margin):
+            shrunk = [bounding_box(Region.convex(Polytope(C.A, C.b - margin)), bounds)
+                      for C in cells]
+            shrunk = [(np.nan_to_num(lo, nan=np.inf), np.nan_to_num(hi, nan=-np.inf))
+                      for lo, hi in shrunk]
+
+            def apart(i, j, k, cells=cells):
+                return k > 0 and cells_apart(cells[i], cells[j], step, bounds, margin)
+
+            boxes, possible = free_space_reach(model, mode, boxes, cells, shrunk, apart, step)
+            per_group.append(possible)
+        hints[(name, margin)] = per_group
+    return boxes, hints
 
 
 def state_variables(prob, boxes, first=None, prefix: str = "x") -> list:

@@ -50,11 +50,16 @@ def reachable_boxes(model, x0, mode, N: int, ws_lo, ws_hi):
         c, r = np.asarray(x0, float).copy(), np.zeros(n)
         boxes = [(c.copy(), c.copy())]
     absA, absB = np.abs(model.Ad), np.abs(model.Bd)
-    for _ in range(N):
+    step = max_step(model, mode)
+    for k in range(N):
         c2 = model.Ad @ c + model.Bd @ du_c + model.cd
         with np.errstate(invalid="ignore"):
             r2 = np.nan_to_num(absA @ r + absB @ du_r, nan=np.inf)  # 0 * inf: unbounded
         lo, hi = np.maximum(c2 - r2, lo_b), np.minimum(c2 + r2, hi_b)
+        if k > 0 or (not isinstance(x0, tuple) and in_invariant(mode, x0)):
+            plo, phi = boxes[-1]
+            lo[pos] = np.maximum(lo[pos], plo[pos] - step)
+            hi[pos] = np.minimum(hi[pos], phi[pos] + step)
         lo, hi = np.minimum(lo, hi), np.maximum(lo, hi)
         boxes.append((lo, hi))
         c = np.where(np.isfinite(lo) & np.isfinite(hi), (lo + hi) / 2, c2)
@@ -62,28 +67,50 @@ def reachable_boxes(model, x0, mode, N: int, ws_lo, ws_hi):
     return boxes
 
 
+_STEP: dict = {}
+
+
 def max_step(model, mode) -> np.ndarray:
-    """Per axis, a bound on |p(k+1) - p(k)| over the mode's invariant box and inputs."""
-    n = model.n
-    lo_b, hi_b = invariant_box(mode, n)
-    D = model.Ad - np.eye(n)
-    out = []
-    for i in model.position:
-        total = abs(model.cd[i])
-        for j in range(n):
-            if abs(D[i, j]) < 1e-14:
-                continue
-            if not (np.isfinite(lo_b[j]) and np.isfinite(hi_b[j])):
-                total = np.inf
-                break
-            total += abs(D[i, j]) * max(abs(lo_b[j]), abs(hi_b[j]))
-        for j in range(model.m):
-            if abs(model.Bd[i, j]) < 1e-14:
-                continue
-            r = max(abs(mode.du_lo[j]), abs(mode.du_hi[j]))
-            total += abs(model.Bd[i, j]) * r
-        out.append(total)
-    return np.array(out)
+    """Per axis, the most a position can change in one step between two states that both
+    keep to the mode's invariant (any of its phases), under the mode's inputs: an LP per
+    axis and sign, max (p(k+1) - p(k))_i with G x(k) <= h, G (Ad x(k) + Bd du + cd) <= h.
+
+    Interval arithmetic would add the largest input's effect to the largest speed's (for
+    a quadrotor's climb, 0.256 m per 0.2 s step against the 0.06 m that 0.3 m/s allows);
+    requiring the next state to keep to the speed limit too is what rules that out. Valid
+    for steps k -> k + 1 with k >= 1, where the MILP keeps x(k) to the invariant."""
+    key = (model.Ad.tobytes(), model.Bd.tobytes(), model.cd.tobytes(),
+           mode.du_lo.tobytes(), mode.du_hi.tobytes(),
+           tuple((G.tobytes(), h.tobytes()) for G, h in mode.phases))
+    if key not in _STEP:
+        _STEP[key] = _max_step(model, mode)
+    return _STEP[key].copy()
+
+
+def _max_step(model, mode) -> np.ndarray:
+    from scipy.optimize import linprog
+
+    n, m = model.n, model.m
+    D = np.hstack([model.Ad - np.eye(n), model.Bd])  # p(k+1) - p(k) over (x(k), du)
+    du_bounds = [(float(lo) if np.isfinite(lo) else None, float(hi) if np.isfinite(hi) else None)
+                 for lo, hi in zip(mode.du_lo, mode.du_hi)]
+    out = np.zeros(len(model.position))
+    for d, i in enumerate(model.position):
+        best = 0.0
+        for Ga, ha in mode.phases:
+            for Gb, hb in mode.phases:
+                A_ub = np.vstack([np.hstack([Ga, np.zeros((len(ha), m))]),
+                                  np.hstack([Gb @ model.Ad, Gb @ model.Bd])])
+                b_ub = np.concatenate([ha, hb - Gb @ model.cd])
+                for sign in (1.0, -1.0):
+                    res = linprog(-sign * D[i], A_ub=A_ub, b_ub=b_ub,
+                                  bounds=[(None, None)] * n + du_bounds, method="highs")
+                    if res.status == 3:  # unbounded
+                        best = np.inf
+                    elif res.status == 0:
+                        best = max(best, -res.fun + sign * model.cd[i])
+        out[d] = best
+    return out
 
 
 def backward_tighten(boxes, target, step: np.ndarray):
@@ -95,3 +122,103 @@ def backward_tighten(boxes, target, step: np.ndarray):
         reach = (N - k) * step
         out.append((np.maximum(lo, tlo - reach), np.minimum(hi, thi + reach)))
     return out
+
+
+def in_invariant(mode, x, tol: float = 1e-9) -> bool:
+    """Whether the state ``x`` keeps to one of the mode's invariant phases."""
+    x = np.asarray(x, float)
+    return any(np.all(G @ x <= h + tol) for G, h in mode.phases)
+
+
+def post(model, mode, lo, hi, step=None):
+    """The box of states one step after any state of the box [lo, hi], under any input the
+    mode allows (interval arithmetic on x+ = Ad x + Bd du + cd; an unbounded state
+    spreads to whatever depends on it). ``step``: the positions' bound from
+    :func:`max_step`, for a box within the invariant."""
+    fin = np.isfinite(lo) & np.isfinite(hi)
+    c = np.where(fin, (lo + hi) / 2, 0.0)
+    r = np.where(fin, (hi - lo) / 2, 0.0)
+    du_c, du_r = (mode.du_lo + mode.du_hi) / 2, (mode.du_hi - mode.du_lo) / 2
+    du_fin = np.isfinite(du_c)
+    centre = model.Ad @ c + model.Bd @ np.where(du_fin, du_c, 0.0) + model.cd
+    radius = np.abs(model.Ad) @ r + np.abs(model.Bd) @ np.where(du_fin, du_r, 0.0)
+    wild = (np.abs(model.Ad[:, ~fin]).sum(axis=1) > 0) | (
+        np.abs(model.Bd[:, ~du_fin]).sum(axis=1) > 0)
+    radius = np.where(wild, np.inf, radius)
+    lo2, hi2 = centre - radius, centre + radius
+    if step is not None:
+        pos = list(model.position)
+        lo2[pos] = np.maximum(lo2[pos], lo[pos] - step)
+        hi2[pos] = np.minimum(hi2[pos], hi[pos] + step)
+    return lo2, hi2
+
+
+def _empty(lo, hi) -> bool:
+    return bool(np.any(lo > hi + 1e-9))
+
+
+def _hull(boxes):
+    return (np.min([b[0] for b in boxes], axis=0), np.max([b[1] for b in boxes], axis=0))
+
+
+def free_space_reach(model, mode, boxes, cells, cell_boxes, apart, step):
+    """Reachability through the convex cells of the free space around one obstacle group
+    (docs/encoding.md, "Reachability through the free space").
+
+    ``boxes``: the state boxes of steps 0..N (step 0 the start state; the others from
+    :func:`reachable_boxes`, possibly tightened). ``cells``: the group's cells; at every
+    step the vehicle is in one of them, by a margin at least the one their position boxes
+    ``cell_boxes`` (lo, hi) were shrunk by. ``apart(i, j, k)``: no step k -> k + 1 goes
+    from cell i to cell j. ``step``: the per-axis bound on a position step from step 1 on.
+
+    Forward, a cell's box at step k + 1 is the hull of the one-step images of the boxes of
+    the cells that can lead to it, cut to the cell; backward, a cell's position box at step
+    k must come within a step of a box it can lead to at k + 1. Returns the tightened state
+    boxes and, per step, the indices of the cells the vehicle can be in (none: no plan).
+    Every box over-approximates the states of trajectories that keep to the mode and to
+    the cells, so nothing a plan can do is cut off."""
+    pos = list(model.position)
+    N = len(boxes) - 1
+
+    def cut(lo, hi, k, j):
+        lo, hi = np.maximum(lo, boxes[k][0]), np.minimum(hi, boxes[k][1])
+        clo, chi = cell_boxes[j]
+        lo[pos], hi[pos] = np.maximum(lo[pos], clo), np.minimum(hi[pos], chi)
+        return None if _empty(lo, hi) else (lo, hi)
+
+    fwd = [{j: b for j in range(len(cells))
+            if (b := cut(boxes[0][0].copy(), boxes[0][1].copy(), 0, j)) is not None}]
+    start_ok = in_invariant(mode, boxes[0][0]) and np.array_equal(boxes[0][0], boxes[0][1])
+    for k in range(N):
+        clamp = step if k > 0 or start_ok else None
+        images = {i: post(model, mode, *b, clamp) for i, b in fwd[k].items()}
+        nxt = {}
+        for j in range(len(cells)):
+            parts = [images[i] for i in images if not apart(i, j, k)]
+            if parts and (b := cut(*_hull(parts), k + 1, j)) is not None:
+                nxt[j] = b
+        fwd.append(nxt)
+    back = [dict() for _ in range(N + 1)]
+    back[N] = {j: (lo[pos], hi[pos]) for j, (lo, hi) in fwd[N].items()}
+    for k in range(N - 1, -1, -1):
+        for j, (lo, hi) in fwd[k].items():
+            parts = []
+            for i, (nlo, nhi) in back[k + 1].items():
+                if apart(j, i, k):
+                    continue
+                reach = step if k > 0 else np.full(len(pos), np.inf)
+                plo, phi = np.maximum(lo[pos], nlo - reach), np.minimum(hi[pos], nhi + reach)
+                if not _empty(plo, phi):
+                    parts.append((plo, phi))
+            if parts:
+                back[k][j] = _hull(parts)
+    out = []
+    for k in range(N + 1):
+        if not back[k]:
+            out.append(boxes[k])
+            continue
+        lo, hi = _hull([fwd[k][j] for j in back[k]])
+        plo, phi = _hull(list(back[k].values()))
+        lo[pos], hi[pos] = plo, phi
+        out.append((lo, hi))
+    return out, [frozenset(b) for b in back]

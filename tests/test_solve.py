@@ -40,12 +40,18 @@ def test_small_mission_solves_and_verifies():
 
 
 def test_fast_and_paper_encodings_reach_the_same_optimum():
-    """The fast encoding is exact: same optimal cost as the paper's, sub-task by sub-task."""
+    """The fast encoding is exact: same optimal cost as the paper's, sub-task by sub-task.
+    Judged by HiGHS: on the paper encoding of `go` (one big-M of 100), CBC 2.10 calls a
+    plan 0.5 % above the optimum optimal (docs/performance.md), which is a solver matter,
+    not an encoding one; the fast encoding under CBC is checked against it as well."""
     m = load(MISSIONS / "hop.mtl")
-    fast = plan_mission(m, encoding="fast")
-    paper = plan_mission(m, encoding="paper")
-    for a, b in zip(fast.vehicles[0].subpaths, paper.vehicles[0].subpaths):
-        assert a.result.objective == pytest.approx(b.result.objective, rel=1e-4, abs=1e-6)
+    fast = plan_mission(m, encoding="fast", solver="highs")
+    paper = plan_mission(m, encoding="paper", solver="highs")
+    cbc = plan_mission(m, encoding="fast")
+    for a, b, c in zip(fast.vehicles[0].subpaths, paper.vehicles[0].subpaths,
+                       cbc.vehicles[0].subpaths):
+        assert a.result.objective == pytest.approx(b.result.objective, rel=1e-6, abs=1e-9)
+        assert c.result.objective == pytest.approx(b.result.objective, rel=1e-6, abs=1e-9)
         assert a.binaries < b.binaries
 
 

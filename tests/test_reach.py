@@ -1,0 +1,134 @@
+"""Reachability bounds (mtlc.reach): they may only remove states no trajectory reaches.
+
+Each bound is checked against real trajectories (sampled steps, the solved rescue) and for
+the tightness it promises; the encoder's use of them is checked by the optimum it keeps.
+"""
+
+import numpy as np
+import pytest
+
+from mtlc.checker import load
+from mtlc.compose import Composer, Plan
+from mtlc.encode import obstacle_reach
+from mtlc.geometry import Polytope, outside_cells
+from mtlc.reach import in_invariant, invariant_box, max_step, reachable_boxes
+from mtlc.solver import make_solver
+
+from conftest import MISSIONS
+
+
+@pytest.fixture(scope="module")
+def rescue():
+    return load(MISSIONS / "rescue.mtl")
+
+
+def test_max_step_is_the_speed_limit_times_dt(rescue):
+    """Steer climbs at 0.3 m/s: 0.06 m per 0.2 s step, where interval arithmetic on the
+    input alone gave 0.256 m."""
+    mode = rescue.vehicles[0].modes["steer"]
+    step = max_step(mode.dynamics, mode)
+    assert step[2] == pytest.approx(0.06, abs=1e-9)
+    assert np.all(step[:2] < 0.1)
+
+
+@pytest.mark.parametrize("name", ["takeoff", "steer", "hover", "grasp", "land"])
+def test_no_step_between_admissible_states_exceeds_max_step(rescue, name):
+    mode = rescue.vehicles[0].modes[name]
+    model = mode.dynamics
+    step = max_step(model, mode)
+    lo, hi = invariant_box(mode, model.n)
+    pos = list(model.position)
+    lo[pos], hi[pos] = 0.0, 3.0
+    rng = np.random.default_rng(7)
+    seen = 0
+    for _ in range(20000):
+        x = rng.uniform(lo, hi)
+        du = rng.uniform(mode.du_lo, mode.du_hi) * rng.choice([1.0, 0.1, 0.01])
+        x2 = model.Ad @ x + model.Bd @ du + model.cd
+        if not (in_invariant(mode, x) and in_invariant(mode, x2)):
+            continue
+        seen += 1
+        assert np.all(np.abs(x2[pos] - x[pos]) <= step + 1e-9)
+    assert seen > 50
+
+
+def test_the_climb_bounds_the_reachable_altitude(rescue):
+    mode = rescue.vehicles[0].modes["steer"]
+    model = mode.dynamics
+    x0 = np.zeros(model.n)
+    x0[list(model.position)] = [6.2, 4.2, 0.3]
+    boxes = reachable_boxes(model, x0, mode, 20, rescue.workspace_lo, rescue.workspace_hi)
+    for k, (_, hi) in enumerate(boxes):
+        assert hi[2] <= 0.3 + 0.06 * k + 1e-9
+
+
+def _wall_reach(rescue, x0, N, margin):
+    mode = rescue.vehicles[0].modes["steer"]
+    model = mode.dynamics
+    boxes = reachable_boxes(model, x0, mode, N, rescue.workspace_lo, rescue.workspace_hi)
+    return obstacle_reach(model, mode, boxes, rescue, max_step(model, mode), margin)
+
+
+def test_the_window_is_reached_only_after_the_climb(rescue):
+    """From the ground behind the wall, with a 0.25 m margin: the corridor (z >= 1.25) takes
+    (1.25 - 0.3) / 0.06 steps of climbing, and the far side a crossing of the 0.9 m the
+    wall and the margins span after that."""
+    x0 = np.zeros(rescue.vehicles[0].modes["steer"].dynamics.n)
+    x0[:3] = [6.2, 4.2, 0.3]
+    _, hints = _wall_reach(rescue, x0, 50, 0.25)
+    (per_step,) = hints[("O", 0.25)]
+    (cells,) = outside_cells(rescue.regions["O"], Polytope.box(rescue.workspace_lo,
+                                                               rescue.workspace_hi), 0.25)
+    behind = next(j for j, C in enumerate(cells) if C.margin([6.0, 1.0, 0.5]) > 0)
+    front = next(j for j, C in enumerate(cells) if C.margin([3.0, 1.0, 0.5]) > 0)
+    corridor = 3 - behind - front
+    first = {j: min(k for k, s in enumerate(per_step) if j in s) for j in range(3)}
+    assert per_step[0] == {behind}
+    assert first[corridor] >= int(np.ceil((1.25 - 0.3) / 0.06))
+    assert first[front] >= first[corridor] + int(0.9 / 0.1)
+
+
+def test_the_solved_rescue_stays_in_its_reachable_boxes(rescue_result, rescue):
+    """Every crossing of the solved rescue, replayed through the bounds from its own start
+    state: each state inside its box, each step's cell among the possible ones."""
+    _, data, _ = rescue_result
+    ws = Polytope.box(rescue.workspace_lo, rescue.workspace_hi)
+    eps = rescue.settings.epsilon
+    (cells,) = outside_cells(rescue.regions["O"], ws, eps)
+    checked = 0
+    for vj in data["vehicles"]:
+        traj = vj["trajectory"]
+        for sj in vj["subtasks"]:
+            if sj["mode"] != "steer":
+                continue
+            a, b = sj["start_step"], sj["end_step"]
+            states = np.array([traj[k]["state"] for k in range(a, b + 1)])
+            boxes, hints = _wall_reach(rescue, states[0], b - a, eps)
+            for k, x in enumerate(states):
+                lo, hi = boxes[k]
+                assert np.all(x >= lo - 1e-6) and np.all(x <= hi + 1e-6), (sj["name"], k)
+                inside = {j for j, C in enumerate(cells) if C.margin(x[:3]) >= eps - 1e-6}
+                assert inside & hints[("O", eps)][0][k], (sj["name"], k)
+            checked += 1
+    assert checked == 6
+
+
+def test_pruning_keeps_the_optimum(rescue, monkeypatch):
+    """q1/CF's effort MILP with and without the free-space bounds: the same optimum."""
+    import mtlc.encode as encode
+
+    c = Composer(rescue)
+    v = rescue.vehicles[0]
+    plan = Plan(rescue, [], "fast", "cbc")
+    x, step = v.x0, 0
+    for i in range(2):  # AA', AC: the start of CF
+        sp = c.solve_subtask(v, i, x, step, {}, plan)
+        x, step = sp.states[-1], sp.end_step
+    highs = make_solver("highs")
+    pruned = c.build(v, 2, x, step, {})
+    best = highs.solve(pruned.prob).objective
+    monkeypatch.setattr(encode, "obstacle_reach", lambda model, mode, boxes, *a: (boxes, {}))
+    full = c.build(v, 2, x, step, {})
+    assert full.binaries >= pruned.binaries
+    assert highs.solve(full.prob).objective == pytest.approx(best, rel=1e-6)
+    assert c.solver.solve(pruned.prob).objective == pytest.approx(best, rel=1e-6)
