@@ -253,9 +253,8 @@ class Composer:
         self.on_build(v, task, milp)
         rho = None
         if kind == "robustness":
-            res = self.solver.solve(milp.prob, search="robustness")
+            milp, res = self.maximize_robustness(v, i, x0, start, others, milp)
             if res.status.has_solution:
-                res = self.settle(milp.prob, res)
                 rho = float(milp.rho.value())
                 self.check_margin(v, task, kind, None, rho,
                                   self.measure(v, task, _states(milp), start, others)[1],
@@ -293,10 +292,64 @@ class Composer:
                 source=self.mission.source)
         return sp
 
+    # The robustness search runs in rounds (docs/encoding.md, "Robustness"): a plan found
+    # in a short round gives a lower bound on rho, with which reachability through the free
+    # space (reach.free_space_reach) drops the cells and steps no plan that robust can use;
+    # the smaller MILP gets the next round. q1/FH1: 143 binaries at rho >= epsilon, 58 at
+    # the first round's 0.17, 34 at the optimum 0.29. A round that finds no better plan is
+    # followed by one twice as long with the other search: CBC's heuristics find plans,
+    # but with a good plan in hand the search without them often proves it sooner
+    # (q1/FH1 at rho >= 0.26: 0.6-0.8 s, where a second with them found nothing).
+    ROUND_SECONDS = 1.0
+    ROUND_SLACK = 1e-4  # the next round's bound sits this far below the rho found
+
+    def maximize_robustness(self, v: Vehicle, i: int, x0, start: int, others: dict, milp):
+        """Maximize rho over rounds; returns the MILP whose variables hold the best plan
+        (settled) and the result: OPTIMAL when the round that found it proved it."""
+        total = self.solver.time_limit or float("inf")
+        spent, build = 0.0, 0.0
+        best = None  # (milp, result, rho)
+        current, search, limit = milp, "robustness", self.ROUND_SECONDS
+        res = self.solver.solve(current.prob, search=search, time_limit=min(limit, total))
+        while True:
+            spent += res.seconds
+            improved = False
+            if res.status.has_solution:
+                rho = float(current.rho.value())
+                improved = best is None or rho > best[2] + 1e-6
+                if improved or res.status is Status.OPTIMAL:
+                    best = (current, res, rho)
+            if res.status is Status.INFEASIBLE and best is not None:
+                # a rebuilt MILP has a plan (the best one, above its bound): a solver
+                # stopped in its presolve says so at a short limit; another round
+                res = SolveResult(Status.TIMEOUT, None, res.seconds, res.solver)
+            if res.status in (Status.OPTIMAL, Status.INFEASIBLE, Status.ERROR) or spent >= total:
+                break
+            if improved:  # a smaller MILP for the next round
+                build += current.build_seconds
+                current = self.build(v, i, x0, start, others, margin="robustness",
+                                     rho_lo=best[2] - self.ROUND_SLACK)
+                search, limit = "robustness", self.ROUND_SECONDS
+            else:  # the other search, for twice as long
+                search = "effort" if search == "robustness" else "robustness"
+                limit *= 2
+            res = self.solver.solve(current.prob, search=search,
+                                    time_limit=min(limit, total - spent))
+        if best is None:
+            return current, SolveResult(res.status, res.objective, spent, res.solver, res.bound)
+        # A later round that finds nothing (its MILP has a plan that meets its bound) leaves
+        # the plan found standing, with that round's status: not proven optimal.
+        chosen, chosen_res, _ = best
+        chosen.build_seconds += build
+        settled = self.settle(chosen.prob, chosen_res)
+        spent += settled.seconds - chosen_res.seconds
+        return chosen, SolveResult(settled.status, settled.objective, spent, settled.solver,
+                                   settled.bound)
+
     # The least-effort stage of the robustness objective is a refinement, not the goal:
     # on the rescue's crossings the MILP rarely improves on the LP within the first
     # stage's time (HiGHS: 3 of 4 ended without a better plan), so it gets a few seconds.
-    EFFORT_STAGE_SECONDS = 5.0
+    EFFORT_STAGE_SECONDS = 2.0
     EFFORT_STAGE_MIN_SECONDS = 1.0
     # How far below the robustness found the least-effort plan may be: inside the 1e-6 of
     # the agreement check, with room for the solvers' 1e-7 feasibility tolerance.

@@ -197,6 +197,40 @@ def test_settle_fixes_the_choices_exactly(solver):
     assert (y.lowBound, y.upBound) == (0, 1)
 
 
+def test_robustness_rounds_raise_the_bound_until_optimal(monkeypatch):
+    """A first round that stops early with a poor plan (here: rho capped at 0.1, as a
+    time-out would leave it): the next round's MILP is rebuilt with that rho as a lower
+    bound, and it reaches the optimum 0.2, proven."""
+    from mtlc.compose import Composer
+    from mtlc.solver import SolveResult, Status
+
+    c = Composer(load(MISSIONS / "hop.mtl"), objective="robustness")
+    real, calls, bounds = c.solver.solve, [], []
+
+    def first_round_stops_early(prob, search="effort", time_limit=None):
+        if calls:
+            return real(prob, search, time_limit)
+        rho = prob.variablesDict()["rho"]
+        hi, rho.upBound = rho.upBound, 0.1
+        r = real(prob, search, time_limit)
+        rho.upBound = hi
+        calls.append(r)
+        return SolveResult(Status.FEASIBLE, r.objective, r.seconds, r.solver)
+
+    build = Composer.build
+    monkeypatch.setattr(c.solver, "solve", first_round_stops_early)
+    monkeypatch.setattr(Composer, "build", lambda self, *a, **kw: (
+        bounds.append(kw.get("rho_lo")), build(self, *a, **kw))[1])
+    plan = c.plan()
+    up = plan.vehicles[0].subpaths[0]
+    assert calls[0].objective == pytest.approx(-0.1, abs=1e-6)
+    assert bounds[1] == pytest.approx(0.1 - Composer.ROUND_SLACK, abs=1e-6)
+    assert up.result.status is Status.OPTIMAL
+    assert up.milp_robustness == pytest.approx(0.2, abs=1e-6)
+    assert up.spec_robustness == pytest.approx(0.2, abs=1e-6)
+    assert all(c.ok for c in verify_plan(plan))
+
+
 def test_clearance_is_kept_or_explained():
     m = load(MISSIONS / "hop.mtl")
     plan = plan_mission(m, clearance=0.1)
