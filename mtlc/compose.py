@@ -299,8 +299,9 @@ class Composer:
     # the first round's 0.17, 34 at the optimum 0.29. A round that finds no better plan is
     # followed by one twice as long with the other search: CBC's heuristics find plans,
     # but with a good plan in hand the search without them often proves it sooner
-    # (q1/FH1 at rho >= 0.26: 0.6-0.8 s, where a second with them found nothing).
-    ROUND_SECONDS = 1.0
+    # (q1/FH1 at rho >= 0.26: 0.6-0.8 s, where a second with them found nothing). The
+    # round length is the solver's (Solver.robustness_round): HiGHS, whose presolve and
+    # probing do much of this work, is better left to run in one round.
     ROUND_SLACK = 1e-4  # the next round's bound sits this far below the rho found
 
     def maximize_robustness(self, v: Vehicle, i: int, x0, start: int, others: dict, milp):
@@ -309,7 +310,8 @@ class Composer:
         total = self.solver.time_limit or float("inf")
         spent, build = 0.0, 0.0
         best = None  # (milp, result, rho)
-        current, search, limit = milp, "robustness", self.ROUND_SECONDS
+        first = self.solver.robustness_round or total
+        current, search, limit = milp, "robustness", first
         res = self.solver.solve(current.prob, search=search, time_limit=min(limit, total))
         while True:
             spent += res.seconds
@@ -329,7 +331,7 @@ class Composer:
                 build += current.build_seconds
                 current = self.build(v, i, x0, start, others, margin="robustness",
                                      rho_lo=best[2] - self.ROUND_SLACK)
-                search, limit = "robustness", self.ROUND_SECONDS
+                search, limit = "robustness", first
             else:  # the other search, for twice as long
                 search = "effort" if search == "robustness" else "robustness"
                 limit *= 2

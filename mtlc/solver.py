@@ -46,6 +46,9 @@ class Solver:
 
     name = "?"
     supports_threads = True
+    # Seconds per round of the robustness search (Composer.maximize_robustness); None:
+    # one round with the whole time limit.
+    robustness_round: float | None = None
 
     def __init__(self, time_limit: float | None = None, gap: float | None = None,
                  threads: int = 1, msg: bool = False):
@@ -130,6 +133,9 @@ class CBC(Solver):
         "robustness": (("cuts off", "strong 5", "trust 1", "node fewest"), _effort),
     }
     first_try_seconds = 10.0
+    # Rounds of 1 s, each MILP rebuilt with the rho found as a bound: the rescue with
+    # --objective robustness 199 s -> 38-50 s (docs/performance.md)
+    robustness_round = 1.0
 
     def __init__(self, *a, **kw):
         super().__init__(*a, **kw)
