@@ -142,9 +142,11 @@ def test_missing_solver_is_an_mtlc_error(monkeypatch):
     assert e.value.exit_code == 4 and "pip install" in e.value.diagnostics[0].hint
 
 
-def test_reach_avoid_robustness_is_half_the_goal_width():
+@pytest.mark.parametrize("solver", ["cbc", "highs"])  # rounds of 1 s, and one round
+def test_reach_avoid_robustness_is_half_the_goal_width(solver):
     """The textbook value: the 1 m goal can be reached at its centre, 0.5 m from its faces."""
-    plan = plan_mission(load(MISSIONS / "reach_avoid.mtl"), objective="robustness")
+    plan = plan_mission(load(MISSIONS / "reach_avoid.mtl"), objective="robustness",
+                        solver=solver)
     sp = plan.vehicles[0].subpaths[0]
     assert sp.milp_robustness == pytest.approx(0.5, abs=1e-6)
     assert sp.spec_robustness == pytest.approx(sp.milp_robustness, abs=1e-6)
