@@ -178,7 +178,12 @@ class Composer:
                 h.linear.append((G, hh, f"guard {task.mode} -> {nxt.mode}"))
             G, hh = v.modes[nxt.mode].phases[0]
             h.linear.append((G, hh, f"limits of mode {nxt.mode}"))
-            parts.append(step0_obligation(nxt.formula))
+            kind, margin = self.objective_of(nxt)
+            need = {"robustness": self.mission.settings.epsilon, "clearance": margin}.get(kind)
+            if need:  # the next sub-task's start must already keep its margin
+                h.next_start = (step0_obligation(nxt.formula), need)
+            else:
+                parts.append(step0_obligation(nxt.formula))
         else:
             final = v.automaton.final.get(task.mode)
             if final is not None:

@@ -119,6 +119,17 @@ class FormulaEncoder:
             self.m_in, self.m_in_lo, self.m_in_hi = margin, lo, margin_hi
             self.m_out, self.m_out_lo, self.m_out_hi = margin, lo, margin_hi
 
+    def plain(self) -> None:
+        """Back to plain satisfaction (the constructor's margins) after set_margin."""
+        for cache in (self._memo, self._faces, self._done, self._face_labels, self._labels):
+            cache.clear()
+        self._inside.clear()
+        self.required.clear()
+        self.pieces_only = not self.fast
+        self.diff_eps = self.eps
+        self.m_in = self.m_in_lo = self.m_in_hi = 0.0
+        self.m_out = self.m_out_lo = self.m_out_hi = self.eps
+
     def atom(self, region: str) -> Formula:
         """One `in region` formula per region, so indicators of it are shared (memo)."""
         if region not in self._atoms:
@@ -573,6 +584,9 @@ class Handoff:
     formula: Formula | None = None  # e.g. the next sub-task's step-0 obligations, `end`
     rest: bool = False  # last sub-task: every non-position state at rest (an equilibrium)
     parked_clear: list = field(default_factory=list)  # polytopes p[N] must stay out of
+    # the next sub-task's step-0 obligations and the margin they must hold with, when the
+    # next sub-task keeps one (robustness: epsilon, a clearance: itself); else in `formula`
+    next_start: tuple | None = None
 
 
 @dataclass
@@ -658,6 +672,11 @@ def build_subtask(mission: Mission, vehicle: Vehicle, task: SubTask, x0, others:
                 prob += pulp.lpSum(float(row[j]) * x[N][j] for j in range(n) if row[j]) <= float(rhs)
     if handoff.formula is not None:  # first, so the formula can reuse what it forces
         enc.require(handoff.formula, N)
+    if handoff.next_start is not None:  # where the next sub-task starts with its margin
+        f, m = handoff.next_start
+        enc.set_margin(float(m), float(m))
+        enc.require(f, N)
+        enc.plain()
     obstacles = [F(Op.ALWAYS, F(Op.NOT, F(Op.IN, region=o))) for o in mission.obstacles]
     rho = None
     if margin == "robustness":
@@ -803,6 +822,8 @@ def _required_regions(f: Formula | None) -> list[str]:
 
 def target_box(mission: Mission, handoff: Handoff):
     names = _required_regions(handoff.formula)
+    if handoff.next_start is not None:
+        names += _required_regions(handoff.next_start[0])
     if not names:
         return None
     lo, hi = mission.workspace_lo.copy(), mission.workspace_hi.copy()

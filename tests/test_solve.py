@@ -233,6 +233,34 @@ def test_robustness_rounds_raise_the_bound_until_optimal(monkeypatch):
     assert all(c.ok for c in verify_plan(plan))
 
 
+HANDOFF = """mission twostep
+workspace [0, 10] x [0, 10]
+timestep 0.5 s
+region goal = box [7, 8] x [8, 9]
+model di = double_integrator { max_accel 0.5 m/s^2  max_speed 2 m/s }
+vehicle r : di {
+    start (2, 2)
+    task reach : move { eventually [0, 10 s] in goal  objective effort }
+    task stay  : move { always in goal  horizon 2 s }
+}
+"""
+
+
+@pytest.mark.parametrize("kind", ["robustness", "clearance"])
+def test_a_sub_task_hands_over_inside_the_next_ones_margin(kind):
+    """`reach` minimizes effort, so left alone it stops on goal's nearest face, where
+    `stay` (with a margin: rho >= epsilon, or the clearance) cannot start. The hand-off
+    asks for the next sub-task's start obligations with that margin."""
+    text = HANDOFF.replace("horizon 2 s", "horizon 2 s  " + (
+        "objective robustness" if kind == "robustness" else "clearance 0.2 m"))
+    m = check(parse(text, "h.mtl"), Source("h.mtl", text))
+    plan = plan_mission(m)
+    stay = plan.vehicles[0].subpaths[1]
+    need = m.settings.epsilon if kind == "robustness" else 0.2
+    assert stay.spec_robustness >= need - 1e-6
+    assert all(c.ok for c in verify_plan(plan))
+
+
 def test_clearance_is_kept_or_explained():
     m = load(MISSIONS / "hop.mtl")
     plan = plan_mission(m, clearance=0.1)
