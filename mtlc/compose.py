@@ -313,7 +313,7 @@ class Composer:
         """Maximize rho over rounds; returns the MILP whose variables hold the best plan
         (settled) and the result: OPTIMAL when the round that found it proved it."""
         total = self.solver.time_limit or float("inf")
-        spent, build = 0.0, 0.0
+        spent, build = 0.0, milp.build_seconds
         best = None  # (milp, result, rho)
         first = self.solver.robustness_round or total
         current, search, limit = milp, "robustness", first
@@ -333,9 +333,9 @@ class Composer:
             if res.status in (Status.OPTIMAL, Status.INFEASIBLE, Status.ERROR) or spent >= total:
                 break
             if improved:  # a smaller MILP for the next round
-                build += current.build_seconds
                 current = self.build(v, i, x0, start, others, margin="robustness",
                                      rho_lo=best[2] - self.ROUND_SLACK)
+                build += current.build_seconds
                 search, limit = "robustness", first
             else:  # the other search, for twice as long
                 search = "effort" if search == "robustness" else "robustness"
@@ -347,7 +347,7 @@ class Composer:
         # A later round that finds nothing (its MILP has a plan that meets its bound) leaves
         # the plan found standing, with that round's status: not proven optimal.
         chosen, chosen_res, _ = best
-        chosen.build_seconds += build
+        chosen.build_seconds = build  # every round's
         settled = self.settle(chosen.prob, chosen_res)
         spent += settled.seconds - chosen_res.seconds
         return chosen, SolveResult(settled.status, settled.objective, spent, settled.solver,
