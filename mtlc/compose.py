@@ -337,6 +337,8 @@ class Composer:
                                      rho_lo=best[2] - self.ROUND_SLACK)
                 build += current.build_seconds
                 search, limit = "robustness", first
+            elif best is None:  # no plan at all yet: no restarts, the solver's whole
+                search, limit = "robustness", total - spent  # portfolio for the rest
             else:  # the other search, for twice as long
                 search = "effort" if search == "robustness" else "robustness"
                 limit *= 2
