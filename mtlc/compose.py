@@ -425,10 +425,8 @@ class Composer:
                 var.varValue = before[var.name]
         if res is None:
             return lp
-        if not lp.status.has_solution:
-            return SolveResult(res.status, res.objective, res.seconds + lp.seconds, res.solver,
-                               res.bound)
-        return SolveResult(res.status, lp.objective, res.seconds + lp.seconds, res.solver,
+        objective = lp.objective if lp.status.has_solution else res.objective
+        return SolveResult(res.status, objective, res.seconds + lp.seconds, res.solver,
                            res.bound)
 
     @staticmethod

@@ -102,13 +102,7 @@ class FormulaEncoder:
         within ``[margin_lo, margin_hi]``, margin_lo defaulting to epsilon). Regions are
         then encoded by their convex pieces, whose margins are what the monitor's
         robustness measures."""
-        self._memo.clear()
-        self._faces.clear()
-        self._done.clear()
-        self._face_labels.clear()
-        self._labels.clear()
-        self._inside.clear()
-        self.required.clear()
+        self._forget()
         self.pieces_only = True
         self.diff_eps = 0.0  # the margin (>= epsilon) already keeps the two sides apart
         if isinstance(margin, (int, float)):
@@ -121,14 +115,17 @@ class FormulaEncoder:
 
     def plain(self) -> None:
         """Back to plain satisfaction (the constructor's margins) after set_margin."""
-        for cache in (self._memo, self._faces, self._done, self._face_labels, self._labels):
-            cache.clear()
-        self._inside.clear()
-        self.required.clear()
+        self._forget()
         self.pieces_only = not self.fast
         self.diff_eps = self.eps
         self.m_in = self.m_in_lo = self.m_in_hi = 0.0
         self.m_out = self.m_out_lo = self.m_out_hi = self.eps
+
+    def _forget(self) -> None:
+        """Drop what was encoded at the old margins, so nothing is reused at the new ones."""
+        for cache in (self._memo, self._faces, self._done, self._face_labels, self._labels,
+                      self._inside, self.required):
+            cache.clear()
 
     def atom(self, region: str) -> Formula:
         """One `in region` formula per region, so indicators of it are shared (memo)."""
@@ -636,22 +633,17 @@ def build_subtask(mission: Mission, vehicle: Vehicle, task: SubTask, x0, others:
         clear = max(rho_lo or 0.0, eps)
     else:
         clear = max(float(margin or 0.0), eps)
+    pidx = list(model.position)
+    boxes = [(lo.copy(), hi.copy()) for lo, hi in boxes]
+    for (lo, hi), (plo, phi) in zip(boxes, pos_boxes):
+        lo[pidx], hi[pidx] = plo, phi
     hints = {}
     if encoding == "fast" and mission.obstacles:
-        boxes = [(b[0].copy(), b[1].copy()) for b in boxes]
-        for (lo, hi), (plo, phi) in zip(boxes, pos_boxes):
-            lo[list(model.position)], hi[list(model.position)] = plo, phi
         boxes, hints = obstacle_reach(model, mode, boxes, mission, step, clear)
-        pos_boxes = [(b[0][list(model.position)], b[1][list(model.position)]) for b in boxes]
-        dims = range(n)
-    else:
-        dims = model.position
+        pos_boxes = [(lo[pidx], hi[pidx]) for lo, hi in boxes]
     for k in range(1, N + 1):
-        for i in dims:
+        for i in range(n):
             lo, hi = boxes[k][0][i], boxes[k][1][i]
-            if i in model.position:
-                d = list(model.position).index(i)
-                lo, hi = pos_boxes[k][0][d], pos_boxes[k][1][d]
             if lo > hi + 1e-9:
                 lo = hi = (lo + hi) / 2  # empty: the MILP is infeasible anyway
             x[k][i].lowBound = float(lo) if np.isfinite(lo) else None

@@ -201,12 +201,12 @@ def free_space_reach(model, mode, boxes, cells, cell_boxes, apart, step):
     back = [dict() for _ in range(N + 1)]
     back[N] = {j: (lo[pos], hi[pos]) for j, (lo, hi) in fwd[N].items()}
     for k in range(N - 1, -1, -1):
+        reach = step if k > 0 else np.full(len(pos), np.inf)  # x(0) may break the limits
         for j, (lo, hi) in fwd[k].items():
             parts = []
             for i, (nlo, nhi) in back[k + 1].items():
                 if apart(j, i, k):
                     continue
-                reach = step if k > 0 else np.full(len(pos), np.inf)
                 plo, phi = np.maximum(lo[pos], nlo - reach), np.minimum(hi[pos], nhi + reach)
                 if not _empty(plo, phi):
                     parts.append((plo, phi))
