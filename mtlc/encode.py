@@ -770,16 +770,30 @@ def input_variables(prob, mode, N: int, weights=None, prefix: str = "u"):
     return du, pulp.lpSum(cost)
 
 
+def add_row(prob, terms, sense: int, rhs: float) -> None:
+    """Add sum(coef * var for var, coef in terms) <sense> rhs. Built as one dict, not by
+    PuLP's operators, which copy the expression at every term (a third of the build time
+    of a sub-task went there). Repeated variables add up; zero terms are left out."""
+    coeffs: dict = {}
+    for var, coef in terms:
+        coeffs[var] = coeffs.get(var, 0.0) + coef
+    coeffs = {var: c for var, c in coeffs.items() if c != 0}
+    prob.addConstraint(pulp.LpConstraint(pulp.LpAffineExpression(coeffs), sense, rhs=rhs))
+
+
 def add_dynamics(prob, model, x, du) -> None:
     """x[k+1] = Ad x[k] + Bd du[k] + cd (the mode's ZOH discretization, docs/dynamics.md)."""
     n, m = model.n, model.m
+    Ad = [[(j, float(model.Ad[i, j])) for j in range(n) if abs(model.Ad[i, j]) > 1e-14]
+          for i in range(n)]
+    Bd = [[(j, float(model.Bd[i, j])) for j in range(m) if abs(model.Bd[i, j]) > 1e-14]
+          for i in range(n)]
     for k in range(len(du)):
         for i in range(n):
-            expr = pulp.lpSum(float(model.Ad[i, j]) * x[k][j] for j in range(n)
-                              if abs(model.Ad[i, j]) > 1e-14)
-            expr += pulp.lpSum(float(model.Bd[i, j]) * du[k][j] for j in range(m)
-                               if abs(model.Bd[i, j]) > 1e-14)
-            prob += x[k + 1][i] == expr + float(model.cd[i])
+            terms = [(x[k + 1][i], 1.0)]
+            terms += [(x[k][j], -a) for j, a in Ad[i]]
+            terms += [(var, -b * c) for j, b in Bd[i] for var, c in du[k][j].items()]
+            add_row(prob, terms, pulp.LpConstraintEQ, float(model.cd[i]))
 
 
 def robustness_bound(f: Formula, mission: Mission) -> float:
@@ -830,13 +844,14 @@ def mode_invariant(prob, mode, x, N, prefix: str = "phase"):
     n = len(x[0])
 
     def lin(row, k):
-        return pulp.lpSum(float(row[j]) * x[k][j] for j in range(n) if row[j])
+        return [(x[k][j], float(row[j])) for j in range(n) if row[j]]
 
+    LE = pulp.LpConstraintLE
     if len(mode.phases) == 1:
         G, h = mode.phases[0]
         for k in range(1, N + 1):
             for row, rhs in zip(G, h):
-                prob += lin(row, k) <= float(rhs)
+                add_row(prob, lin(row, k), LE, float(rhs))
         return
     (G0, h0), (G1, h1) = mode.phases
     hmax = np.maximum(h0, h1)
@@ -847,11 +862,11 @@ def mode_invariant(prob, mode, x, N, prefix: str = "phase"):
         for r in range(len(h0)):
             e = lin(G0[r], k)
             if h0[r] == h1[r]:
-                prob += e <= float(h0[r])
+                add_row(prob, e, LE, float(h0[r]))
                 continue
             # phase 0 rows relax by (hmax - h0) once sigma = 1, phase 1 rows while sigma = 0
-            prob += e <= float(h0[r]) + float(hmax[r] - h0[r]) * sigma[k]
-            prob += e <= float(h1[r]) + float(hmax[r] - h1[r]) * (1 - sigma[k])
+            add_row(prob, e + [(sigma[k], -float(hmax[r] - h0[r]))], LE, float(h0[r]))
+            add_row(prob, e + [(sigma[k], float(hmax[r] - h1[r]))], LE, float(hmax[r]))
 
 
 def conjuncts(f: Formula) -> list[Formula]:
