@@ -43,13 +43,24 @@ class Trace:
         self.regions = {name: [(np.asarray(A, float), np.asarray(b, float)) for A, b in pieces]
                         for name, pieces in regions.items()}
         self.others = {k: np.asarray(v, float) for k, v in (others or {}).items()}
+        self._margins: dict = {}  # (region, vehicle, step) -> margin
 
     def margin(self, region: str, p) -> float:
         best = -math.inf
         for A, b in self.regions[region]:
-            m = float(np.min(b - A @ p)) if len(b) else math.inf
+            m = float((b - A @ p).min()) if len(b) else math.inf
             best = max(best, m)
         return best
+
+    def margin_at(self, region: str, vehicle: str | None, t: int) -> float:
+        """The margin of region at step t for this trace's vehicle (None) or another one;
+        temporal operators nest, so each is computed once."""
+        key = (region, vehicle, t)
+        m = self._margins.get(key)
+        if m is None:
+            p = self.p[t] if vehicle is None else self.others[vehicle][t]
+            m = self._margins[key] = self.margin(region, p)
+        return m
 
 
 def regions_of(mission) -> dict:
@@ -70,8 +81,7 @@ def holds(f: Formula, tr: Trace, t: int = 0) -> bool:
     if op is Op.FALSE:
         return False
     if op is Op.IN:
-        p = tr.p[t] if f.vehicle is None else tr.others[f.vehicle][t]
-        return tr.margin(f.region, p) >= -TOL
+        return tr.margin_at(f.region, f.vehicle, t) >= -TOL
     if op is Op.NOT:
         return not holds(f.args[0], tr, t)
     if op is Op.AND:
@@ -88,9 +98,14 @@ def holds(f: Formula, tr: Trace, t: int = 0) -> bool:
         return all(holds(f.args[0], tr, k) for k in _range(t, f, tr.N))
     if op is Op.UNTIL:
         left, right = f.args
-        for j in _range(t, f, tr.N):
-            if holds(right, tr, j) and all(holds(left, tr, l) for l in range(t, j)):
+        r = _range(t, f, tr.N)
+        if not r or not all(holds(left, tr, l) for l in range(t, r.start)):
+            return False
+        for j in r:  # left holds on [t, j - 1] here
+            if holds(right, tr, j):
                 return True
+            if not holds(left, tr, j):
+                return False
         return False
     raise ValueError(f"unknown operator {op}")
 
@@ -103,8 +118,7 @@ def robustness(f: Formula, tr: Trace, t: int = 0) -> float:
     if op is Op.FALSE:
         return -math.inf
     if op is Op.IN:
-        p = tr.p[t] if f.vehicle is None else tr.others[f.vehicle][t]
-        return tr.margin(f.region, p)
+        return tr.margin_at(f.region, f.vehicle, t)
     if op is Op.NOT:
         return -robustness(f.args[0], tr, t)
     if op is Op.AND:
@@ -121,10 +135,14 @@ def robustness(f: Formula, tr: Trace, t: int = 0) -> float:
         return min((robustness(f.args[0], tr, k) for k in _range(t, f, tr.N)), default=math.inf)
     if op is Op.UNTIL:
         left, right = f.args
+        r = _range(t, f, tr.N)
+        if not r:
+            return -math.inf
+        prefix = min((robustness(left, tr, l) for l in range(t, r.start)), default=math.inf)
         best = -math.inf
-        for j in _range(t, f, tr.N):
-            prefix = min((robustness(left, tr, l) for l in range(t, j)), default=math.inf)
+        for j in r:  # prefix: the least robustness of left on [t, j - 1]
             best = max(best, min(robustness(right, tr, j), prefix))
+            prefix = min(prefix, robustness(left, tr, j))
         return best
     raise ValueError(f"unknown operator {op}")
 
