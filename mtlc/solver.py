@@ -133,6 +133,7 @@ class CBC(Solver):
         "robustness": (("cuts off", "strong 5", "trust 1", "node fewest"), _effort),
     }
     first_try_seconds = 10.0
+    second_try_min_seconds = 0.2
     # Rounds of 1 s, each MILP rebuilt with the rho found as a bound: the rescue with
     # --objective robustness 199 s -> 38-50 s (docs/performance.md)
     robustness_round = 1.0
@@ -190,7 +191,7 @@ class CBC(Solver):
         if r1.status in (Status.OPTIMAL, Status.INFEASIBLE, Status.ERROR) or r1.seconds < first * 0.5:
             return r1
         rest = total - r1.seconds
-        if rest <= 0:
+        if rest < self.second_try_min_seconds:  # CBC's start alone takes about this long
             return r1
         # The second run starts from scratch: warm-started from the first run's incumbent,
         # CBC 2.10 (PuLP 3.3's) once claimed optimality for a solution 0.5 % above the
