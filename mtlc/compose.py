@@ -19,7 +19,7 @@ import numpy as np
 import pulp
 
 from mtlc import monitor
-from mtlc.encode import Handoff, build_subtask, conjuncts
+from mtlc.encode import Handoff, build_subtask, conjuncts, robustness_top
 from mtlc.errors import InternalError, NoPlanError
 from mtlc.geometry import Polytope
 from mtlc.model import F, Formula, Mission, Op, SubTask, Vehicle
@@ -109,6 +109,11 @@ def step0_obligation(f: Formula) -> Formula:
     return F(Op.TRUE)
 
 
+# An integer variable this close to a whole number is one: times a big-M of 10 m, 1e-8 m
+# of slack, far inside the 1e-6 of the agreement check (Composer.settle)
+INTEGRAL = 1e-9
+
+
 def _state_only(f: Formula) -> bool:
     return all(n.op not in (Op.NEXT, Op.EVENTUALLY, Op.ALWAYS, Op.UNTIL) for n in f.walk())
 
@@ -139,6 +144,7 @@ class Composer:
                                   threads=threads or s.threads)
         self.progress = progress or (lambda *a: None)
         self.on_build = on_build or (lambda *a: None)  # (vehicle, task, milp): e.g. LP export
+        self.exporting = on_build is not None
         self.horizon_cap = max(sum(t.horizon for t in v.tasks) for v in mission.vehicles) + 1
         self.regions = monitor.regions_of(mission)
 
@@ -254,8 +260,10 @@ class Composer:
     def solve_subtask(self, v: Vehicle, i: int, x0, start: int, others: dict, plan: Plan) -> SubPath:
         task = v.tasks[i]
         kind, margin = self.objective_of(task)
-        milp = self.build(v, i, x0, start, others, margin=margin)
-        self.on_build(v, task, milp)
+        milp = None
+        if kind != "robustness" or self.exporting:  # the robustness search builds its own
+            milp = self.build(v, i, x0, start, others, margin=margin)
+            self.on_build(v, task, milp)
         rho = None
         if kind == "robustness":
             milp, res = self.maximize_robustness(v, i, x0, start, others, milp)
@@ -297,26 +305,47 @@ class Composer:
                 source=self.mission.source)
         return sp
 
-    # The robustness search runs in rounds (docs/encoding.md, "Robustness"): a plan found
-    # in a short round gives a lower bound on rho, with which reachability through the free
-    # space (reach.free_space_reach) drops the cells and steps no plan that robust can use;
-    # the smaller MILP gets the next round. q1/FH1: 143 binaries at rho >= epsilon, 58 at
-    # the first round's 0.17, 34 at the optimum 0.29. A round that finds no better plan is
-    # followed by one twice as long with the other search: CBC's heuristics find plans,
-    # but with a good plan in hand the search without them often proves it sooner
-    # (q1/FH1 at rho >= 0.26: 0.6-0.8 s, where a second with them found nothing). The
-    # round length is the solver's (Solver.robustness_round): HiGHS, whose presolve and
-    # probing do much of this work, is better left to run in one round.
+    # The robustness search runs in rounds (docs/encoding.md, "Robustness"). It starts
+    # with a probe at the top: the MILP rebuilt with rho >= (its upper bound) - PROBE_SLACK,
+    # which reachability shrinks to the few plans that robust. Often the bound (how deep
+    # the goal can be entered) is the optimum, and the probe finds and proves it at once
+    # (9 of the rescue's 13 sub-tasks; q1/CF: 112 binaries of 125, one round instead of
+    # five); where it is out of reach, reachability usually says so while building.
+    # Otherwise, a plan found in a short round gives a lower bound on rho, with which
+    # reachability through the free space (reach.free_space_reach) drops the cells and
+    # steps no plan that robust can use; the smaller MILP gets the next round. q1/FH1:
+    # 73 binaries at rho >= epsilon, 50 at the first round's 0.16, 28 at the optimum 0.26.
+    # A round that finds no better plan is followed by one twice as long with the other
+    # search: CBC's heuristics find plans, but with a good plan in hand the search without
+    # them often proves it sooner. The round length is the solver's
+    # (Solver.robustness_round): HiGHS, whose presolve and probing do much of this work, is
+    # better left to run in one round, without the probe.
     ROUND_SLACK = 1e-4  # the next round's bound sits this far below the rho found
+    PROBE_SLACK = 1e-4  # the probe asks for rho within this of the upper bound (None: no probe)
 
-    def maximize_robustness(self, v: Vehicle, i: int, x0, start: int, others: dict, milp):
+    def maximize_robustness(self, v: Vehicle, i: int, x0, start: int, others: dict,
+                            milp=None):
         """Maximize rho over rounds; returns the MILP whose variables hold the best plan
-        (settled) and the result: OPTIMAL when the round that found it proved it."""
+        (settled) and the result: OPTIMAL when the round that found it proved it.
+        ``milp``: the sub-task's MILP at rho >= epsilon if already built."""
         total = self.solver.time_limit or float("inf")
-        spent, build = 0.0, milp.build_seconds
-        best = None  # (milp, result, rho)
+        spent, build = 0.0, 0.0  # the MILPs solved: their builds
+        best = None  # (milp, result, rho, its variables' values)
         first = self.solver.robustness_round or total
-        current, search, limit = milp, "robustness", first
+        search, limit = "robustness", first
+        current = probe = None
+        eps = self.mission.settings.epsilon
+        top = robustness_top(v.tasks[i].formula, self.mission)
+        if (self.solver.robustness_round and self.PROBE_SLACK is not None
+                and top - self.PROBE_SLACK > eps):
+            probe = self.build(v, i, x0, start, others, margin="robustness",
+                               rho_lo=top - self.PROBE_SLACK, give_up=True)
+            build += probe.build_seconds
+            if not probe.encoder.infeasible_reasons:  # else: out of reach, known unsolved
+                current = probe
+        if current is None:
+            probe, current = None, milp or self.build(v, i, x0, start, others, margin="robustness")
+            build += current.build_seconds
         res = self.solver.solve(current.prob, search=search, time_limit=min(limit, total))
         while True:
             spent += res.seconds
@@ -325,30 +354,41 @@ class Composer:
                 rho = float(current.rho.value())
                 improved = best is None or rho > best[2] + 1e-6
                 if improved or res.status is Status.OPTIMAL:
-                    best = (current, res, rho)
+                    best = (current, res, rho, self._values(current.prob))
+            if current is probe and best is None:
+                # nothing that robust within a round: from the bottom, in rounds
+                probe, current = None, milp or self.build(v, i, x0, start, others,
+                                                          margin="robustness")
+                build += current.build_seconds
+                res = self.solver.solve(current.prob, search="robustness",
+                                        time_limit=min(first, total - spent))
+                continue
             if res.status is Status.INFEASIBLE and best is not None:
                 # a rebuilt MILP has a plan (the best one, above its bound): a solver
                 # stopped in its presolve says so at a short limit; another round
                 res = SolveResult(Status.TIMEOUT, None, res.seconds, res.solver)
             if res.status in (Status.OPTIMAL, Status.INFEASIBLE, Status.ERROR) or spent >= total:
                 break
-            if improved:  # a smaller MILP for the next round
+            if improved and current is not probe:  # a smaller MILP for the next round
                 current = self.build(v, i, x0, start, others, margin="robustness",
                                      rho_lo=best[2] - self.ROUND_SLACK)
                 build += current.build_seconds
                 search, limit = "robustness", first
             elif best is None:  # no plan at all yet: no restarts, the solver's whole
                 search, limit = "robustness", total - spent  # portfolio for the rest
-            else:  # the other search, for twice as long
+            else:  # the other search, for twice as long (the probe: already as small)
                 search = "effort" if search == "robustness" else "robustness"
                 limit *= 2
             res = self.solver.solve(current.prob, search=search,
                                     time_limit=min(limit, total - spent))
         if best is None:
+            current.build_seconds = build
             return current, SolveResult(res.status, res.objective, spent, res.solver, res.bound)
         # A later round that finds nothing (its MILP has a plan that meets its bound) leaves
         # the plan found standing, with that round's status: not proven optimal.
-        chosen, chosen_res, _ = best
+        chosen, chosen_res, _, values = best
+        for var in chosen.prob.variables():  # a later run on the same MILP may have left others
+            var.varValue = values[var.name]
         chosen.build_seconds = build  # every round's
         settled = self.settle(chosen.prob, chosen_res)
         spent += settled.seconds - chosen_res.seconds
@@ -357,9 +397,10 @@ class Composer:
 
     # The least-effort stage of the robustness objective is a refinement, not the goal:
     # on the rescue's crossings the MILP rarely improves on the LP within the first
-    # stage's time (HiGHS: 3 of 4 ended without a better plan), so it gets a few seconds.
-    EFFORT_STAGE_SECONDS = 2.0
-    EFFORT_STAGE_MIN_SECONDS = 1.0
+    # stage's time (HiGHS: 3 of 4 ended without a better plan), so it gets at most a
+    # second; elsewhere it ends sooner, and can matter (q2/D's hover: effort 0.76 -> 0).
+    EFFORT_STAGE_SECONDS = 1.0
+    EFFORT_STAGE_MIN_SECONDS = 0.5
     # How far below the robustness found the least-effort plan may be: inside the 1e-6 of
     # the agreement check, with room for the solvers' 1e-7 feasibility tolerance.
     ROBUSTNESS_FLOOR = 5e-7
@@ -407,12 +448,18 @@ class Composer:
         HiGHS) of a whole number, and a big-M of M metres turns that into up to M * 1e-6 of
         slack: q2/DG under HiGHS ended 1.4e-6 m short of the rho it reported. With the
         choices fixed, the plan meets every constraint to the LP's feasibility tolerance.
+        A plan whose integers are already whole (to INTEGRAL, CBC's usual answer) is kept
+        as it is, without the LP.
         ``res``: the MILP run whose plan is settled (its status is kept, the time added), or
         None to fix the values the variables hold. If the LP finds no solution, the MILP's
         values stay and the LP's status is returned for ``res=None``."""
-        before = self._values(prob)
         fixed = [(var, var.lowBound, var.upBound) for var in prob.variables()
                  if var.cat == pulp.const.LpInteger]
+        if res is not None and all(var.varValue is not None and
+                                   abs(var.varValue - round(var.varValue)) <= INTEGRAL
+                                   for var, _, _ in fixed):
+            return res  # whole numbers already: nothing to settle
+        before = self._values(prob)
         for var, _, _ in fixed:
             var.lowBound = var.upBound = round(var.varValue)
         try:

@@ -605,10 +605,14 @@ def build_subtask(mission: Mission, vehicle: Vehicle, task: SubTask, x0, others:
                   handoff: Handoff, *, start_step: int = 0, encoding: str | None = None,
                   extra_obstacles: dict | None = None, include_formula=True,
                   drop_conjunct: int | None = None, margin=None,
-                  rho_lo: float | None = None) -> SubtaskMILP:
+                  rho_lo: float | None = None, give_up: bool = False) -> SubtaskMILP:
     """The MILP of one sub-task (paper Problem 3): dynamics, mode limits, formula, obstacles,
     separation from higher-priority vehicles (``extra_obstacles[k]``: polytopes to avoid at
-    window step k), the hand-off conditions, and cost sum_k sum_j w_j |du_j(k)|."""
+    window step k), the hand-off conditions, and cost sum_k sum_j w_j |du_j(k)|.
+
+    ``give_up``: encode the formula before the motion rows and stop there if it is already
+    impossible (``encoder.infeasible_reasons``): a probe that reachability rules out costs
+    a fraction of a build. The MILP is the same, its rows in another order."""
     t0 = time.perf_counter()
     encoding = encoding or mission.settings.encoding
     mode = vehicle.modes[task.mode]
@@ -619,8 +623,9 @@ def build_subtask(mission: Mission, vehicle: Vehicle, task: SubTask, x0, others:
     x = state_variables(prob, boxes, first=[float(v) for v in x0])
     du, effort = input_variables(prob, mode, N, task.weights or mission.settings.weights)
     prob += effort
-    add_dynamics(prob, model, x, du)
-    mode_invariant(prob, mode, x, N)
+    if not give_up:
+        add_dynamics(prob, model, x, du)
+        mode_invariant(prob, mode, x, N)
     pos = [[x[k][i] for i in model.position] for k in range(N + 1)]
     pos_boxes = [(b[0][list(model.position)], b[1][list(model.position)]) for b in boxes]
     target = target_box(mission, handoff)
@@ -672,11 +677,7 @@ def build_subtask(mission: Mission, vehicle: Vehicle, task: SubTask, x0, others:
     obstacles = [F(Op.ALWAYS, F(Op.NOT, F(Op.IN, region=o))) for o in mission.obstacles]
     rho = None
     if margin == "robustness":
-        # rho cannot exceed how deep the formula's atoms can be entered: a bound that
-        # costs no solution, closes the LP bound and shrinks every big-M and the margin
-        # within which obstacles need binaries at all
-        top = float(np.max(mission.workspace_hi - mission.workspace_lo)) / 2
-        hi = max(min(top, robustness_bound(formula, mission)), enc.eps)
+        hi = robustness_top(formula, mission)
         rho = prob.add_variable("rho", min(clear, hi), hi)
         enc.set_margin(rho, hi, min(clear, hi))
         prob.setObjective(-1.0 * rho)
@@ -689,6 +690,12 @@ def build_subtask(mission: Mission, vehicle: Vehicle, task: SubTask, x0, others:
                 enc.require(o, 0)
         else:  # the paper: one root indicator K_0 = 1 for the whole specification
             enc.require(_and_all([formula, *obstacles]), 0)
+    if give_up:
+        if enc.infeasible_reasons:
+            return SubtaskMILP(prob, x, du, N, 0, prob.numConstraints(), 0,
+                               time.perf_counter() - t0, enc, effort, rho)
+        add_dynamics(prob, model, x, du)
+        mode_invariant(prob, mode, x, N)
     for k, polys in (extra_obstacles or {}).items():
         for P, label in polys:
             enc.forbid_polytope(P, k, label)
@@ -794,6 +801,15 @@ def add_dynamics(prob, model, x, du) -> None:
             terms += [(x[k][j], -a) for j, a in Ad[i]]
             terms += [(var, -b * c) for j, b in Bd[i] for var, c in du[k][j].items()]
             add_row(prob, terms, pulp.LpConstraintEQ, float(model.cd[i]))
+
+
+def robustness_top(f: Formula, mission: Mission) -> float:
+    """The upper bound of a sub-task's rho variable. rho cannot exceed how deep the
+    formula's atoms can be entered (robustness_bound), nor half the workspace: a bound that
+    costs no solution, closes the LP bound and shrinks every big-M and the margin within
+    which obstacles need binaries at all."""
+    half = float(np.max(mission.workspace_hi - mission.workspace_lo)) / 2
+    return max(min(half, robustness_bound(f, mission)), mission.settings.epsilon)
 
 
 def robustness_bound(f: Formula, mission: Mission) -> float:

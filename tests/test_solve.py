@@ -207,6 +207,7 @@ def test_robustness_rounds_raise_the_bound_until_optimal(monkeypatch):
     from mtlc.solver import SolveResult, Status
 
     c = Composer(load(MISSIONS / "hop.mtl"), objective="robustness")
+    monkeypatch.setattr(Composer, "PROBE_SLACK", None)  # the rounds from below
     real, calls, bounds = c.solver.solve, [], []
 
     def first_round_stops_early(prob, search="effort", time_limit=None):
@@ -231,6 +232,58 @@ def test_robustness_rounds_raise_the_bound_until_optimal(monkeypatch):
     assert up.milp_robustness == pytest.approx(0.2, abs=1e-6)
     assert up.spec_robustness == pytest.approx(0.2, abs=1e-6)
     assert all(c.ok for c in verify_plan(plan))
+
+
+def test_robustness_probe_at_the_bound_proves_the_optimum_in_one_round(monkeypatch):
+    """hop's `up` can be entered as deep as its region allows (rho 0.2): the probe, built
+    with rho within PROBE_SLACK of that bound, finds and proves it; no MILP at
+    rho >= epsilon is built."""
+    from mtlc.compose import Composer
+    from mtlc.solver import Status
+
+    c = Composer(load(MISSIONS / "hop.mtl"), objective="robustness")
+    builds = []
+    build = Composer.build
+    monkeypatch.setattr(Composer, "build", lambda self, v, i, *a, **kw: (
+        builds.append((v.tasks[i].name, kw.get("rho_lo"))), build(self, v, i, *a, **kw))[1])
+    plan = c.plan()
+    up = plan.vehicles[0].subpaths[0]
+    assert [b for b in builds if b[0] == "up"] == [("up", pytest.approx(0.2 - Composer.PROBE_SLACK))]
+    assert up.result.status is Status.OPTIMAL
+    assert up.milp_robustness == pytest.approx(0.2, abs=1e-6)
+    assert all(c.ok for c in verify_plan(plan))
+
+
+def test_give_up_build_is_the_same_milp_or_stops_where_it_is_impossible():
+    """build_subtask(give_up=True) encodes the formula before the motion rows: the same
+    optimum where the margin can be kept, and the full build's reasons, without the
+    motion rows, where reachability rules it out (a 0.4 s climb to 0.8 m)."""
+    from mtlc.compose import Composer
+
+    c = Composer(load(MISSIONS / "hop.mtl"), objective="robustness")
+    v = c.mission.vehicles[0]
+    results = []
+    for give_up in (False, True):
+        milp = c.build(v, 0, v.x0, 0, {}, margin="robustness", rho_lo=0.1, give_up=give_up)
+        results.append(c.solver.solve(milp.prob).objective)
+    assert results[0] == pytest.approx(results[1], abs=1e-9)
+
+    m = load_text(MISSIONS / "hop.mtl", "eventually [0, 4 s] in pad'", "eventually [0, 0.4 s] in pad'")
+    c = Composer(m, objective="robustness")
+    v = m.vehicles[0]
+    full = c.build(v, 0, v.x0, 0, {}, margin="robustness", rho_lo=0.1)
+    early = c.build(v, 0, v.x0, 0, {}, margin="robustness", rho_lo=0.1, give_up=True)
+    assert full.encoder.infeasible_reasons
+    assert early.encoder.infeasible_reasons == full.encoder.infeasible_reasons
+    assert early.constraints < full.constraints
+    with pytest.raises(NoPlanError):
+        c.plan()
+
+
+def load_text(path, old: str, new: str):
+    text = path.read_text()
+    assert old in text
+    return check(parse(text.replace(old, new), str(path)), Source(str(path), text.replace(old, new)))
 
 
 HANDOFF = """mission twostep
