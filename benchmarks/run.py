@@ -428,13 +428,22 @@ def part_objectives(say, out: Path, limit: float) -> None:
             cells += [f"{sp.result.seconds:.2f}" + ("" if done else " (limit)"),
                       "-" if rho is None else f"{rho:.3f}"]
             row[f"{n} s"], row[f"{n} rho"] = round(sp.result.seconds, 3), rho
+            row[f"{n} build s"] = round(sp.build_seconds, 3)
             row[f"{n} optimal"] = done
         rows.append(row)
         say(f"| {vname}/{tname} | " + " | ".join(cells) + " |")
     write_csv(out / "objectives.csv", rows)
     for n, _ in runs:
         plan, failed, wall = results[n]
-        say(f"- {n}: {wall:.1f} s" + (f"; stopped: {failed}" if failed else ""))
+        per = [(r[f"{n} s"], r[f"{n} s"] + r[f"{n} build s"]) for r in rows if f"{n} s" in r]
+        spread = ""
+        if per:
+            solve, built = zip(*per)
+            spread = (f"; per sub-task: solving median {statistics.median(solve):.2f} s, "
+                      f"max {max(solve):.2f} s, {sum(t < 1 for t in solve)} of {len(per)} "
+                      f"under 1 s; with the MILP builds {sum(t < 1 for t in built)} of "
+                      f"{len(per)} under 1 s")
+        say(f"- {n}: {wall:.1f} s" + spread + (f"; stopped: {failed}" if failed else ""))
     say()
 
 
