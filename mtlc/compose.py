@@ -335,7 +335,9 @@ class Composer:
         search, limit = "robustness", first
         current = probe = None
         eps = self.mission.settings.epsilon
-        top = robustness_top(v.tasks[i].formula, self.mission)
+        task = v.tasks[i]
+        top = robustness_top(task.formula, self.mission, task.horizon,
+                             {n: traj[start:start + task.horizon + 1] for n, traj in others.items()})
         if (self.solver.robustness_round and self.PROBE_SLACK is not None
                 and top - self.PROBE_SLACK > eps):
             probe = self.build(v, i, x0, start, others, margin="robustness",
@@ -399,8 +401,8 @@ class Composer:
     # on the rescue's crossings the MILP rarely improves on the LP within the first
     # stage's time (HiGHS: 3 of 4 ended without a better plan), so it gets at most a
     # second; elsewhere it ends sooner, and can matter (q2/D's hover: effort 0.76 -> 0).
-    EFFORT_STAGE_SECONDS = 1.0
-    EFFORT_STAGE_MIN_SECONDS = 0.5
+    EFFORT_STAGE_SECONDS = 0.5
+    EFFORT_STAGE_MIN_SECONDS = 0.3
     # How far below the robustness found the least-effort plan may be: inside the 1e-6 of
     # the agreement check, with room for the solvers' 1e-7 feasibility tolerance.
     ROBUSTNESS_FLOOR = 5e-7
@@ -426,9 +428,12 @@ class Composer:
                      self.EFFORT_STAGE_SECONDS)
         if self.solver.time_limit:
             budget = min(budget, self.solver.time_limit)
-        mip = self.solver.solve(prob, time_limit=budget)
-        if mip.status.has_solution:
-            mip = self.settle(prob, mip)
+        if effort is not None and effort <= 1e-9:  # no effort at all: nothing to improve
+            mip = SolveResult(Status.OPTIMAL, effort, 0.0, lp.solver, effort)
+        else:
+            mip = self.solver.solve(prob, time_limit=budget)
+            if mip.status.has_solution:
+                mip = self.settle(prob, mip)
         spent += mip.seconds
         if mip.status.has_solution and (effort is None or mip.objective <= effort):
             best, effort = self._values(prob), mip.objective

@@ -239,15 +239,29 @@ def test_random_formulas_milp_robustness_equals_monitor(f, positions):
         assert got == pytest.approx(min(expected, 2.0), abs=1e-6)
 
 
+with_others = st.recursive(st.one_of(atoms, consts, st.sampled_from(
+    [F(Op.IN, region=r, vehicle="q1") for r in ("R1", "R2")])), lambda n: st.one_of(
+    n.map(lambda a: F(Op.NOT, a)), n.map(lambda a: F(Op.NEXT, a)),
+    st.builds(lambda a, b: F(Op.AND, a, b), n, n), st.builds(lambda a, b: F(Op.OR, a, b), n, n),
+    _temporal(Op.EVENTUALLY, n), _temporal(Op.ALWAYS, n),
+    st.builds(lambda a, b, iv: Formula(Op.UNTIL, (a, b), lo=iv[0], hi=iv[1]), n, n, lohi)),
+    max_leaves=6)
+
+
 @settings(max_examples=300, deadline=None)
-@given(formulas, trajectories)
-def test_robustness_bound_is_an_upper_bound(f, positions):
-    """The bound mtlc puts on the rho variable never cuts a trajectory off."""
+@given(with_others, trajectories, st.lists(st.tuples(st.sampled_from(GRID), st.sampled_from(GRID)),
+                                           min_size=5, max_size=5))
+def test_robustness_bound_is_an_upper_bound(f, positions, q1):
+    """The bound mtlc puts on the rho variable never cuts a trajectory off, whatever the
+    formula says about another vehicle's known positions."""
     from mtlc.encode import robustness_bound
     from mtlc.model import Mission, Settings
 
     mission = Mission("t", 1.0, LO, HI, REGIONS, (), (), (), Settings())
-    assert monitor.robustness(f, trace(positions)) <= robustness_bound(f, mission) + 1e-9
+    others = {"q1": q1[:len(positions)]}
+    N = len(positions) - 1
+    assert (monitor.robustness(f, trace(positions, others))
+            <= robustness_bound(f, mission, N, others) + 1e-9)
 
 
 def test_robustness_bound_of_the_rescue_sub_tasks():
@@ -258,6 +272,12 @@ def test_robustness_bound_of_the_rescue_sub_tasks():
     from mtlc.encode import robustness_bound
 
     m = load(MISSIONS / "rescue.mtl")
-    got = {t.name: robustness_bound(t.formula, m) for t in m.vehicles[0].tasks}
+    got = {t.name: robustness_bound(t.formula, m, t.horizon) for t in m.vehicles[0].tasks}
     want = {"AA'": 0.2, "AC": 0.4, "CF": 0.4, "FF'": 0.15, "FH1": 0.4, "H1H1'": 0.4}
     assert got == pytest.approx(want, abs=1e-9)
+    # q2 hovers in D until q1 leaves C: with q1 in C at the start, D's depth bounds it
+    q2 = m.vehicles[1]
+    d = next(t for t in q2.tasks if t.name == "D")
+    inside_c = [[3.9, 4.2, 1.5]] * 10 + [[5.0, 5.0, 1.5]] * (d.horizon + 1 - 10)
+    assert robustness_bound(d.formula, m, d.horizon, {"q1": inside_c}) == pytest.approx(0.4)
+    assert robustness_bound(d.formula, m, d.horizon, {}) == np.inf  # q1 unknown: no bound
