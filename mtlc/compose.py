@@ -397,10 +397,14 @@ class Composer:
         return chosen, SolveResult(settled.status, settled.objective, spent, settled.solver,
                                    settled.bound)
 
-    # The least-effort stage of the robustness objective is a refinement, not the goal:
-    # on the rescue's crossings the MILP rarely improves on the LP within the first
-    # stage's time (HiGHS: 3 of 4 ended without a better plan), so it gets at most a
-    # second; elsewhere it ends sooner, and can matter (q2/D's hover: effort 0.76 -> 0).
+    # The least-effort stage of the robustness objective is a refinement, not the goal: the
+    # LP over the plan's own choices always runs (0.1-0.2 s); the MILP over all choices
+    # gets what is left of SUBTASK_SECONDS after the search and that LP, at most
+    # EFFORT_STAGE_SECONDS, and is skipped with less than EFFORT_STAGE_MIN_SECONDS left (a
+    # CBC start alone takes ~0.15 s). Where it runs it can matter (q1/FF': effort 2.5 ->
+    # 0.69 in 0.37 s); on the crossings it seldom finds a better plan in its time. The least
+    # effort at the robustness found, over all plans, is `--clearance rho`.
+    SUBTASK_SECONDS = 1.0
     EFFORT_STAGE_SECONDS = 0.5
     EFFORT_STAGE_MIN_SECONDS = 0.3
     # How far below the robustness found the least-effort plan may be: inside the 1e-6 of
@@ -410,10 +414,9 @@ class Composer:
     def least_effort(self, milp, rho: float, res: SolveResult) -> SolveResult:
         """Among plans as robust as the one found, one with little effort (docs/encoding.md,
         "Robustness"). With rho held at the value found, first an LP over the plan's own
-        discrete choices (its binaries fixed), then the MILP over all of them for as long as
-        the first stage took (within EFFORT_STAGE_MIN_SECONDS..EFFORT_STAGE_SECONDS); the
-        plan with less effort wins. The result's status is the first stage's: whether rho
-        is optimal."""
+        discrete choices (its binaries fixed), then, with time left (see SUBTASK_SECONDS),
+        the MILP over all of them; the plan with less effort wins. The result's status is
+        the first stage's: whether rho is optimal."""
         prob = milp.prob
         prob += milp.rho >= rho - self.ROBUSTNESS_FLOOR, "robustness_floor"
         prob.setObjective(milp.effort)
@@ -424,12 +427,13 @@ class Composer:
         if lp.status.has_solution:
             best = self._values(prob)
         effort = lp.objective if lp.status.has_solution else None
-        budget = min(max(self.EFFORT_STAGE_MIN_SECONDS, res.seconds),
-                     self.EFFORT_STAGE_SECONDS)
+        budget = min(self.SUBTASK_SECONDS - spent, self.EFFORT_STAGE_SECONDS)
         if self.solver.time_limit:
             budget = min(budget, self.solver.time_limit)
         if effort is not None and effort <= 1e-9:  # no effort at all: nothing to improve
             mip = SolveResult(Status.OPTIMAL, effort, 0.0, lp.solver, effort)
+        elif budget < self.EFFORT_STAGE_MIN_SECONDS:
+            mip = SolveResult(Status.TIMEOUT, None, 0.0, lp.solver)
         else:
             mip = self.solver.solve(prob, time_limit=budget)
             if mip.status.has_solution:

@@ -155,10 +155,11 @@ def test_reach_avoid_robustness_is_half_the_goal_width(solver):
 
 def test_robustness_then_the_least_effort_that_keeps_it(monkeypatch):
     """The second stage: among plans with the optimal rho, the least effort. Given the time
-    to finish (its budget is otherwise the first stage's time, which a loaded machine may
-    not match), it equals the effort-optimal plan at (just below) that clearance."""
+    to finish (its budget is otherwise what is left of a second, which a loaded machine may
+    not leave), it equals the effort-optimal plan at (just below) that clearance."""
     from mtlc.compose import Composer
 
+    monkeypatch.setattr(Composer, "SUBTASK_SECONDS", 120.0)
     monkeypatch.setattr(Composer, "EFFORT_STAGE_MIN_SECONDS", 60.0)
     monkeypatch.setattr(Composer, "EFFORT_STAGE_SECONDS", 60.0)
     m = load(MISSIONS / "reach_avoid.mtl")
