@@ -319,9 +319,11 @@ class Composer:
     # search: CBC's heuristics find plans, but with a good plan in hand the search without
     # them often proves it sooner. The round length is the solver's
     # (Solver.robustness_round): HiGHS, whose presolve and probing do much of this work, is
-    # better left to run in one round, without the probe.
+    # better left to run in one round, after a probe of at most PROBE_SECONDS (q1/CF: 5.1 s
+    # against 7.9 s from epsilon; q2/DG 2.7 s against 9.3 s).
     ROUND_SLACK = 1e-4  # the next round's bound sits this far below the rho found
     PROBE_SLACK = 1e-4  # the probe asks for rho within this of the upper bound (None: no probe)
+    PROBE_SECONDS = 10.0  # the probe's time with a solver that runs in one round (HiGHS)
 
     def maximize_robustness(self, v: Vehicle, i: int, x0, start: int, others: dict,
                             milp=None):
@@ -338,8 +340,7 @@ class Composer:
         task = v.tasks[i]
         top = robustness_top(task.formula, self.mission, task.horizon,
                              {n: traj[start:start + task.horizon + 1] for n, traj in others.items()})
-        if (self.solver.robustness_round and self.PROBE_SLACK is not None
-                and top - self.PROBE_SLACK > eps):
+        if self.PROBE_SLACK is not None and top - self.PROBE_SLACK > eps:
             probe = self.build(v, i, x0, start, others, margin="robustness",
                                rho_lo=top - self.PROBE_SLACK, give_up=True)
             build += probe.build_seconds
@@ -348,6 +349,8 @@ class Composer:
         if current is None:
             probe, current = None, milp or self.build(v, i, x0, start, others, margin="robustness")
             build += current.build_seconds
+        if current is probe:  # a solver that runs in one round gets PROBE_SECONDS for it
+            limit = self.solver.robustness_round or self.PROBE_SECONDS
         res = self.solver.solve(current.prob, search=search, time_limit=min(limit, total))
         while True:
             spent += res.seconds
@@ -362,8 +365,9 @@ class Composer:
                 probe, current = None, milp or self.build(v, i, x0, start, others,
                                                           margin="robustness")
                 build += current.build_seconds
-                res = self.solver.solve(current.prob, search="robustness",
-                                        time_limit=min(first, total - spent))
+                search, limit = "robustness", first
+                res = self.solver.solve(current.prob, search=search,
+                                        time_limit=min(limit, total - spent))
                 continue
             if res.status is Status.INFEASIBLE and best is not None:
                 # a rebuilt MILP has a plan (the best one, above its bound): a solver
