@@ -309,7 +309,7 @@ class Composer:
     # with a probe at the top: the MILP rebuilt with rho >= (its upper bound) - PROBE_SLACK,
     # which reachability shrinks to the few plans that robust. Often the bound (how deep
     # the goal can be entered) is the optimum, and the probe finds and proves it at once
-    # (9 of the rescue's 13 sub-tasks; q1/CF: 112 binaries of 125, one round instead of
+    # (9 of the rescue's 13 sub-tasks; q1/CF: 109 binaries of 125, one round instead of
     # five); where it is out of reach, reachability usually says so while building.
     # Otherwise, a plan found in a short round gives a lower bound on rho, with which
     # reachability through the free space (reach.free_space_reach) drops the cells and
@@ -346,8 +346,11 @@ class Composer:
             build += probe.build_seconds
             if not probe.encoder.infeasible_reasons:  # else: out of reach, known unsolved
                 current = probe
+        def from_epsilon():  # the sub-task's MILP at rho >= epsilon
+            return milp or self.build(v, i, x0, start, others, margin="robustness")
+
         if current is None:
-            probe, current = None, milp or self.build(v, i, x0, start, others, margin="robustness")
+            probe, current = None, from_epsilon()
             build += current.build_seconds
         if current is probe:  # a solver that runs in one round gets PROBE_SECONDS for it
             limit = self.solver.robustness_round or self.PROBE_SECONDS
@@ -362,8 +365,7 @@ class Composer:
                     best = (current, res, rho, self._values(current.prob))
             if current is probe and best is None:
                 # nothing that robust within a round: from the bottom, in rounds
-                probe, current = None, milp or self.build(v, i, x0, start, others,
-                                                          margin="robustness")
+                probe, current = None, from_epsilon()
                 build += current.build_seconds
                 search, limit = "robustness", first
                 res = self.solver.solve(current.prob, search=search,
