@@ -269,6 +269,36 @@ class FormulaEncoder:
             return
         self._add(K == value if not self.fast else (K >= 1 if value else K <= 0))
 
+    def known_atom(self, r: float, pol: int):
+        """The indicator of an atom whose robustness ``r`` is known (another vehicle's
+        `in R` on its plan), under margins: K = 1 -> r >= the inside margin, where the
+        atom is used positively; K = 0 -> r <= -(the outside margin), where negatively.
+        With the margin a variable, that is a bound on it: rho <= r while K = 1 (rho <= -r
+        while K = 0), so the MILP's rho is the monitor's robustness of the whole formula."""
+        tol = DECIDE_TOL
+        if pol > 0:
+            if r >= self.m_in_hi - tol:
+                return 1
+            if r < self.m_in_lo - tol:
+                return 0
+            K = self._var(True)  # K = 1 -> m_in <= r
+            self._add(self.m_in <= r + (self.m_in_hi - r) * (1 - K))
+            return K
+        if pol < 0:
+            if r <= -self.m_out_hi + tol:
+                return 0
+            if r > -self.m_out_lo + tol:
+                return 1
+            K = self._var(True)  # K = 0 -> m_out <= -r
+            self._add(self.m_out <= -r + (self.m_out_hi + r) * K)
+            return K
+        K = self._var(True)  # both uses: both implications
+        if r < self.m_in_hi:
+            self._add(self.m_in <= r + (self.m_in_hi - r) * (1 - K))
+        if r > -self.m_out_hi:
+            self._add(self.m_out <= -r + (self.m_out_hi + r) * K)
+        return K
+
     # ------------------------------------------------------------ region atoms
     def _rows(self, P: Polytope, t: int):
         """Per halfspace a.p - b: its max and min over the step's reachable box."""
@@ -517,9 +547,11 @@ def _enc_in(enc: FormulaEncoder, f, t, pol):
         src = enc.others[f.vehicle]
         if isinstance(src, VehicleView):  # its positions are variables of the same MILP
             return src.indicator(f.region, t, pol)
-        q = src[t]  # its positions are known data (a higher-priority vehicle's plan)
-        inside = any(np.all(p.A @ q - p.b <= DECIDE_TOL) for p in region.pieces)
-        return 1 if inside else 0
+        q = np.asarray(src[t], float)  # known data (a higher-priority vehicle's plan)
+        if enc.m_in_hi == 0.0 and enc.m_out_hi == enc.eps:  # plain satisfaction
+            inside = any(np.all(p.A @ q - p.b <= DECIDE_TOL) for p in region.pieces)
+            return 1 if inside else 0
+        return enc.known_atom(max(float(np.min(p.b - p.A @ q)) for p in region.pieces), pol)
     if not enc.pieces_only:
         return enc.expr_indicator(region.expr, t, pol)
     return enc.disj([enc.piece_indicator(P, t, pol) for P in region.pieces], pol)

@@ -213,12 +213,13 @@ def test_robustness_sign_agrees_with_verdict(f, positions):
         assert not v.holds
 
 
-def milp_robustness(f: Formula, positions, solver="highs"):
+def milp_robustness(f: Formula, positions, solver="highs", others=None):
     """max rho such that f holds with every atom met by rho (fixed trajectory), or None."""
     prob = pulp.LpProblem("rho", pulp.LpMaximize)
     pos = [[prob.add_variable(f"p{k}_{i}", float(p[i]), float(p[i])) for i in range(2)]
            for k, p in enumerate(positions)]
-    enc = FormulaEncoder(prob, pos, [(LO, HI)] * len(positions), REGIONS, {}, "fast", None, 1e-3)
+    enc = FormulaEncoder(prob, pos, [(LO, HI)] * len(positions), REGIONS, others or {},
+                         "fast", None, 1e-3)
     rho = prob.add_variable("rho", 1e-3, 2.0)
     enc.set_margin(rho, 2.0)
     enc.require(f, 0)
@@ -262,6 +263,21 @@ def test_robustness_bound_is_an_upper_bound(f, positions, q1):
     N = len(positions) - 1
     assert (monitor.robustness(f, trace(positions, others))
             <= robustness_bound(f, mission, N, others) + 1e-9)
+
+
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(with_others.filter(lambda f: depth(f) <= 4), trajectories,
+       st.lists(st.tuples(st.sampled_from(GRID), st.sampled_from(GRID)), min_size=5, max_size=5))
+def test_random_formulas_with_another_vehicle_milp_robustness_equals_monitor(f, positions, q1):
+    """Another vehicle's atoms count with their known robustness (swap.mtl's `in right
+    until not a in left` promised 0.5 m where the monitor measured 0.375 m before)."""
+    others = {"q1": q1[:len(positions)]}
+    expected = monitor.robustness(f, trace(positions, others))
+    got = milp_robustness(f, positions, others=others)
+    if expected < 1e-3 - 1e-9:
+        assert got is None
+    else:
+        assert got == pytest.approx(min(expected, 2.0), abs=1e-6)
 
 
 def test_robustness_bound_of_the_rescue_sub_tasks():

@@ -235,6 +235,17 @@ def test_robustness_rounds_raise_the_bound_until_optimal(monkeypatch):
     assert all(c.ok for c in verify_plan(plan))
 
 
+def test_robustness_counts_another_vehicles_margin():
+    """swap.mtl's b waits `in right until not a in left`: under the robustness objective
+    a must be rho clear of `left` where b stops waiting, so the MILP's rho is the monitor's
+    (it promised 0.5 m where the monitor measured 0.375 m when a's atom was a constant)."""
+    plan = plan_mission(load(MISSIONS / "swap.mtl"), objective="robustness")
+    for vp in plan.vehicles:
+        for sp in vp.subpaths:
+            assert sp.spec_robustness == pytest.approx(sp.milp_robustness, abs=1e-6)
+    assert all(c.ok for c in verify_plan(plan))
+
+
 def test_robustness_probe_at_the_bound_proves_the_optimum_in_one_round(monkeypatch):
     """hop's `up` can be entered as deep as its region allows (rho 0.2): the probe, built
     with rho within PROBE_SLACK of that bound, finds and proves it; no MILP at
