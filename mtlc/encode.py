@@ -541,6 +541,12 @@ def _enc_false(enc, f, t, pol):
     return 0
 
 
+def region_margin(region: Region, q) -> float:
+    """The robustness of `in region` at the point q (docs/encoding.md, "Robustness"): max
+    over the pieces of min over their unit-normal faces of b - a.q."""
+    return max((float(np.min(P.b - P.A @ q)) for P in region.pieces), default=-np.inf)
+
+
 def _enc_in(enc: FormulaEncoder, f, t, pol):
     region = enc.regions[f.region]
     if f.vehicle is not None:
@@ -551,7 +557,7 @@ def _enc_in(enc: FormulaEncoder, f, t, pol):
         if enc.m_in_hi == 0.0 and enc.m_out_hi == enc.eps:  # plain satisfaction
             inside = any(np.all(p.A @ q - p.b <= DECIDE_TOL) for p in region.pieces)
             return 1 if inside else 0
-        return enc.known_atom(max(float(np.min(p.b - p.A @ q)) for p in region.pieces), pol)
+        return enc.known_atom(region_margin(region, q), pol)
     if not enc.pieces_only:
         return enc.expr_indicator(region.expr, t, pol)
     return enc.disj([enc.piece_indicator(P, t, pol) for P in region.pieces], pol)
@@ -856,10 +862,6 @@ def robustness_bound(f: Formula, mission: Mission, N: int, others: dict | None =
     lo, hi = mission.workspace_lo, mission.workspace_hi
     memo: dict = {}
 
-    def margin(region: str, p) -> float:
-        return max((float(np.min(P.b - P.A @ p)) for P in mission.regions[region].pieces),
-                   default=-np.inf)
-
     def window(g: Formula, t: int) -> range:
         return range(t + g.lo, (N if g.hi is None else min(t + g.hi, N)) + 1)
 
@@ -882,7 +884,8 @@ def robustness_bound(f: Formula, mission: Mission, N: int, others: dict | None =
             traj = (others or {}).get(g.vehicle)
             if traj is None or len(traj) == 0:
                 return -np.inf, np.inf
-            m = margin(g.region, np.asarray(traj[min(t, len(traj) - 1)], float))
+            q = np.asarray(traj[min(t, len(traj) - 1)], float)
+            m = region_margin(mission.regions[g.region], q)
             return m, m
         if op is Op.NOT:
             a, b = iv(args[0], t)

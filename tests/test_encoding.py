@@ -174,13 +174,20 @@ def _temporal(op, n):
     return st.builds(lambda a, iv: Formula(op, (a,), lo=iv[0], hi=iv[1]), n, lohi)
 
 
-formulas = st.recursive(st.one_of(atoms, consts), lambda n: st.one_of(
-    n.map(lambda a: F(Op.NOT, a)), n.map(lambda a: F(Op.NEXT, a)),
-    st.builds(lambda a, b: F(Op.AND, a, b), n, n), st.builds(lambda a, b: F(Op.OR, a, b), n, n),
-    st.builds(lambda a, b: F(Op.IMPLIES, a, b), n, n),
-    _temporal(Op.EVENTUALLY, n), _temporal(Op.ALWAYS, n),
-    st.builds(lambda a, b, iv: Formula(Op.UNTIL, (a, b), lo=iv[0], hi=iv[1]), n, n, lohi)),
-    max_leaves=6)
+def _formulas(leaves):
+    return st.recursive(leaves, lambda n: st.one_of(
+        n.map(lambda a: F(Op.NOT, a)), n.map(lambda a: F(Op.NEXT, a)),
+        st.builds(lambda a, b: F(Op.AND, a, b), n, n), st.builds(lambda a, b: F(Op.OR, a, b), n, n),
+        st.builds(lambda a, b: F(Op.IMPLIES, a, b), n, n),
+        _temporal(Op.EVENTUALLY, n), _temporal(Op.ALWAYS, n),
+        st.builds(lambda a, b, iv: Formula(Op.UNTIL, (a, b), lo=iv[0], hi=iv[1]), n, n, lohi)),
+        max_leaves=6)
+
+
+formulas = _formulas(st.one_of(atoms, consts))
+# with atoms about another vehicle, q1, whose positions are known data
+with_others = _formulas(st.one_of(atoms, consts, st.sampled_from(
+    [F(Op.IN, region=r, vehicle="q1") for r in ("R1", "R2")])))
 
 
 def depth(f):
@@ -189,6 +196,8 @@ def depth(f):
 
 trajectories = st.integers(1, 5).flatmap(
     lambda n: st.lists(st.tuples(st.sampled_from(GRID), st.sampled_from(GRID)), min_size=n, max_size=n))
+q1_trajectories = st.lists(st.tuples(st.sampled_from(GRID), st.sampled_from(GRID)),
+                           min_size=5, max_size=5)  # cut to the vehicle's length
 
 
 @settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -240,18 +249,8 @@ def test_random_formulas_milp_robustness_equals_monitor(f, positions):
         assert got == pytest.approx(min(expected, 2.0), abs=1e-6)
 
 
-with_others = st.recursive(st.one_of(atoms, consts, st.sampled_from(
-    [F(Op.IN, region=r, vehicle="q1") for r in ("R1", "R2")])), lambda n: st.one_of(
-    n.map(lambda a: F(Op.NOT, a)), n.map(lambda a: F(Op.NEXT, a)),
-    st.builds(lambda a, b: F(Op.AND, a, b), n, n), st.builds(lambda a, b: F(Op.OR, a, b), n, n),
-    _temporal(Op.EVENTUALLY, n), _temporal(Op.ALWAYS, n),
-    st.builds(lambda a, b, iv: Formula(Op.UNTIL, (a, b), lo=iv[0], hi=iv[1]), n, n, lohi)),
-    max_leaves=6)
-
-
 @settings(max_examples=300, deadline=None)
-@given(with_others, trajectories, st.lists(st.tuples(st.sampled_from(GRID), st.sampled_from(GRID)),
-                                           min_size=5, max_size=5))
+@given(with_others, trajectories, q1_trajectories)
 def test_robustness_bound_is_an_upper_bound(f, positions, q1):
     """The bound mtlc puts on the rho variable never cuts a trajectory off, whatever the
     formula says about another vehicle's known positions."""
@@ -266,8 +265,7 @@ def test_robustness_bound_is_an_upper_bound(f, positions, q1):
 
 
 @settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(with_others.filter(lambda f: depth(f) <= 4), trajectories,
-       st.lists(st.tuples(st.sampled_from(GRID), st.sampled_from(GRID)), min_size=5, max_size=5))
+@given(with_others.filter(lambda f: depth(f) <= 4), trajectories, q1_trajectories)
 def test_random_formulas_with_another_vehicle_milp_robustness_equals_monitor(f, positions, q1):
     """Another vehicle's atoms count with their known robustness (swap.mtl's `in right
     until not a in left` promised 0.5 m where the monitor measured 0.375 m before)."""
