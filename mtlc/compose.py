@@ -346,8 +346,12 @@ class Composer:
             build += probe.build_seconds
             if not probe.encoder.infeasible_reasons:  # else: out of reach, known unsolved
                 current = probe
+        held, held_used = None, False  # a probe that ran out of time without a plan
+
         def from_epsilon():  # the sub-task's MILP at rho >= epsilon
-            return milp or self.build(v, i, x0, start, others, margin="robustness")
+            nonlocal milp
+            milp = milp or self.build(v, i, x0, start, others, margin="robustness")
+            return milp
 
         if current is None:
             probe, current = None, from_epsilon()
@@ -365,6 +369,8 @@ class Composer:
                     best = (current, res, rho, self._values(current.prob))
             if current is probe and best is None:
                 # nothing that robust within a round: from the bottom, in rounds
+                if res.status is Status.TIMEOUT and not held_used:
+                    held = probe
                 probe, current = None, from_epsilon()
                 build += current.build_seconds
                 search, limit = "robustness", first
@@ -382,6 +388,12 @@ class Composer:
                                      rho_lo=best[2] - self.ROUND_SLACK)
                 build += current.build_seconds
                 search, limit = "robustness", first
+            elif best is None and held is not None:
+                # no plan at all yet, from the top or the bottom: half the rest, once, to
+                # the probe's MILP, whose plans are optimal (narrow passage: 0.5 m proven)
+                current = probe = held
+                held, held_used = None, True
+                search, limit = "robustness", (total - spent) / 2
             elif best is None:  # no plan at all yet: no restarts, the solver's whole
                 search, limit = "robustness", total - spent  # portfolio for the rest
             else:  # the other search, for twice as long (the probe: already as small)

@@ -266,6 +266,44 @@ def test_robustness_probe_at_the_bound_proves_the_optimum_in_one_round(monkeypat
     assert all(c.ok for c in verify_plan(plan))
 
 
+def test_a_probe_out_of_time_gets_half_the_rest_when_nothing_else_has_a_plan(monkeypatch):
+    """The probe's round and the first round from below both end without a plan (as on the
+    narrow passage under CBC): the probe's MILP then gets half the time left, once, and its
+    plan is the optimum."""
+    from mtlc.compose import Composer
+    from mtlc.solver import SolveResult, Status
+
+    c = Composer(load(MISSIONS / "hop.mtl"), objective="robustness")
+    real, calls = c.solver.solve, []
+
+    def two_empty_rounds(prob, search="effort", time_limit=None):
+        calls.append((prob, time_limit))
+        if len(calls) <= 2:
+            return SolveResult(Status.TIMEOUT, None, 1.0, "cbc")
+        return real(prob, search, time_limit)
+
+    monkeypatch.setattr(c.solver, "solve", two_empty_rounds)
+    v = c.mission.vehicles[0]
+    milp, res = c.maximize_robustness(v, 0, v.x0, 0, {})
+    (probe, _), (bottom, _), (again, limit) = calls[:3]
+    assert probe is not bottom and again is probe
+    assert limit == pytest.approx((c.solver.time_limit - 2.0) / 2)
+    assert res.status is Status.OPTIMAL
+    assert float(milp.rho.value()) == pytest.approx(0.2, abs=1e-6)
+
+
+def test_narrow_passage_robustness_is_half_the_goal_width():
+    """The second textbook value: goal1 (1 m wide) entered at its centre, 0.5 m, proven.
+    HiGHS, whose probe proves it in about 2 s (CBC: ~30 s, docs/performance.md)."""
+    plan = plan_mission(load(MISSIONS / "narrow_passage.mtl"), objective="robustness",
+                        solver="highs")
+    sp = plan.vehicles[0].subpaths[0]
+    assert sp.result.status.value == "optimal"
+    assert sp.milp_robustness == pytest.approx(0.5, abs=1e-6)
+    assert sp.spec_robustness == pytest.approx(sp.milp_robustness, abs=1e-6)
+    assert all(c.ok for c in verify_plan(plan))
+
+
 def test_give_up_build_is_the_same_milp_or_stops_where_it_is_impossible():
     """build_subtask(give_up=True) encodes the formula before the motion rows: the same
     optimum where the margin can be kept, and the full build's reasons, without the
