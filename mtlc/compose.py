@@ -331,7 +331,7 @@ class Composer:
         (settled) and the result: OPTIMAL when the round that found it proved it.
         ``milp``: the sub-task's MILP at rho >= epsilon if already built."""
         total = self.solver.time_limit or float("inf")
-        spent, build = 0.0, 0.0  # the MILPs solved: their builds
+        spent, built = 0.0, {}  # id -> every MILP built or solved here (kept: ids stay unique)
         best = None  # (milp, result, rho, its variables' values)
         first = self.solver.robustness_round or total
         search, limit = "robustness", first
@@ -343,19 +343,19 @@ class Composer:
         if self.PROBE_SLACK is not None and top - self.PROBE_SLACK > eps:
             probe = self.build(v, i, x0, start, others, margin="robustness",
                                rho_lo=top - self.PROBE_SLACK, give_up=True)
-            build += probe.build_seconds
+            built[id(probe)] = probe
             if not probe.encoder.infeasible_reasons:  # else: out of reach, known unsolved
                 current = probe
         held, held_used = None, False  # a probe that ran out of time without a plan
 
-        def from_epsilon():  # the sub-task's MILP at rho >= epsilon
+        def from_epsilon():  # the sub-task's MILP at rho >= epsilon, built once
             nonlocal milp
             milp = milp or self.build(v, i, x0, start, others, margin="robustness")
+            built[id(milp)] = milp
             return milp
 
         if current is None:
             probe, current = None, from_epsilon()
-            build += current.build_seconds
         if current is probe:  # a solver that runs in one round gets PROBE_SECONDS for it
             limit = self.solver.robustness_round or self.PROBE_SECONDS
         res = self.solver.solve(current.prob, search=search, time_limit=min(limit, total))
@@ -372,7 +372,6 @@ class Composer:
                 if res.status is Status.TIMEOUT and not held_used:
                     held = probe
                 probe, current = None, from_epsilon()
-                build += current.build_seconds
                 search, limit = "robustness", first
                 res = self.solver.solve(current.prob, search=search,
                                         time_limit=min(limit, total - spent))
@@ -386,7 +385,7 @@ class Composer:
             if improved and current is not probe:  # a smaller MILP for the next round
                 current = self.build(v, i, x0, start, others, margin="robustness",
                                      rho_lo=best[2] - self.ROUND_SLACK)
-                build += current.build_seconds
+                built[id(current)] = current
                 search, limit = "robustness", first
             elif best is None and held is not None:
                 # no plan at all yet, from the top or the bottom: half the rest, once, to
@@ -401,6 +400,7 @@ class Composer:
                 limit *= 2
             res = self.solver.solve(current.prob, search=search,
                                     time_limit=min(limit, total - spent))
+        build = sum(m.build_seconds for m in built.values())
         if best is None:
             current.build_seconds = build
             return current, SolveResult(res.status, res.objective, spent, res.solver, res.bound)
