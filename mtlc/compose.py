@@ -118,6 +118,11 @@ def _state_only(f: Formula) -> bool:
     return all(n.op not in (Op.NEXT, Op.EVENTUALLY, Op.ALWAYS, Op.UNTIL) for n in f.walk())
 
 
+def _window(others: dict, start: int, task: SubTask) -> dict:
+    """Other vehicles' positions on a sub-task's window of steps (row k: window step k)."""
+    return {n: traj[start:start + task.horizon + 1] for n, traj in others.items()}
+
+
 def _extend(arr: np.ndarray, length: int) -> np.ndarray:
     """Positions held at their last value after a vehicle's mission ends (it is at rest)."""
     if len(arr) >= length:
@@ -234,8 +239,7 @@ class Composer:
 
     def build(self, v, i, x0, start, others, **kw):
         task = v.tasks[i]
-        window_others = {n: traj[start:start + task.horizon + 1] for n, traj in others.items()}
-        return build_subtask(self.mission, v, task, x0, window_others,
+        return build_subtask(self.mission, v, task, x0, _window(others, start, task),
                              kw.pop("handoff", None) or self.handoff(v, i, start, others),
                              start_step=start, encoding=self.encoding,
                              extra_obstacles=kw.pop("extra", None)
@@ -339,7 +343,7 @@ class Composer:
         eps = self.mission.settings.epsilon
         task = v.tasks[i]
         top = robustness_top(task.formula, self.mission, task.horizon,
-                             {n: traj[start:start + task.horizon + 1] for n, traj in others.items()})
+                             _window(others, start, task))
         if self.PROBE_SLACK is not None and top - self.PROBE_SLACK > eps:
             probe = self.build(v, i, x0, start, others, margin="robustness",
                                rho_lo=top - self.PROBE_SLACK, give_up=True)
@@ -511,8 +515,8 @@ class Composer:
         """The monitor on a sub-task's states: the formula's verdict, and the robustness of
         the formula with the obstacles (what rho measures)."""
         model = v.modes[task.mode].dynamics
-        window_others = {n: traj[start:start + task.horizon + 1] for n, traj in others.items()}
-        trace = monitor.Trace(states[:, list(model.position)], self.regions, window_others)
+        trace = monitor.Trace(states[:, list(model.position)], self.regions,
+                              _window(others, start, task))
         spec = task.formula
         for o in self.mission.obstacles:
             spec = F(Op.AND, spec, F(Op.ALWAYS, F(Op.NOT, F(Op.IN, region=o))))

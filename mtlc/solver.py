@@ -134,8 +134,8 @@ class CBC(Solver):
     }
     first_try_seconds = 10.0
     second_try_min_seconds = 0.2
-    # Rounds of 1 s, each MILP rebuilt with the rho found as a bound: the rescue with
-    # --objective robustness 199 s -> 38-50 s (docs/performance.md)
+    # Rounds of 1 s after the probe, each MILP rebuilt with the rho found as a bound (the
+    # rescue with --objective robustness: docs/performance.md)
     robustness_round = 1.0
 
     def __init__(self, *a, **kw):
