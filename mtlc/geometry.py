@@ -93,6 +93,12 @@ class Polytope:
 
     def bounding_box(self, bounds: "Polytope") -> tuple[np.ndarray, np.ndarray]:
         P = self.intersect(bounds)
+        box = _axis_box(P.A, P.b)
+        if box is not None:  # as the LPs below: nan where empty or unbounded
+            if np.any(box[0] > box[1] + TOL):
+                return np.full(self.dim, np.nan), np.full(self.dim, np.nan)
+            return (np.where(np.isfinite(box[0]), box[0], np.nan),
+                    np.where(np.isfinite(box[1]), box[1], np.nan))
         lo, hi = np.zeros(self.dim), np.zeros(self.dim)
         for i in range(self.dim):
             e = np.eye(self.dim)[i]
@@ -200,10 +206,32 @@ _CELLS: dict = {}
 _APART: dict = {}
 
 
+def _axis_box(A, b) -> tuple[np.ndarray, np.ndarray] | None:
+    """The box ``{p : A p <= b}`` when every row is axis-aligned (unit rows: one entry of
+    +-1), else None. Boxes are what mission files mostly write, and for them feasibility and
+    distance questions are interval arithmetic instead of an LP (2 ms each through scipy;
+    a build at a new margin asks ~80 of them)."""
+    nz = A != 0.0
+    if A.size and not np.all(nz.sum(axis=1) == 1):
+        return None
+    d = A.shape[1]
+    lo, hi = np.full(d, -np.inf), np.full(d, np.inf)
+    axis = np.argmax(nz, axis=1)
+    for i, a, r in zip(axis, A[np.arange(len(b)), axis], b):
+        if a > 0:
+            hi[i] = min(hi[i], r / a)
+        else:
+            lo[i] = max(lo[i], r / a)
+    return lo, hi
+
+
 def _nonempty(A, b, bounds: Polytope) -> bool:
     if len(b) == 0:
         return True
     A = np.vstack([A, bounds.A]); b = np.concatenate([b, bounds.b])
+    box = _axis_box(A, b)
+    if box is not None:
+        return bool(np.all(box[0] <= box[1] + TOL))
     res = linprog(np.zeros(A.shape[1]), A_ub=A, b_ub=b, bounds=[(None, None)] * A.shape[1],
                   method="highs")
     return res.status == 0
@@ -311,9 +339,16 @@ def cells_apart(P: Polytope, Q: Polytope, step, bounds: Polytope, margin: float)
                        np.hstack([Z((len(bounds.b), d)), bounds.A]),
                        np.hstack([np.eye(d), -np.eye(d)]), np.hstack([-np.eye(d), np.eye(d)])])
         b = np.concatenate([P.b - margin, Q.b - margin, bounds.b, bounds.b, step, step])
-        res = linprog(np.zeros(2 * d), A_ub=A, b_ub=b, bounds=[(None, None)] * (2 * d),
-                      method="highs")
-        _APART[key] = res.status == 2  # infeasible
+        p = _axis_box(np.vstack([P.A, bounds.A]), np.concatenate([P.b - margin, bounds.b]))
+        q = _axis_box(np.vstack([Q.A, bounds.A]), np.concatenate([Q.b - margin, bounds.b]))
+        if p is not None and q is not None:  # boxes: apart on some axis, or one is empty
+            gap = np.maximum(p[0] - q[1], q[0] - p[1])
+            _APART[key] = bool(np.any(p[0] > p[1] + TOL) or np.any(q[0] > q[1] + TOL)
+                               or np.any(gap > step + TOL))
+        else:
+            res = linprog(np.zeros(2 * d), A_ub=A, b_ub=b, bounds=[(None, None)] * (2 * d),
+                          method="highs")
+            _APART[key] = res.status == 2  # infeasible
     return _APART[key]
 
 

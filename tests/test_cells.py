@@ -156,3 +156,39 @@ def test_pillars_in_a_row_share_their_common_faces():
         warnings.simplefilter("ignore")
         prob.solve(pulp.PULP_CBC_CMD(msg=0))
     assert prob.status == pulp.LpStatusOptimal
+
+
+# On a 0.05 m grid: a tie is then exact, where the LP's 1e-7 tolerance and the intervals'
+# 1e-9 agree (off the grid they may differ within those tolerances, as two LP solvers would)
+_coord = st.integers(0, 80).map(lambda i: i / 20)
+_box = st.tuples(st.lists(_coord, min_size=2, max_size=2),
+                 st.lists(_coord, min_size=2, max_size=2))
+
+
+@settings(max_examples=150, deadline=None)
+@given(_box, _box, st.integers(0, 20).map(lambda i: i / 20),
+       st.integers(0, 40).map(lambda i: i / 20))
+def test_the_box_shortcuts_agree_with_the_lps(p, q, margin, step):
+    """Boxes are decided by interval arithmetic, other polytopes by an LP: the two must give
+    the same answers. A box written with one slanted face (a redundant one, far away) takes
+    the LP path with the same set."""
+    from mtlc import geometry
+
+    def boxes(b):
+        lo, hi = np.minimum(*b), np.maximum(*b)
+        P = Polytope.box(lo, hi)
+        slant = np.array([[1.0, 1.0]]) / np.sqrt(2)
+        return P, Polytope(np.vstack([P.A, slant]), np.concatenate([P.b, [100.0]]))
+
+    (P, P_lp), (Q, Q_lp) = boxes(p), boxes(q)
+    assert geometry._axis_box(P_lp.A, P_lp.b) is None
+    fast = cells_apart(P, Q, np.array([step, step]), WS2, margin)
+    slow = cells_apart(P_lp, Q_lp, np.array([step, step]), WS2, margin)
+    assert fast == slow
+    A, b = np.vstack([P.A, Q.A]), np.concatenate([P.b, Q.b]) - margin
+    A_lp, b_lp = np.vstack([P_lp.A, Q_lp.A]), np.concatenate([P_lp.b, Q_lp.b]) - margin
+    assert geometry._nonempty(A, b, WS2) == geometry._nonempty(A_lp, b_lp, WS2)
+    lo, hi = P.bounding_box(WS2)
+    lo_lp, hi_lp = P_lp.bounding_box(WS2)
+    np.testing.assert_allclose(lo, lo_lp, atol=1e-7)
+    np.testing.assert_allclose(hi, hi_lp, atol=1e-7)
