@@ -309,101 +309,123 @@ class Composer:
                 source=self.mission.source)
         return sp
 
-    # The robustness search runs in rounds (docs/encoding.md, "Robustness"). It starts
-    # with a probe at the top: the MILP rebuilt with rho >= (its upper bound) - PROBE_SLACK,
-    # which reachability shrinks to the few plans that robust. Often the bound (how deep
-    # the goal can be entered) is the optimum, and the probe finds and proves it at once
-    # (9 of the rescue's 13 sub-tasks; q1/CF: 109 binaries of 125, one round instead of
-    # five); where it is out of reach, reachability usually says so while building.
-    # Otherwise, a plan found in a short round gives a lower bound on rho, with which
-    # reachability through the free space (reach.free_space_reach) drops the cells and
-    # steps no plan that robust can use; the smaller MILP gets the next round. q1/FH1:
-    # 73 binaries at rho >= epsilon, 50 at the first round's 0.16, 28 at the optimum 0.26.
-    # A round that finds no better plan is followed by one twice as long with the other
-    # search: CBC's heuristics find plans, but with a good plan in hand the search without
-    # them often proves it sooner. The round length is the solver's
-    # (Solver.robustness_round): HiGHS, whose presolve and probing do much of this work, is
-    # better left to run in one round, after a probe of at most PROBE_SECONDS (q1/CF: 5.1 s
-    # against 7.9 s from epsilon; q2/DG 2.7 s against 9.3 s).
-    ROUND_SLACK = 1e-4  # the next round's bound sits this far below the rho found
-    PROBE_SLACK = 1e-4  # the probe asks for rho within this of the upper bound (None: no probe)
-    PROBE_SECONDS = 10.0  # the probe's time with a solver that runs in one round (HiGHS)
+    # The robustness search (docs/encoding.md, "Robustness") tests levels: the MILP
+    # rebuilt with rho >= level, which reachability (reach.free_space_reach) shrinks to
+    # the cells and steps a plan that robust can use, and which the solver maximizes rho
+    # in for a round.
+    #
+    # It descends first: the top level is the upper bound r̄ on rho less PROBE_SLACK.
+    # Often r̄ (how deep the goal can be entered) is the optimum, and this probe finds and
+    # proves it at once (9 of the rescue's 13 sub-tasks). Where no plan meets a level
+    # (reachability rules it out while building, or the solver proves it), that level is
+    # a new ceiling and the next test is DESCENT of the way from epsilon up to it: the
+    # MILPs high up are small and their LP bound sits at the ceiling, so the solver
+    # settles them in a fraction of a second (q1/FH1: the probe at 0.4 ruled out while
+    # building, 0.32 proven out in 0.07 s, 0.256 gives the optimum 0.26, proven in 0.44 s;
+    # with 0.75 of the way, 0.225 took 1 s: its MILP keeps 39 binaries, not 28).
+    #
+    # A test that ends with a plan it has not proven is followed by a climb: the MILP
+    # rebuilt with that rho as a lower bound, smaller again, with the same search. A
+    # round that finds no better plan is followed by one twice as long with the other
+    # search. A test that ends without a plan or a proof ends the descent: the search
+    # goes to the MILP at rho >= epsilon, where plans are easiest to find.
+    #
+    # CBC's two searches (Solver.portfolios): "robustness", whose feasibility pump finds
+    # plans at the root (the probes), and "proof", a plain enumeration that settles the
+    # small MILPs of a descent and the last round of a climb. HiGHS, whose presolve and
+    # probing do much of this work, is better left to run in one round after the
+    # descent's tests, each of at most PROBE_SECONDS (q1/CF: 5.1 s against 7.9 s from
+    # epsilon; q2/DG 2.7 s against 9.3 s).
+    ROUND_SLACK = 1e-4  # a climb's bound sits this far below the rho found
+    PROBE_SLACK = 1e-4  # the probe asks for rho within this of the upper bound (None: no descent)
+    PROBE_SECONDS = 10.0  # a test's time with a solver that runs in one round (HiGHS)
+    DESCENT = 0.8  # the next test of a descent: this far from epsilon up to the ceiling
+    DESCENT_TESTS = 4  # at most this many tests in a descent
 
     def maximize_robustness(self, v: Vehicle, i: int, x0, start: int, others: dict,
                             milp=None):
-        """Maximize rho over rounds; returns the MILP whose variables hold the best plan
-        (settled) and the result: OPTIMAL when the round that found it proved it.
+        """Maximize rho over tests and rounds; returns the MILP whose variables hold the
+        best plan (settled) and the result: OPTIMAL when the round that found it proved it.
         ``milp``: the sub-task's MILP at rho >= epsilon if already built."""
         total = self.solver.time_limit or float("inf")
         spent, built = 0.0, {}  # id -> every MILP built or solved here (kept: ids stay unique)
         best = None  # (milp, result, rho, its variables' values)
         first = self.solver.robustness_round or total
-        search, limit = "robustness", first
-        current = probe = None
         eps = self.mission.settings.epsilon
         task = v.tasks[i]
-        top = robustness_top(task.formula, self.mission, task.horizon,
-                             _window(others, start, task))
-        if self.PROBE_SLACK is not None and top - self.PROBE_SLACK > eps:
-            probe = self.build(v, i, x0, start, others, margin="robustness",
-                               rho_lo=top - self.PROBE_SLACK, give_up=True)
-            built[id(probe)] = probe
-            if not probe.encoder.infeasible_reasons:  # else: out of reach, known unsolved
-                current = probe
-        held, held_used = None, False  # a probe that ran out of time without a plan
+        ceiling = robustness_top(task.formula, self.mission, task.horizon,
+                                 _window(others, start, task))  # no plan is more robust
 
-        def from_epsilon():  # the sub-task's MILP at rho >= epsilon, built once
+        levels = {}  # id -> the level of a MILP built here (epsilon for the bottom one)
+
+        def at(level, give_up=False):  # the sub-task's MILP at rho >= level (None: epsilon)
             nonlocal milp
-            milp = milp or self.build(v, i, x0, start, others, margin="robustness")
-            built[id(milp)] = milp
-            return milp
+            if level is None:
+                milp = milp or self.build(v, i, x0, start, others, margin="robustness")
+                m = milp
+            else:
+                m = self.build(v, i, x0, start, others, margin="robustness", rho_lo=level,
+                               give_up=give_up)
+            built[id(m)], levels[id(m)] = m, eps if level is None else level
+            return m
 
-        if current is None:
-            probe, current = None, from_epsilon()
-        if current is probe:  # a solver that runs in one round gets PROBE_SECONDS for it
-            limit = self.solver.robustness_round or self.PROBE_SECONDS
-        res = self.solver.solve(current.prob, search=search, time_limit=min(limit, total))
+        def run(m, search, limit):
+            nonlocal spent
+            r = self.solver.solve(m.prob, search=search, time_limit=min(limit, total - spent))
+            spent += r.seconds
+            return r
+
+        # The descent, while no test has a plan. `held`: a test that ran out of time
+        # without one (the narrow passage's probe under CBC).
+        held, current, res = None, None, None
+        level = ceiling - self.PROBE_SLACK if self.PROBE_SLACK is not None else eps
+        search, limit = "robustness", self.solver.robustness_round or self.PROBE_SECONDS
+        for _ in range(self.DESCENT_TESTS):
+            if level <= eps or spent >= total:
+                break
+            m = at(level, give_up=True)
+            if not m.encoder.infeasible_reasons:  # else: ruled out while building
+                r = run(m, search, limit)
+                if r.status.has_solution or r.status is Status.ERROR:
+                    current, res = m, r
+                    break
+                if r.status is Status.TIMEOUT or r.seconds >= 0.9 * limit:
+                    held = m  # neither a plan nor a proof in its time: too hard up here
+                    break
+            ceiling = level  # no plan reaches this level
+            level, search = eps + self.DESCENT * (ceiling - eps), "proof"
+        if current is None:  # from the bottom, in rounds
+            current, search, limit = at(None), "robustness", first
+            res = run(current, search, limit)
+        held_used = False
         while True:
-            spent += res.seconds
             improved = False
             if res.status.has_solution:
                 rho = float(current.rho.value())
                 improved = best is None or rho > best[2] + 1e-6
                 if improved or res.status is Status.OPTIMAL:
                     best = (current, res, rho, self._values(current.prob))
-            if current is probe and best is None:
-                # nothing that robust within a round: from the bottom, in rounds
-                if res.status is Status.TIMEOUT and not held_used:
-                    held = probe
-                probe, current = None, from_epsilon()
-                search, limit = "robustness", first
-                res = self.solver.solve(current.prob, search=search,
-                                        time_limit=min(limit, total - spent))
-                continue
             if res.status is Status.INFEASIBLE and best is not None:
                 # a rebuilt MILP has a plan (the best one, above its bound): a solver
                 # stopped in its presolve says so at a short limit; another round
                 res = SolveResult(Status.TIMEOUT, None, res.seconds, res.solver)
             if res.status in (Status.OPTIMAL, Status.INFEASIBLE, Status.ERROR) or spent >= total:
                 break
-            if improved and current is not probe:  # a smaller MILP for the next round
-                current = self.build(v, i, x0, start, others, margin="robustness",
-                                     rho_lo=best[2] - self.ROUND_SLACK)
-                built[id(current)] = current
-                search, limit = "robustness", first
-            elif best is None and held is not None:
+            if improved and best[2] - self.ROUND_SLACK > levels[id(current)] + self.ROUND_SLACK:
+                # a smaller MILP for the next round, with the search that found the plan
+                current = at(best[2] - self.ROUND_SLACK)
+                limit = first
+            elif best is None and held is not None and not held_used:
                 # no plan at all yet, from the top or the bottom: half the rest, once, to
-                # the probe's MILP, whose plans are optimal (narrow passage: 0.5 m proven)
-                current = probe = held
-                held, held_used = None, True
+                # the held test's MILP, whose plans are optimal (narrow passage: 0.5 m)
+                current, held_used = held, True
                 search, limit = "robustness", (total - spent) / 2
             elif best is None:  # no plan at all yet: no restarts, the solver's whole
                 search, limit = "robustness", total - spent  # portfolio for the rest
-            else:  # the other search, for twice as long (the probe: already as small)
-                search = "effort" if search == "robustness" else "robustness"
+            else:  # the other search, for twice as long
+                search = "proof" if search == "robustness" else "robustness"
                 limit *= 2
-            res = self.solver.solve(current.prob, search=search,
-                                    time_limit=min(limit, total - spent))
+            res = run(current, search, limit)
         build = sum(m.build_seconds for m in built.values())
         if best is None:
             current.build_seconds = build

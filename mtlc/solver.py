@@ -127,10 +127,16 @@ class CBC(Solver):
     # with the heuristics off) but can also settle on a poor one (q2/DG: rho 0.034 after
     # 40 s, where the search without heuristics reaches the optimum 0.4), so the second
     # leg is that search.
+    #
+    # A descent's tests (compose.Composer.maximize_robustness) are small MILPs whose LP
+    # bound is the ceiling; a plain enumeration settles them: q1/FH1's tests at 0.2-0.34 m,
+    # three seeds each, took 0.15-1.3 s with preprocessing and strong branching off against
+    # 0.3-3.6 s with them (docs/performance.md).
     _effort = ("cuts off", "strong 5", "trust 1", "heur off", "node fewest")
     portfolios = {
         "effort": (_effort, ("cuts root", "strong 5", "trust 1", "heur off", "node fewest")),
         "robustness": (("cuts off", "strong 5", "trust 1", "node fewest"), _effort),
+        "proof": (("cuts off", "heur off", "preprocess off", "strong 0", "node fewest"), _effort),
     }
     first_try_seconds = 10.0
     second_try_min_seconds = 0.2

@@ -266,6 +266,48 @@ def test_robustness_probe_at_the_bound_proves_the_optimum_in_one_round(monkeypat
     assert all(c.ok for c in verify_plan(plan))
 
 
+def test_robustness_descends_from_a_bound_out_of_reach(monkeypatch):
+    """hop's climb to pad' with a 1.35 s deadline at 20 Hz: 0.2 m deep is out of reach (the
+    probe is ruled out while building) and so is 0.16 m (proven by the solver); the test
+    0.8 of the way from epsilon up to that finds the optimum and proves it, without the
+    MILP at rho >= epsilon. That optimum is the one the MILP at rho >= epsilon has."""
+    from mtlc.compose import Composer
+    from mtlc.solver import Status
+
+    text = (MISSIONS / "hop.mtl").read_text()
+    text = text.replace("eventually [0, 4 s] in pad'", "eventually [0, 1.35 s] in pad'")
+    text = text.replace("timestep 0.2 s", "timestep 0.05 s")
+    m = check(parse(text, "hop.mtl"), Source("hop.mtl", text))
+    c = Composer(m, objective="robustness")
+    tests, build, solve = [], Composer.build, c.solver.solve
+
+    def logged_build(self, *a, **kw):
+        milp = build(self, *a, **kw)
+        tests.append([kw.get("rho_lo"), bool(milp.encoder.infeasible_reasons)])
+        return milp
+
+    def logged_solve(prob, **kw):
+        res = solve(prob, **kw)
+        tests[-1].append(res.status)
+        return res
+
+    monkeypatch.setattr(Composer, "build", logged_build)
+    monkeypatch.setattr(c.solver, "solve", logged_solve)
+    v = m.vehicles[0]
+    milp, res = c.maximize_robustness(v, 0, v.x0, 0, {})
+    eps, top = m.settings.epsilon, 0.2 - Composer.PROBE_SLACK
+    second = eps + Composer.DESCENT * (top - eps)
+    third = eps + Composer.DESCENT * (second - eps)
+    assert tests == [[pytest.approx(top), True], [pytest.approx(second), False, Status.INFEASIBLE],
+                     [pytest.approx(third), False, Status.OPTIMAL]]
+    assert res.status is Status.OPTIMAL
+    rho = float(milp.rho.value())
+    assert third < rho < second
+    bottom = build(c, v, 0, v.x0, 0, {}, margin="robustness")
+    assert solve(bottom.prob).status is Status.OPTIMAL
+    assert float(bottom.rho.value()) == pytest.approx(rho, abs=1e-6)
+
+
 def test_a_probe_out_of_time_gets_half_the_rest_when_nothing_else_has_a_plan(monkeypatch):
     """The probe's round and the first round from below both end without a plan (as on the
     narrow passage under CBC): the probe's MILP then gets half the time left, once, and its
