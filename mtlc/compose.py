@@ -340,7 +340,8 @@ class Composer:
     PROBE_SLACK = 1e-4  # the probe asks for rho within this of the upper bound (None: no descent)
     PROBE_SECONDS = 10.0  # a test's time with a solver that runs in one round (HiGHS)
     DESCENT = 0.8  # the next test of a descent: this far from epsilon up to the ceiling
-    DESCENT_TESTS = 4  # at most this many tests in a descent
+    DESCENT_TESTS = 8  # at most this many tests the solver runs in a descent
+    DESCENT_FLOOR = 0.1  # nor any below this fraction of the bound (the bottom is as good)
 
     def maximize_robustness(self, v: Vehicle, i: int, x0, start: int, others: dict,
                             milp=None):
@@ -380,12 +381,11 @@ class Composer:
         held, current, res = None, None, None
         level = ceiling - self.PROBE_SLACK if self.PROBE_SLACK is not None else eps
         search, limit = "robustness", self.solver.robustness_round or self.PROBE_SECONDS
-        for _ in range(self.DESCENT_TESTS):
-            if level <= eps or spent >= total:
-                break
+        floor, runs = eps + self.DESCENT_FLOOR * (level - eps), 0
+        while level > floor and runs < self.DESCENT_TESTS and spent < total:
             m = at(level, give_up=True)
             if not m.encoder.infeasible_reasons:  # else: ruled out while building
-                r = run(m, search, limit)
+                r, runs = run(m, search, limit), runs + 1
                 if r.status.has_solution or r.status is Status.ERROR:
                     current, res = m, r
                     break
