@@ -443,8 +443,9 @@ class Composer:
 
     # The least-effort stage of the robustness objective is a refinement, not the goal: the
     # LP over the plan's own choices always runs (0.1-0.2 s); the MILP over all choices
-    # gets what is left of SUBTASK_SECONDS after the search, that LP and the OVERRUN a
-    # solver takes past its limit (CBC: ~0.2 s, its start and the model's files), at most
+    # gets what is left of SUBTASK_SECONDS after the search (its solves and builds), that LP
+    # and the OVERRUN a solver takes past its limit (CBC: ~0.2 s, its start and the model's
+    # files), at most
     # EFFORT_STAGE_SECONDS, and is skipped with less than EFFORT_STAGE_MIN_SECONDS left (a
     # CBC start alone takes ~0.15 s). Where it runs it can matter (q1/FF': effort 2.5 ->
     # 0.69 in 0.37 s); on the crossings it seldom finds a better plan in its time. The least
@@ -473,7 +474,8 @@ class Composer:
         if lp.status.has_solution:
             best = self._values(prob)
         effort = lp.objective if lp.status.has_solution else None
-        budget = min(self.SUBTASK_SECONDS - spent - self.OVERRUN, self.EFFORT_STAGE_SECONDS)
+        budget = min(self.SUBTASK_SECONDS - spent - milp.build_seconds - self.OVERRUN,
+                     self.EFFORT_STAGE_SECONDS)
         if self.solver.time_limit:
             budget = min(budget, self.solver.time_limit)
         if effort is not None and effort <= 1e-9:  # no effort at all: nothing to improve
