@@ -372,6 +372,8 @@ class Composer:
 
         def run(m, search, limit):
             nonlocal spent
+            if total - spent <= 0:  # (a limit of 0 would be read as none)
+                return SolveResult(Status.TIMEOUT, None, 0.0, self.solver.name)
             r = self.solver.solve(m.prob, search=search, time_limit=min(limit, total - spent))
             spent += r.seconds
             return r
@@ -417,7 +419,8 @@ class Composer:
                 limit = first
             elif best is None and held is not None and not held_used:
                 # no plan at all yet, from the top or the bottom: half the rest, once, to
-                # the held test's MILP, whose plans are optimal (narrow passage: 0.5 m)
+                # the held test's MILP, whose plans are the most robust (the probe's are
+                # optimal: the narrow passage's 0.5 m)
                 current, held_used = held, True
                 search, limit = "robustness", (total - spent) / 2
             elif best is None:  # no plan at all yet: no restarts, the solver's whole
