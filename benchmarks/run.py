@@ -1,4 +1,5 @@
-"""mtlc beside the paper: per-sub-task times, composed vs monolithic, scaling, memory.
+"""mtlc beside the paper: per-sub-task times, composed vs monolithic, scaling, memory,
+the objectives side by side, and the robustness search under other deadlines.
 
     .venv/bin/python benchmarks/run.py                # everything, ~35 min on 2 cores
     .venv/bin/python benchmarks/run.py --quick        # one repeat, short limits, ~5 min
@@ -6,7 +7,8 @@
 
 Writes to benchmarks/results/ (or --out): summary.md (every part measured so far, from
 part_<name>.md), subtasks.csv,
-composed_vs_monolithic.csv, scaling.csv, objectives.csv, memory.csv, machine.txt, and the plots
+composed_vs_monolithic.csv, scaling.csv, objectives.csv, memory.csv, deadlines.csv,
+machine.txt, and the plots
 subtasks.png and scaling.png. Times are wall clock around each solver call (for CBC that
 includes writing the model and starting the process), medians over the repeats. Not part
 of the test suite: nothing here asserts a time.
@@ -447,6 +449,56 @@ def part_objectives(say, out: Path, limit: float) -> None:
     say()
 
 
+# Deadline variants of the rescue's crossings: the robustness search where the optimum lies
+# below the bound r̄ (the rescue itself has two such crossings, FH1 and GH2, both at 10 s)
+DEADLINES = [("FH1/GH2", ("H1", "H2"), (8, 9, 11, 12)), ("CF/DG", ("F ", "G "), (6, 7, 8))]
+
+
+def part_deadlines(say, out: Path, limit: float) -> None:
+    say("## 6. Robustness with other deadlines (rescue crossings, CBC, one run each)")
+    say(f"The rescue with one pair of crossings' `eventually [0, 10 s]` changed; time limit "
+        f"{limit:g} s per sub-task and stage; times are the solver's per sub-task (the "
+        "search, settling, least effort)")
+    say()
+    say("| variant | sub-task | s | rho | optimal |")
+    say("|---|---|---:|---:|---|")
+    text = RESCUE.read_text()
+    rows = []
+    for pair, goals, deadlines in DEADLINES:
+        names = pair.split("/")
+        for d in deadlines:
+            changed = text
+            for g in goals:
+                changed = changed.replace(f"eventually [0, 10 s] in {g}", f"eventually [0, {d} s] in {g}")
+            variant = f"{pair} within {d} s"
+            try:
+                plan = Composer(load_text(changed, "rescue.mtl"), objective="robustness",
+                                time_limit=limit).plan()
+            except MtlcError as e:
+                say(f"| {variant} | - | - | - | {type(e).__name__}: {e.message} |")
+                continue
+            for vp in plan.vehicles:
+                for sp in vp.subpaths:
+                    if sp.task.name not in names:
+                        continue
+                    done = sp.result.status.value == "optimal"
+                    rows.append({"variant": variant, "subtask": f"{vp.vehicle.name}/{sp.task.name}",
+                                 "s": round(sp.result.seconds, 3),
+                                 "build s": round(sp.build_seconds, 3),
+                                 "rho": sp.spec_robustness, "optimal": done})
+                    say(f"| {variant} | {vp.vehicle.name}/{sp.task.name} | "
+                        f"{sp.result.seconds:.2f} | {sp.spec_robustness:.3f} | "
+                        f"{'yes' if done else 'no'} |")
+    write_csv(out / "deadlines.csv", rows)
+    say()
+    if rows:
+        times = [r["s"] for r in rows]
+        say(f"- {len(rows)} sub-tasks: median {statistics.median(times):.2f} s, max "
+            f"{max(times):.2f} s, {sum(t < 1 for t in times)} under 1 s, "
+            f"{sum(r['optimal'] for r in rows)} proven optimal")
+    say()
+
+
 # ------------------------------------------------------------------ 4. memory
 
 def part_memory(say, out: Path, largest: int) -> None:
@@ -471,7 +523,7 @@ def part_memory(say, out: Path, largest: int) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
-    ap.add_argument("--parts", default="subtasks,monolithic,scaling,objectives,memory")
+    ap.add_argument("--parts", default="subtasks,monolithic,scaling,objectives,memory,deadlines")
     ap.add_argument("--quick", action="store_true", help="one repeat, short limits")
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args()
@@ -489,6 +541,7 @@ def main() -> None:
                                         [0, 2] if quick else [0, 2, 4, 8]),
         "objectives": lambda: part_objectives(say, args.out, 20.0 if quick else 60.0),
         "memory": lambda: part_memory(say, args.out, 2 if quick else 8),
+        "deadlines": lambda: part_deadlines(say, args.out, 20.0 if quick else 60.0),
     }
     unknown = set(args.parts.split(",")) - set(runs)
     if unknown:
