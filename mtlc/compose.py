@@ -330,7 +330,7 @@ class Composer:
     # search. A test that ends without a plan or a proof ends the descent: the search
     # goes to the MILP at rho >= epsilon, where plans are easiest to find.
     #
-    # CBC's two searches (Solver.portfolios): "robustness", whose feasibility pump finds
+    # CBC's two searches for it (Solver.portfolios): "robustness", whose feasibility pump finds
     # plans at the root (the probes), and "proof", a plain enumeration that settles the
     # small MILPs of a descent and the last round of a climb. HiGHS, whose presolve and
     # probing do much of this work, is better left to run in one round after the
@@ -448,11 +448,11 @@ class Composer:
     # LP over the plan's own choices always runs (0.1-0.2 s); the MILP over all choices
     # gets what is left of SUBTASK_SECONDS after the search (its solves and builds), that LP
     # and the OVERRUN a solver takes past its limit (CBC: ~0.2 s, its start and the model's
-    # files), at most
-    # EFFORT_STAGE_SECONDS, and is skipped with less than EFFORT_STAGE_MIN_SECONDS left (a
-    # CBC start alone takes ~0.15 s). Where it runs it can matter (q1/FF': effort 2.5 ->
-    # 0.69 in 0.37 s); on the crossings it seldom finds a better plan in its time. The least
-    # effort at the robustness found, over all plans, is `--clearance rho`.
+    # files), at most EFFORT_STAGE_SECONDS, and is skipped with less than
+    # EFFORT_STAGE_MIN_SECONDS left (a CBC start alone takes ~0.15 s). Where it runs it can
+    # matter (q1/FF': effort 2.5 -> 0.69 in 0.37 s); on the crossings it seldom finds a
+    # better plan in its time. The least effort at the robustness found, over all plans, is
+    # `--clearance rho`.
     SUBTASK_SECONDS = 1.0
     EFFORT_STAGE_SECONDS = 0.5
     EFFORT_STAGE_MIN_SECONDS = 0.3

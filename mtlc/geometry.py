@@ -332,20 +332,21 @@ def cells_apart(P: Polytope, Q: Polytope, step, bounds: Polytope, margin: float)
         return False
     key = (_key(P, Q, bounds), step.tobytes(), margin)
     if key not in _APART:
-        d = P.dim
-        Z = np.zeros
-        A = np.vstack([np.hstack([P.A, Z((len(P.b), d))]), np.hstack([Z((len(Q.b), d)), Q.A]),
-                       np.hstack([bounds.A, Z((len(bounds.b), d))]),
-                       np.hstack([Z((len(bounds.b), d)), bounds.A]),
-                       np.hstack([np.eye(d), -np.eye(d)]), np.hstack([-np.eye(d), np.eye(d)])])
-        b = np.concatenate([P.b - margin, Q.b - margin, bounds.b, bounds.b, step, step])
         p = _axis_box(np.vstack([P.A, bounds.A]), np.concatenate([P.b - margin, bounds.b]))
         q = _axis_box(np.vstack([Q.A, bounds.A]), np.concatenate([Q.b - margin, bounds.b]))
         if p is not None and q is not None:  # boxes: apart on some axis, or one is empty
             gap = np.maximum(p[0] - q[1], q[0] - p[1])
             _APART[key] = bool(np.any(p[0] > p[1] + TOL) or np.any(q[0] > q[1] + TOL)
                                or np.any(gap > step + TOL))
-        else:
+        else:  # an LP over (p, q): p in P, q in Q, |p - q| <= step on every axis
+            d = P.dim
+            Z = np.zeros
+            A = np.vstack([np.hstack([P.A, Z((len(P.b), d))]),
+                           np.hstack([Z((len(Q.b), d)), Q.A]),
+                           np.hstack([bounds.A, Z((len(bounds.b), d))]),
+                           np.hstack([Z((len(bounds.b), d)), bounds.A]),
+                           np.hstack([np.eye(d), -np.eye(d)]), np.hstack([-np.eye(d), np.eye(d)])])
+            b = np.concatenate([P.b - margin, Q.b - margin, bounds.b, bounds.b, step, step])
             res = linprog(np.zeros(2 * d), A_ub=A, b_ub=b, bounds=[(None, None)] * (2 * d),
                           method="highs")
             _APART[key] = res.status == 2  # infeasible
