@@ -221,16 +221,16 @@ class _ToAst(Transformer):
         return ("end", c[0])
 
     def horizon_clause(self, meta, c):
-        return ("horizon", c[0])
+        return ("horizon", c[-1])
 
     def weights_clause(self, meta, c):
-        return ("weights", c[0])
+        return ("weights", c[-1])
 
     def objective_clause(self, meta, c):
-        return ("objective", ast.Ident(str(c[0]), span=_tok_span(c[0])))
+        return ("objective", ast.Ident(str(c[-1]), span=_tok_span(c[-1])))
 
     def clearance_clause(self, meta, c):
-        return ("clearance", c[0])
+        return ("clearance", c[-1])
 
     def task(self, meta, c):
         name, mode, formula, *opts = c

@@ -49,3 +49,18 @@ def test_errors_are_collected_not_first_only():
     with pytest.raises(MtlcError) as e:
         check(parse(text, "x.mtl"))
     assert len(e.value.diagnostics) >= 3
+
+
+@pytest.mark.parametrize("before", ["solver cbc", "time_limit 60 s", "weights (1, 1, 1)"])
+@pytest.mark.parametrize("key, value", [("objective", "robustness"), ("clearance", "0.1 m"),
+                                        ("horizon", "30 steps"), ("weights", "(1, 1, 1)")])
+def test_settings_may_use_the_task_options_names(before, key, value):
+    """`objective`, `clearance`, `horizon` and `weights` are task options and settings.
+    After a setting whose value is a quantity or a vector, the parser's state is the one a
+    task option would follow too; the settings block must still read them as settings
+    (`objective robustness` there was a syntax error until session 6)."""
+    text = (f"mission t\nworkspace [0, 4] x [0, 4]\ntimestep 0.2 s\n"
+            f"settings {{\n    {before}\n    {key} {value}\n}}\n")
+    tree = parse(text, "t.mtl")
+    settings = next(d for d in tree.decls if type(d).__name__ == "Settings")
+    assert [p.name for p in settings.params] == [before.split()[0], key]
