@@ -23,6 +23,7 @@ from mtlc.encode import Handoff, build_subtask, conjuncts, robustness_top
 from mtlc.errors import InternalError, NoPlanError
 from mtlc.geometry import Polytope
 from mtlc.model import F, Formula, Mission, Op, SubTask, Vehicle
+from mtlc.reach import max_step
 from mtlc.solver import SolveResult, Status, make_solver
 
 
@@ -152,6 +153,13 @@ class Composer:
         self.exporting = on_build is not None
         self.horizon_cap = max(sum(t.horizon for t in v.tasks) for v in mission.vehicles) + 1
         self.regions = monitor.regions_of(mission)
+        # Each mode's one-step bound (a few dozen small LPs, cached) is the mission's, not a
+        # sub-task's: computed here, it does not eat into the first sub-task in that mode's
+        # time (the robustness objective's least-effort stage gets what is left of a second)
+        for v in mission.vehicles:
+            for task in v.tasks:
+                mode = v.modes[task.mode]
+                max_step(mode.dynamics, mode)
 
     def plan(self) -> Plan:
         t0 = time.perf_counter()
@@ -449,13 +457,16 @@ class Composer:
     # gets what is left of SUBTASK_SECONDS after the search (its solves and builds), that LP
     # and the OVERRUN a solver takes past its limit (CBC: ~0.2 s, its start and the model's
     # files), at most EFFORT_STAGE_SECONDS, and is skipped with less than
-    # EFFORT_STAGE_MIN_SECONDS left (a CBC start alone takes ~0.15 s). Where it runs it can
-    # matter (q1/FF': effort 2.5 -> 0.69 in 0.37 s); on the crossings it seldom finds a
-    # better plan in its time. The least effort at the robustness found, over all plans, is
-    # `--clearance rho`.
+    # EFFORT_STAGE_MIN_SECONDS left (a CBC start alone takes ~0.15 s). It runs CBC's plain
+    # enumeration ("proof"), which reaches q1/FF''s 0.69 (the LP's: 2.5) in 0.19 s where the
+    # effort settings take 0.4 s: with the search, the LP and the builds before it, FF' has
+    # ~0.3 s left, and whether it got its better plan was a matter of the machine's speed
+    # (q1/FH1's optimum from there is 0.26 m, from the LP's plan 0.21 m). On the crossings
+    # it seldom finds a better plan in its time. The least effort at the robustness found,
+    # over all plans, is `--clearance rho`.
     SUBTASK_SECONDS = 1.0
     EFFORT_STAGE_SECONDS = 0.5
-    EFFORT_STAGE_MIN_SECONDS = 0.3
+    EFFORT_STAGE_MIN_SECONDS = 0.2
     OVERRUN = 0.2
     # How far below the robustness found the least-effort plan may be: inside the 1e-6 of
     # the agreement check, with room for the solvers' 1e-7 feasibility tolerance.
@@ -486,7 +497,7 @@ class Composer:
         elif budget < self.EFFORT_STAGE_MIN_SECONDS:
             mip = SolveResult(Status.TIMEOUT, None, 0.0, lp.solver)
         else:
-            mip = self.solver.solve(prob, time_limit=budget)
+            mip = self.solver.solve(prob, search="proof", time_limit=budget)
             if mip.status.has_solution:
                 mip = self.settle(prob, mip)
         spent += mip.seconds
