@@ -357,15 +357,13 @@ class Composer:
         best plan (settled) and the result: OPTIMAL when the round that found it proved it.
         ``milp``: the sub-task's MILP at rho >= epsilon if already built."""
         total = self.solver.time_limit or float("inf")
-        spent, built = 0.0, {}  # id -> every MILP built or solved here (kept: ids stay unique)
+        spent, built = 0.0, {}  # id -> (every MILP built or solved here, its level)
         best = None  # (milp, result, rho, its variables' values)
         first = self.solver.robustness_round or total
         eps = self.mission.settings.epsilon
         task = v.tasks[i]
-        ceiling = robustness_top(task.formula, self.mission, task.horizon,
-                                 _window(others, start, task))  # no plan is more robust
-
-        levels = {}  # id -> the level of a MILP built here (epsilon for the bottom one)
+        top = robustness_top(task.formula, self.mission, task.horizon,
+                             _window(others, start, task))  # no plan is more robust
 
         def at(level, give_up=False):  # the sub-task's MILP at rho >= level (None: epsilon)
             nonlocal milp
@@ -375,7 +373,7 @@ class Composer:
             else:
                 m = self.build(v, i, x0, start, others, margin="robustness", rho_lo=level,
                                give_up=give_up)
-            built[id(m)], levels[id(m)] = m, eps if level is None else level
+            built[id(m)] = (m, eps if level is None else level)
             return m
 
         def run(m, search, limit):
@@ -389,7 +387,7 @@ class Composer:
         # The descent, while no test has a plan. `held`: a test that ran out of time
         # without one (the narrow passage's probe under CBC).
         held, current, res = None, None, None
-        level = ceiling - self.PROBE_SLACK if self.PROBE_SLACK is not None else eps
+        level = top - self.PROBE_SLACK if self.PROBE_SLACK is not None else eps
         search, limit = "robustness", self.solver.robustness_round or self.PROBE_SECONDS
         floor, runs = eps + self.DESCENT_FLOOR * (level - eps), 0
         while level > floor and runs < self.DESCENT_TESTS and spent < total:
@@ -402,8 +400,8 @@ class Composer:
                 if r.status is Status.TIMEOUT or r.seconds >= 0.9 * limit:
                     held = m  # neither a plan nor a proof in its time: too hard up here
                     break
-            ceiling = level  # no plan reaches this level
-            level, search = eps + self.DESCENT * (ceiling - eps), "proof"
+            # no plan reaches this level: the next test is below it
+            level, search = eps + self.DESCENT * (level - eps), "proof"
         if current is None:  # from the bottom, in rounds
             current, search, limit = at(None), "robustness", first
             res = run(current, search, limit)
@@ -421,7 +419,7 @@ class Composer:
                 res = SolveResult(Status.TIMEOUT, None, res.seconds, res.solver)
             if res.status in (Status.OPTIMAL, Status.INFEASIBLE, Status.ERROR) or spent >= total:
                 break
-            if improved and best[2] - self.ROUND_SLACK > levels[id(current)] + self.ROUND_SLACK:
+            if improved and best[2] - self.ROUND_SLACK > built[id(current)][1] + self.ROUND_SLACK:
                 # a smaller MILP for the next round, with the search that found the plan
                 current = at(best[2] - self.ROUND_SLACK)
                 limit = first
@@ -437,7 +435,7 @@ class Composer:
                 search = "proof" if search == "robustness" else "robustness"
                 limit *= 2
             res = run(current, search, limit)
-        build = sum(m.build_seconds for m in built.values())
+        build = sum(m.build_seconds for m, _ in built.values())
         if best is None:
             current.build_seconds = build
             return current, SolveResult(res.status, res.objective, spent, res.solver, res.bound)

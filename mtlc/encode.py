@@ -76,12 +76,6 @@ class FormulaEncoder:
         self._names = itertools.count()
         self.infeasible_reasons: list[str] = []
         self.required: set[tuple[str, int]] = set()  # (region, step) already forced true
-        # Margins (docs/encoding.md, "Robustness"): positive atoms must hold `m_in` inside
-        # their faces, negative ones `m_out` outside. Plain satisfaction: pos 0, neg epsilon.
-        self.m_in, self.m_in_lo, self.m_in_hi = 0.0, 0.0, 0.0
-        self.m_out, self.m_out_lo, self.m_out_hi = epsilon, epsilon, epsilon
-        self.pieces_only = not self.fast
-        self.diff_eps = epsilon
         # Free-space cells (forbid_region): the box they are cut from, and per step k a
         # per-axis bound on |p(k+1) - p(k)| (None: unknown), which rules out cell changes
         # no step can make.
@@ -96,6 +90,9 @@ class FormulaEncoder:
         self._face_labels: dict = {}  # (step, face) -> its shared label
         self._labels: dict = {}  # (region, group, step) -> (its cells, {cell index: label})
         self._inside: list = []  # (polytope, step, indicator): K = 1 -> p(step) inside it
+        # Margins (docs/encoding.md, "Robustness"): positive atoms must hold `m_in` inside
+        # their faces, negative ones `m_out` outside. Plain satisfaction: pos 0, neg epsilon.
+        self.plain()
 
     def set_margin(self, margin, margin_hi: float, margin_lo: float | None = None) -> None:
         """From here on, atoms must hold with robustness ``margin`` (a float, or a variable
@@ -103,6 +100,7 @@ class FormulaEncoder:
         then encoded by their convex pieces, whose margins are what the monitor's
         robustness measures."""
         self._forget()
+        self.margined = True
         self.pieces_only = True
         self.diff_eps = 0.0  # the margin (>= epsilon) already keeps the two sides apart
         if isinstance(margin, (int, float)):
@@ -116,6 +114,7 @@ class FormulaEncoder:
     def plain(self) -> None:
         """Back to plain satisfaction (the constructor's margins) after set_margin."""
         self._forget()
+        self.margined = False
         self.pieces_only = not self.fast
         self.diff_eps = self.eps
         self.m_in = self.m_in_lo = self.m_in_hi = 0.0
@@ -554,7 +553,7 @@ def _enc_in(enc: FormulaEncoder, f, t, pol):
         if isinstance(src, VehicleView):  # its positions are variables of the same MILP
             return src.indicator(f.region, t, pol)
         q = np.asarray(src[t], float)  # known data (a higher-priority vehicle's plan)
-        if enc.m_in_hi == 0.0 and enc.m_out_hi == enc.eps:  # plain satisfaction
+        if not enc.margined:
             inside = any(np.all(p.A @ q - p.b <= DECIDE_TOL) for p in region.pieces)
             return 1 if inside else 0
         return enc.known_atom(region_margin(region, q), pol)
