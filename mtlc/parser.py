@@ -12,6 +12,7 @@ from __future__ import annotations
 import difflib
 import re
 from functools import lru_cache
+from importlib import resources
 from pathlib import Path
 
 from lark import Lark, Token, Transformer, v_args
@@ -20,13 +21,14 @@ from lark.exceptions import UnexpectedCharacters, UnexpectedInput, UnexpectedTok
 from mtlc import ast
 from mtlc.errors import ParseError, Source, Span, UsageError
 
-GRAMMAR = Path(__file__).resolve().parent.parent / "grammars" / "mtl.lark"
+GRAMMAR = "mtl.lark"  # package data of mtlc.grammars (the top-level grammars/ folder)
 MAX_BYTES = 1_000_000  # a mission is a few kB; this bounds the worst-case parse time
 
 
 @lru_cache(maxsize=1)
 def _lark() -> Lark:
-    return Lark.open(str(GRAMMAR), parser="lalr", propagate_positions=True, maybe_placeholders=False)
+    text = resources.files("mtlc.grammars").joinpath(GRAMMAR).read_text(encoding="utf-8")
+    return Lark(text, parser="lalr", propagate_positions=True, maybe_placeholders=False)
 
 
 def _span(meta) -> Span:

@@ -51,8 +51,9 @@ def test_monolithic_couples_the_vehicles(swap):
     """b's wait depends on a's positions, which are now variables: the monitor, reading the
     plan's actual positions, must agree the formula holds."""
     _, _, mono = swap
-    b = mono.vehicles[1]
-    assert b.subpaths[0].verdict.holds
+    checks = verify_plan(mono)  # sets each sub-path's verdict, with the others' positions
+    assert all(c.ok for c in checks)
+    assert mono.vehicles[1].subpaths[0].verdict.holds
     milp = build_monolithic(swap[0])
     # separation and the exclusive door need binaries on both vehicles' positions
     assert any(v.name.startswith("sep0_1_") for v in milp.prob.variables())

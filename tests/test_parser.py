@@ -33,8 +33,9 @@ def diagnose(path: Path) -> str:
 def test_golden_error(case):
     got = diagnose(case)
     expected = case.with_suffix(".err")
-    if os.environ.get("MTLC_REGOLD") or not expected.exists():
+    if os.environ.get("MTLC_REGOLD"):
         expected.write_text(got)
+    assert expected.exists(), f"{expected.name} is missing: write it with MTLC_REGOLD=1"
     assert got == expected.read_text()
     assert got != "no error\n"
 
