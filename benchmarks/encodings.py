@@ -46,7 +46,7 @@ def main() -> None:
             for name, comp in (("fast", fast), ("paper", paper)):
                 times = []
                 for _ in range(args.repeat):
-                    milp = comp.build(v, i, x, step, others)
+                    milp = comp.problem(v, i, x, step, others).build()
                     r = comp.solver.solve(milp.prob)
                     times.append(r.seconds)
                 res[name] = (milp, r, statistics.median(times))

@@ -126,7 +126,7 @@ def part_subtasks(say, out: Path, repeats: int, paper_repeats: int, limit: float
             task = v.tasks[i]
             secs, stats = [], set()
             for _ in range(reps):
-                milp = comp.build(v, i, x0, start, others, margin=None)
+                milp = comp.problem(v, i, x0, start, others).build()
                 res = comp.solver.solve(milp.prob)
                 secs.append(res.seconds)
                 stats.add(res.status.value)

@@ -198,14 +198,7 @@ def _expr_simplify(e, bounds: Polytope, min_radius: float):
 
 
 # ------------------------------------------------------------------ free space around a region
-def _key(*polys: Polytope) -> tuple:
-    return tuple((p.A.tobytes(), p.b.tobytes(), p.A.shape) for p in polys)
-
-
-_CELLS: dict = {}
-_APART: dict = {}
-
-
+# These are pure functions of their values; mtlc.memo.Memo memoizes them for one mission.
 def _axis_box(A, b) -> tuple[np.ndarray, np.ndarray] | None:
     """The box ``{p : A p <= b}`` when every row is axis-aligned (unit rows: one entry of
     +-1), else None. Boxes are what mission files mostly write, and for them feasibility and
@@ -258,17 +251,14 @@ def outside_cells(region: Region, bounds: Polytope,
     lowers the min). The wall W - E is one group of three cells: in front of it, behind
     it, and the corridor through the window; separate pillars are a group each. A group
     with no cell means no point of ``bounds`` is that far outside."""
-    key = (_key(*region.pieces), _key(bounds), margin)
-    if key not in _CELLS:
-        out = []
-        for group in _touching(region.pieces, bounds):
-            cells = _choices(group, bounds, margin)
-            if cells is None:  # too many choices: avoid each piece on its own
-                out += [_choices([P], bounds, margin) for P in group]
-            else:
-                out.append(cells)
-        _CELLS[key] = tuple(out)
-    return _CELLS[key]
+    out = []
+    for group in _touching(region.pieces, bounds):
+        cells = _choices(group, bounds, margin)
+        if cells is None:  # too many choices: avoid each piece on its own
+            out += [_choices([P], bounds, margin) for P in group]
+        else:
+            out.append(cells)
+    return tuple(out)
 
 
 def _touching(pieces, bounds: Polytope) -> list[list[Polytope]]:
@@ -330,43 +320,30 @@ def cells_apart(P: Polytope, Q: Polytope, step, bounds: Polytope, margin: float)
     step = np.asarray(step, float)
     if not np.all(np.isfinite(step)):
         return False
-    key = (_key(P, Q, bounds), step.tobytes(), margin)
-    if key not in _APART:
-        p = _axis_box(np.vstack([P.A, bounds.A]), np.concatenate([P.b - margin, bounds.b]))
-        q = _axis_box(np.vstack([Q.A, bounds.A]), np.concatenate([Q.b - margin, bounds.b]))
-        if p is not None and q is not None:  # boxes: apart on some axis, or one is empty
-            gap = np.maximum(p[0] - q[1], q[0] - p[1])
-            _APART[key] = bool(np.any(p[0] > p[1] + TOL) or np.any(q[0] > q[1] + TOL)
-                               or np.any(gap > step + TOL))
-        else:  # an LP over (p, q): p in P, q in Q, |p - q| <= step on every axis
-            d = P.dim
-            Z = np.zeros
-            A = np.vstack([np.hstack([P.A, Z((len(P.b), d))]),
-                           np.hstack([Z((len(Q.b), d)), Q.A]),
-                           np.hstack([bounds.A, Z((len(bounds.b), d))]),
-                           np.hstack([Z((len(bounds.b), d)), bounds.A]),
-                           np.hstack([np.eye(d), -np.eye(d)]), np.hstack([-np.eye(d), np.eye(d)])])
-            b = np.concatenate([P.b - margin, Q.b - margin, bounds.b, bounds.b, step, step])
-            res = linprog(np.zeros(2 * d), A_ub=A, b_ub=b, bounds=[(None, None)] * (2 * d),
-                          method="highs")
-            _APART[key] = res.status == 2  # infeasible
-    return _APART[key]
-
-
-_DISJOINT: dict = {}
+    p = _axis_box(np.vstack([P.A, bounds.A]), np.concatenate([P.b - margin, bounds.b]))
+    q = _axis_box(np.vstack([Q.A, bounds.A]), np.concatenate([Q.b - margin, bounds.b]))
+    if p is not None and q is not None:  # boxes: apart on some axis, or one is empty
+        gap = np.maximum(p[0] - q[1], q[0] - p[1])
+        return bool(np.any(p[0] > p[1] + TOL) or np.any(q[0] > q[1] + TOL)
+                    or np.any(gap > step + TOL))
+    # otherwise an LP over (p, q): p in P, q in Q, |p - q| <= step on every axis
+    d = P.dim
+    Z = np.zeros
+    A = np.vstack([np.hstack([P.A, Z((len(P.b), d))]),
+                   np.hstack([Z((len(Q.b), d)), Q.A]),
+                   np.hstack([bounds.A, Z((len(bounds.b), d))]),
+                   np.hstack([Z((len(bounds.b), d)), bounds.A]),
+                   np.hstack([np.eye(d), -np.eye(d)]), np.hstack([-np.eye(d), np.eye(d)])])
+    b = np.concatenate([P.b - margin, Q.b - margin, bounds.b, bounds.b, step, step])
+    res = linprog(np.zeros(2 * d), A_ub=A, b_ub=b, bounds=[(None, None)] * (2 * d),
+                  method="highs")
+    return res.status == 2  # infeasible
 
 
 def disjoint(P: Polytope, Q: Polytope, bounds: Polytope, margin_p: float, margin_q: float) -> bool:
     """True when no point of ``bounds`` is ``margin_p`` inside P and ``margin_q`` inside Q."""
-    key = (_key(P, Q, bounds), margin_p, margin_q)
-    if key not in _DISJOINT:
-        A = np.vstack([P.A, Q.A]); b = np.concatenate([P.b - margin_p, Q.b - margin_q])
-        _DISJOINT[key] = not _nonempty(A, b, bounds)
-    return _DISJOINT[key]
-
-
-_DEPTH: dict = {}
-_BOX: dict = {}
+    A = np.vstack([P.A, Q.A]); b = np.concatenate([P.b - margin_p, Q.b - margin_q])
+    return not _nonempty(A, b, bounds)
 
 
 def depth(P: Polytope, lo, hi) -> float:
@@ -374,21 +351,15 @@ def depth(P: Polytope, lo, hi) -> float:
     is the margin by which a point of the box can be inside P (the box's own faces do not
     count); -inf when P misses the box."""
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    key = (_key(P), lo.tobytes(), hi.tobytes())
-    if key not in _DEPTH:
-        c = np.zeros(P.dim + 1)
-        c[-1] = -1.0
-        res = linprog(c, A_ub=np.hstack([P.A, np.ones((len(P.b), 1))]), b_ub=P.b,
-                      bounds=[(float(a), float(b)) for a, b in zip(lo, hi)] + [(None, 1e6)],
-                      method="highs")
-        _DEPTH[key] = float(res.x[-1]) if res.status == 0 else -np.inf
-    return _DEPTH[key]
+    c = np.zeros(P.dim + 1)
+    c[-1] = -1.0
+    res = linprog(c, A_ub=np.hstack([P.A, np.ones((len(P.b), 1))]), b_ub=P.b,
+                  bounds=[(float(a), float(b)) for a, b in zip(lo, hi)] + [(None, 1e6)],
+                  method="highs")
+    return float(res.x[-1]) if res.status == 0 else -np.inf
 
 
 def bounding_box(region: Region, bounds: Polytope) -> tuple[np.ndarray, np.ndarray]:
     """The smallest box around the region's pieces within ``bounds``."""
-    key = (_key(*region.pieces), _key(bounds))
-    if key not in _BOX:
-        los, his = zip(*(P.bounding_box(bounds) for P in region.pieces))
-        _BOX[key] = (np.nanmin(los, axis=0), np.nanmax(his, axis=0))
-    return _BOX[key]
+    los, his = zip(*(P.bounding_box(bounds) for P in region.pieces))
+    return np.nanmin(los, axis=0), np.nanmax(his, axis=0)

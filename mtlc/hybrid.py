@@ -51,10 +51,6 @@ STANDARD_GUARDS: dict[tuple[str, str], dict] = {
 
 LANDED = dict(max_altitude=0.0)  # a mission that ends in `land` ends on the floor
 
-GUARD_KEYS = ("max_speed", "max_vertical_speed", "min_altitude", "max_altitude")
-LIMIT_KEYS = ("max_speed", "max_climb", "max_descent", "max_tilt", "max_rate", "climb_rate",
-              "cruise")
-
 # Indices in the reduced quadrotor state (mtlc.dynamics.QUAD_KEEP_STATES).
 _Z, _VX, _VY, _VZ, _ROLL, _PITCH, _P, _Q = 2, 3, 4, 5, 6, 7, 8, 9
 
@@ -145,17 +141,6 @@ def quadrotor_automaton(name: str, edges, guards: dict, floor: float) -> Automat
         initial_air=("hover", "steer", "land", "grasp"),
         final={"land": quadrotor_guard(LANDED, floor)},
     )
-
-
-def rest_constraint(n: int, trim_x: np.ndarray, position: tuple[int, ...]):
-    """(G, h) pinning every non-position state to its hover trim: an equilibrium, so the
-    vehicle stays put after its last sub-task."""
-    rows = []
-    for i in range(n):
-        if i in position:
-            continue
-        rows += [(_row(n, i), trim_x[i]), (_row(n, i, -1), -trim_x[i])]
-    return _stack(rows) if rows else (np.zeros((0, n)), np.zeros(0))
 
 
 def linear_mode(model: dyn.AffineModel, state_rows, du_lo, du_hi, limits: dict) -> ModeSpec:

@@ -156,7 +156,6 @@ class Vehicle:
         return next(iter(self.modes.values())).dynamics.position
 
 
-
 @dataclass(frozen=True)
 class Mission:
     name: str
@@ -177,6 +176,3 @@ class Mission:
     @property
     def workspace(self) -> Polytope:
         return Polytope.box(self.workspace_lo, self.workspace_hi)
-
-    def vehicle(self, name: str) -> Vehicle:
-        return next(v for v in self.vehicles if v.name == name)

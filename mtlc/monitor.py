@@ -149,12 +149,3 @@ def robustness(f: Formula, tr: Trace, t: int = 0) -> float:
 
 def evaluate(f: Formula, tr: Trace, t: int = 0) -> Verdict:
     return Verdict(holds(f, tr, t), robustness(f, tr, t))
-
-
-def failing_part(f: Formula, tr: Trace, t: int = 0) -> Formula:
-    """The smallest conjunct-wise sub-formula that fails at t (for error messages)."""
-    if f.op is Op.AND:
-        for a in f.args:
-            if not holds(a, tr, t):
-                return failing_part(a, tr, t)
-    return f

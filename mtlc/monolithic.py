@@ -19,12 +19,15 @@ from dataclasses import dataclass
 import numpy as np
 import pulp
 
+from mtlc.atoms import DECIDE_TOL
 from mtlc.compose import Plan, SubPath, VehiclePlan, step0_obligation
-from mtlc.encode import (DECIDE_TOL, FormulaEncoder, Handoff, VehicleView, add_dynamics,
-                         input_variables, mode_invariant, state_variables, target_box)
+from mtlc.encode import ENCODERS, FormulaEncoder, VehicleView
 from mtlc.errors import NoPlanError, SolverError, UsageError
-from mtlc.model import F, Mission, Op
-from mtlc.reach import backward_tighten, invariant_box, max_step, reachable_boxes
+from mtlc.memo import Memo
+from mtlc.milp import (add_end_rows, add_motion, add_rest, end_rows, input_variables,
+                       obstacle_formulas, state_variables, target_box)
+from mtlc.model import Mission
+from mtlc.reach import backward_tighten, invariant_box, reachable_boxes
 from mtlc.solver import SolveResult, Status, make_solver
 
 
@@ -62,7 +65,7 @@ class MonolithicInfo:
     build_seconds: float
 
 
-def _vehicle_boxes(mission: Mission, v) -> list[list]:
+def _vehicle_boxes(mission: Mission, v, memo: Memo) -> list[list]:
     """Reachable state boxes per window: forward from the start, each hand-off box cut to
     the next mode's limits and, backwards, to the regions the hand-off must lie in."""
     out = []
@@ -70,15 +73,15 @@ def _vehicle_boxes(mission: Mission, v) -> list[list]:
     for i, task in enumerate(v.tasks):
         mode = v.modes[task.mode]
         model = mode.dynamics
+        step = memo.max_step(model, mode)
         boxes = reachable_boxes(model, start, mode, task.horizon,
-                                mission.workspace_lo, mission.workspace_hi)
+                                mission.workspace_lo, mission.workspace_hi, step)
         nxt = v.tasks[i + 1] if i + 1 < len(v.tasks) else None
-        parts = [p for p in (task.end, step0_obligation(nxt.formula) if nxt else None) if p]
-        target = target_box(mission, Handoff(formula=_and(parts))) if parts else None
+        target = target_box(mission, [task.end, step0_obligation(nxt.formula) if nxt else None],
+                            memo)
         pos = list(model.position)
         if target is not None:
-            tight = backward_tighten([(b[0][pos], b[1][pos]) for b in boxes], target,
-                                      max_step(model, mode))
+            tight = backward_tighten([(b[0][pos], b[1][pos]) for b in boxes], target, step)
             for k in range(1, len(boxes)):
                 lo, hi = boxes[k][0].copy(), boxes[k][1].copy()
                 lo[pos], hi[pos] = tight[k]
@@ -91,13 +94,6 @@ def _vehicle_boxes(mission: Mission, v) -> list[list]:
         out.append(boxes)
         start = boxes[-1]
     return out
-
-
-def _and(parts):
-    f = parts[0]
-    for p in parts[1:]:
-        f = F(Op.AND, f, p)
-    return f
 
 
 def supported(mission: Mission, encoding=None, objective=None, clearance=None) -> None:
@@ -117,84 +113,105 @@ def build_monolithic(mission: Mission, *, encoding: str | None = None,
     """One MILP for the whole mission (module docstring); ``clearance`` as in the composer."""
     supported(mission, encoding, None, clearance)
     t0 = time.perf_counter()
-    s = mission.settings
-    encoding = encoding or s.encoding
+    memo = Memo()
     prob = pulp.LpProblem(f"{mission.name}_monolithic", pulp.LpMinimize)
-    windows: list[Window] = []
-    gpos, gbox = [], []  # per vehicle: positions and position boxes on the mission clock
-    gstep = []  # per vehicle and global step g: a bound on |p(g+1) - p(g)| (None: unknown)
-    ws = (mission.workspace_lo, mission.workspace_hi)
+    track = _chain_windows(prob, mission, memo)
+    genc = _encode(prob, mission, track, ENCODERS[encoding or mission.settings.encoding],
+                   clearance, memo)
+    _couple(prob, mission, track, genc)
+    for e in genc + [w.encoder for w in track.windows]:
+        e.finish()
+    prob += pulp.lpSum(w.effort for w in track.windows)
+    ints = sum(1 for var in prob.variables() if var.cat == pulp.const.LpInteger)
+    return MonolithicMILP(prob, track.windows, ints, prob.numConstraints(),
+                          len(prob.variables()), time.perf_counter() - t0)
+
+
+@dataclass
+class _Track:
+    """Every vehicle's windows back to back, and per vehicle and mission step g its
+    position variables, their box and a bound on |p(g+1) - p(g)| (None: unknown)."""
+
+    windows: list
+    pos: list
+    box: list
+    step: list
+
+
+def _chain_windows(prob, mission: Mission, memo: Memo) -> _Track:
+    """Each window's variables, dynamics, mode limits, end rows and (last) rest; window
+    i + 1 starts from window i's last state variables."""
+    s = mission.settings
+    track = _Track([], [], [], [])
     for vi, v in enumerate(mission.vehicles):
-        boxes_per_window = _vehicle_boxes(mission, v)
         pos = list(v.position)
         prev_last = None
         p_g, b_g, s_g = [], [], []
         step = 0
-        for i, (task, boxes) in enumerate(zip(v.tasks, boxes_per_window)):
+        for i, (task, boxes) in enumerate(zip(v.tasks, _vehicle_boxes(mission, v, memo))):
             mode = v.modes[task.mode]
-            model = mode.dynamics
+            model, N = mode.dynamics, task.horizon
             first = [float(a) for a in v.x0] if prev_last is None else prev_last
             x = state_variables(prob, boxes, first=first, prefix=f"v{vi}w{i}_x")
-            du, effort = input_variables(prob, mode, task.horizon, task.weights or s.weights,
+            du, effort = input_variables(prob, mode, N, task.weights or s.weights,
                                          prefix=f"v{vi}w{i}_u")
-            add_dynamics(prob, model, x, du)
-            mode_invariant(prob, mode, x, task.horizon, prefix=f"v{vi}w{i}_phase")
-            N = task.horizon
-            nxt = v.tasks[i + 1] if i + 1 < len(v.tasks) else None
-            rows = []
-            if nxt is not None:
-                if (task.mode, nxt.mode) in v.automaton.guards:
-                    rows.append(v.automaton.guards[(task.mode, nxt.mode)])
-                rows.append(v.modes[nxt.mode].phases[0])
-            elif task.mode in v.automaton.final:
-                rows.append(v.automaton.final[task.mode])
-            for G, h in rows:
-                for row, rhs in zip(G, h):
-                    if np.any(row):
-                        prob += pulp.lpSum(float(row[j]) * x[N][j] for j in range(model.n)
-                                           if row[j]) <= float(rhs)
-            if nxt is None and v.kind in ("quadrotor", "double_integrator"):
-                for j in range(model.n):  # the mission ends at rest, as composed
-                    if j not in model.position:
-                        prob += x[N][j] == 0.0
+            add_motion(prob, mode, x, du, N, prefix=f"v{vi}w{i}_phase")
+            add_end_rows(prob, x[N], end_rows(v, i))
+            if i + 1 == len(v.tasks):  # the mission ends at rest, as composed
+                add_rest(prob, v, model, x[N])
             k0 = 0 if i == 0 else 1
             p_g += [[x[k][j] for j in pos] for k in range(k0, N + 1)]
             b_g += [(boxes[k][0][pos], boxes[k][1][pos]) for k in range(k0, N + 1)]
             # from a hand-off on, states keep to this window's mode limits; the very first
             # state is the vehicle's start
-            ms = max_step(model, mode)
+            ms = memo.max_step(model, mode)
             s_g += [ms if step + k > 0 else None for k in range(N)]
-            windows.append(Window(vi, i, step, x, du, effort, None))
+            track.windows.append(Window(vi, i, step, x, du, effort, None))
             step += N
             prev_last = x[N]
-        gpos.append(p_g)
-        gbox.append(b_g)
-        gstep.append(s_g + [None])
-    genc = [FormulaEncoder(prob, gpos[vi], gbox[vi], mission.regions, {}, encoding,
-                           s.big_m, s.epsilon, prefix=f"g{vi}_", workspace=ws, steps=gstep[vi])
-            for vi in range(len(mission.vehicles))]
+        track.pos.append(p_g)
+        track.box.append(b_g)
+        track.step.append(s_g + [None])
+    return track
+
+
+def _encode(prob, mission: Mission, track: _Track, cls, clearance, memo: Memo) -> list:
+    """Per vehicle an encoder on its whole track (obstacles, and the atoms other vehicles'
+    formulas and the exclusive regions read), and per window one for its formula."""
+    s = mission.settings
+    ws = (mission.workspace_lo, mission.workspace_hi)
+    kw = dict(memo=memo, big_m=s.big_m, epsilon=s.epsilon, workspace=ws)
+    genc = [cls(prob, track.pos[vi], track.box[vi], mission.regions, {}, prefix=f"g{vi}_",
+                steps=track.step[vi], **kw) for vi in range(len(mission.vehicles))]
     if clearance is not None:
         for e in genc:
             e.set_margin(float(clearance), float(clearance))
     names = [v.name for v in mission.vehicles]
-    for w in windows:
-        v = mission.vehicles[w.vehicle]
-        task = v.tasks[w.index]
-        N = task.horizon
-        views = {names[o]: VehicleView(genc[o], w.start) for o in range(len(names)) if o != w.vehicle}
-        enc = FormulaEncoder(prob, gpos[w.vehicle][w.start:w.start + N + 1],
-                             gbox[w.vehicle][w.start:w.start + N + 1], mission.regions, views,
-                             encoding, s.big_m, s.epsilon, prefix=f"v{w.vehicle}w{w.index}_k",
-                             workspace=ws, steps=gstep[w.vehicle][w.start:w.start + N + 1])
+    for w in track.windows:
+        task = mission.vehicles[w.vehicle].tasks[w.index]
+        window = slice(w.start, w.start + task.horizon + 1)
+        views = {names[o]: VehicleView(genc[o], w.start) for o in range(len(names))
+                 if o != w.vehicle}
+        enc = cls(prob, track.pos[w.vehicle][window], track.box[w.vehicle][window],
+                  mission.regions, views, prefix=f"v{w.vehicle}w{w.index}_k",
+                  steps=track.step[w.vehicle][window], **kw)
         if clearance is not None:
             enc.set_margin(float(clearance), float(clearance))
         enc.require(task.formula, 0)
         if task.end is not None:
-            enc.require(task.end, N)
+            enc.require(task.end, task.horizon)
         w.encoder = enc
-    for vi, e in enumerate(genc):
-        for o in mission.obstacles:
-            e.require(F(Op.ALWAYS, F(Op.NOT, F(Op.IN, region=o))), 0)
+    for e in genc:
+        for o in obstacle_formulas(mission):
+            e.require(o, 0)
+    return genc
+
+
+def _couple(prob, mission: Mission, track: _Track, genc: list) -> None:
+    """Minimum separation between every pair of vehicles at every step, and at most one of
+    them in each exclusive region."""
+    names = [v.name for v in mission.vehicles]
+    gpos, gbox = track.pos, track.box
     T = max(len(p) for p in gpos) - 1
     for a in range(len(names)):
         for b in range(a + 1, len(names)):
@@ -203,7 +220,7 @@ def build_monolithic(mission: Mission, *, encoding: str | None = None,
                 if ka < g and kb < g:
                     break  # both parked: the same constraint as the step before
                 _separate(prob, gpos[a][ka], gbox[a][ka], gpos[b][kb], gbox[b][kb],
-                          s.min_separation, f"sep{a}_{b}_{g}", genc[a])
+                          mission.settings.min_separation, f"sep{a}_{b}_{g}", genc[a])
                 for region in mission.exclusive:
                     Ka = genc[a].indicator(genc[a].atom(region), ka, -1)
                     Kb = genc[b].indicator(genc[b].atom(region), kb, -1)
@@ -212,12 +229,6 @@ def build_monolithic(mission: Mission, *, encoding: str | None = None,
                             genc[a].impossible(f"{names[a]} and {names[b]} both in {region}")
                         continue
                     prob += Ka + Kb <= 1
-    for e in genc + [w.encoder for w in windows]:
-        e.finish()
-    prob += pulp.lpSum(w.effort for w in windows)
-    ints = sum(1 for var in prob.variables() if var.cat == pulp.const.LpInteger)
-    return MonolithicMILP(prob, windows, ints, prob.numConstraints(), len(prob.variables()),
-                          time.perf_counter() - t0)
 
 
 def _separate(prob, pa, box_a, pb, box_b, d: float, name: str, enc: FormulaEncoder) -> None:

@@ -29,10 +29,10 @@ def invariant_box(mode, n: int):
     return np.min(los, axis=0), np.max(his, axis=0)
 
 
-def reachable_boxes(model, x0, mode, N: int, ws_lo, ws_hi):
+def reachable_boxes(model, x0, mode, N: int, ws_lo, ws_hi, step: np.ndarray):
     """Interval over-approximation of the states reachable at each step from the state
     ``x0`` or from any state in the box ``x0 = (lo, hi)`` (sound: the invariant and input
-    bounds only remove states)."""
+    bounds only remove states). ``step``: the mode's :func:`max_step`."""
     n = model.n
     lo_b, hi_b = invariant_box(mode, n)
     pos = list(model.position)
@@ -50,7 +50,6 @@ def reachable_boxes(model, x0, mode, N: int, ws_lo, ws_hi):
         c, r = np.asarray(x0, float).copy(), np.zeros(n)
         boxes = [(c.copy(), c.copy())]
     absA, absB = np.abs(model.Ad), np.abs(model.Bd)
-    step = max_step(model, mode)
     for k in range(N):
         c2 = model.Ad @ c + model.Bd @ du_c + model.cd
         with np.errstate(invalid="ignore"):
@@ -67,9 +66,6 @@ def reachable_boxes(model, x0, mode, N: int, ws_lo, ws_hi):
     return boxes
 
 
-_STEP: dict = {}
-
-
 def max_step(model, mode) -> np.ndarray:
     """Per axis, the most a position can change in one step between two states that both
     keep to the mode's invariant (any of its phases), under the mode's inputs: an LP per
@@ -78,16 +74,8 @@ def max_step(model, mode) -> np.ndarray:
     Interval arithmetic would add the largest input's effect to the largest speed's (for
     a quadrotor's climb, 0.256 m per 0.2 s step against the 0.06 m that 0.3 m/s allows);
     requiring the next state to keep to the speed limit too is what rules that out. Valid
-    for steps k -> k + 1 with k >= 1, where the MILP keeps x(k) to the invariant."""
-    key = (model.Ad.tobytes(), model.Bd.tobytes(), model.cd.tobytes(),
-           mode.du_lo.tobytes(), mode.du_hi.tobytes(),
-           tuple((G.tobytes(), h.tobytes()) for G, h in mode.phases))
-    if key not in _STEP:
-        _STEP[key] = _max_step(model, mode)
-    return _STEP[key].copy()
-
-
-def _max_step(model, mode) -> np.ndarray:
+    for steps k -> k + 1 with k >= 1, where the MILP keeps x(k) to the invariant.
+    A few dozen small LPs: mtlc.memo.Memo keeps the answer for the mission."""
     from scipy.optimize import linprog
 
     n, m = model.n, model.m

@@ -86,8 +86,8 @@ def _feasible(positions, steps) -> bool:
     pos = [[prob.add_variable(f"p{k}_{i}", float(p[i]), float(p[i])) for i in range(3)]
            for k, p in enumerate(positions)]
     lo, hi = np.array([0, 0, 0.0]), np.array([10, 10, 3.0])
-    enc = FormulaEncoder(prob, pos, [(lo, hi)] * len(positions), {"O": WALL}, {}, "fast",
-                         None, 1e-3, workspace=(lo, hi), steps=steps)
+    enc = FormulaEncoder(prob, pos, [(lo, hi)] * len(positions), {"O": WALL}, {},
+                         epsilon=1e-3, workspace=(lo, hi), steps=steps)
     enc.require(F(Op.ALWAYS, F(Op.NOT, F(Op.IN, region="O"))), 0)
     if enc.infeasible_reasons:
         return False
@@ -117,7 +117,7 @@ def test_a_required_region_rules_out_the_cells_it_cannot_meet():
     regions = {"O": WALL, "F": Region.convex(Polytope.box([6.2, 3.4, 0], [7.0, 4.2, 3]))}
     prob = pulp.LpProblem("conflict", pulp.LpMaximize)
     pos = [[prob.add_variable(f"p{i}", float(lo[i]), float(hi[i])) for i in range(3)]]
-    enc = FormulaEncoder(prob, pos, [(lo, hi)], regions, {}, "fast", None, 1e-3,
+    enc = FormulaEncoder(prob, pos, [(lo, hi)], regions, {}, epsilon=1e-3,
                          workspace=(lo, hi))
     enc.require(F(Op.IN, region="F"), 0)
     enc.require(F(Op.NOT, F(Op.IN, region="O")), 0)
@@ -147,7 +147,7 @@ def test_pillars_in_a_row_share_their_common_faces():
         Region.convex(Polytope.box([3, 1, 0], [3.3, 1.3, 3])))
     prob = pulp.LpProblem("row", pulp.LpMinimize)
     pos = [[prob.add_variable(f"p{i}", v, v) for i, v in enumerate((2.0, 1.15, 1.0))]]
-    enc = FormulaEncoder(prob, pos, [(lo, hi)], {"P": row}, {}, "fast", None, 1e-3,
+    enc = FormulaEncoder(prob, pos, [(lo, hi)], {"P": row}, {}, epsilon=1e-3,
                          workspace=(lo, hi))
     enc.require(F(Op.NOT, F(Op.IN, region="P")), 0)
     assert enc.counts.binaries == 6

@@ -16,7 +16,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from mtlc import monitor
-from mtlc.encode import BOTH, FormulaEncoder
+from mtlc.encode import BOTH, ENCODERS, FormulaEncoder
 from mtlc.geometry import Polytope, Region
 from mtlc.model import F, Formula, Op
 
@@ -53,8 +53,8 @@ def milp_verdicts(f: Formula, positions, encoding: str, others=None, solver="cbc
         prob = pulp.LpProblem("truth", pulp.LpMinimize)
         pos = [[prob.add_variable(f"p{k}_{i}", float(p[i]), float(p[i])) for i in range(2)]
                for k, p in enumerate(positions)]
-        enc = FormulaEncoder(prob, pos, [(LO, HI)] * len(positions), REGIONS, others or {},
-                             encoding, None, 1e-3)
+        enc = ENCODERS[encoding](prob, pos, [(LO, HI)] * len(positions), REGIONS,
+                                 others or {}, epsilon=1e-3)
         K = enc.indicator(f, 0, BOTH)
         if isinstance(K, int):
             out.append(K == value)
@@ -228,7 +228,7 @@ def milp_robustness(f: Formula, positions, solver="highs", others=None):
     pos = [[prob.add_variable(f"p{k}_{i}", float(p[i]), float(p[i])) for i in range(2)]
            for k, p in enumerate(positions)]
     enc = FormulaEncoder(prob, pos, [(LO, HI)] * len(positions), REGIONS, others or {},
-                         "fast", None, 1e-3)
+                         epsilon=1e-3)
     rho = prob.add_variable("rho", 1e-3, 2.0)
     enc.set_margin(rho, 2.0)
     enc.require(f, 0)
@@ -254,7 +254,7 @@ def test_random_formulas_milp_robustness_equals_monitor(f, positions):
 def test_robustness_bound_is_an_upper_bound(f, positions, q1):
     """The bound mtlc puts on the rho variable never cuts a trajectory off, whatever the
     formula says about another vehicle's known positions."""
-    from mtlc.encode import robustness_bound
+    from mtlc.bound import robustness_bound
     from mtlc.model import Mission, Settings
 
     mission = Mission("t", 1.0, LO, HI, REGIONS, (), (), (), Settings())
@@ -283,7 +283,7 @@ def test_robustness_bound_of_the_rescue_sub_tasks():
     0.8 m wide; `always not in O` adds no bound."""
     from conftest import MISSIONS
     from mtlc.checker import load
-    from mtlc.encode import robustness_bound
+    from mtlc.bound import robustness_bound
 
     m = load(MISSIONS / "rescue.mtl")
     got = {t.name: robustness_bound(t.formula, m, t.horizon) for t in m.vehicles[0].tasks}

@@ -9,7 +9,8 @@ import pytest
 
 from mtlc.checker import load
 from mtlc.compose import Composer, Plan
-from mtlc.encode import obstacle_reach
+from mtlc.memo import Memo
+from mtlc.problem import free_space_boxes
 from mtlc.geometry import Polytope, outside_cells
 from mtlc.reach import in_invariant, invariant_box, max_step, reachable_boxes
 from mtlc.solver import make_solver
@@ -57,7 +58,8 @@ def test_the_climb_bounds_the_reachable_altitude(rescue):
     model = mode.dynamics
     x0 = np.zeros(model.n)
     x0[list(model.position)] = [6.2, 4.2, 0.3]
-    boxes = reachable_boxes(model, x0, mode, 20, rescue.workspace_lo, rescue.workspace_hi)
+    boxes = reachable_boxes(model, x0, mode, 20, rescue.workspace_lo, rescue.workspace_hi,
+                            max_step(model, mode))
     for k, (_, hi) in enumerate(boxes):
         assert hi[2] <= 0.3 + 0.06 * k + 1e-9
 
@@ -65,8 +67,9 @@ def test_the_climb_bounds_the_reachable_altitude(rescue):
 def _wall_reach(rescue, x0, N, margin):
     mode = rescue.vehicles[0].modes["steer"]
     model = mode.dynamics
-    boxes = reachable_boxes(model, x0, mode, N, rescue.workspace_lo, rescue.workspace_hi)
-    return obstacle_reach(model, mode, boxes, rescue, max_step(model, mode), margin)
+    step = max_step(model, mode)
+    boxes = reachable_boxes(model, x0, mode, N, rescue.workspace_lo, rescue.workspace_hi, step)
+    return free_space_boxes(rescue, mode, boxes, step, margin, Memo())
 
 
 def test_the_window_is_reached_only_after_the_climb(rescue):
@@ -115,20 +118,20 @@ def test_the_solved_rescue_stays_in_its_reachable_boxes(rescue_result, rescue):
 
 def test_pruning_keeps_the_optimum(rescue, monkeypatch):
     """q1/CF's effort MILP with and without the free-space bounds: the same optimum."""
-    import mtlc.encode as encode
+    import mtlc.problem as problem
 
     c = Composer(rescue)
     v = rescue.vehicles[0]
     plan = Plan(rescue, [], "fast", "cbc")
     x, step = v.x0, 0
     for i in range(2):  # AA', AC: the start of CF
-        sp = c.solve_subtask(v, i, x, step, {}, plan)
+        sp = c.solve_subtask(c.problem(v, i, x, step, {}), plan)
         x, step = sp.states[-1], sp.end_step
     highs = make_solver("highs")
-    pruned = c.build(v, 2, x, step, {})
+    pruned = c.problem(v, 2, x, step, {}).build()
     best = highs.solve(pruned.prob).objective
-    monkeypatch.setattr(encode, "obstacle_reach", lambda model, mode, boxes, *a: (boxes, {}))
-    full = c.build(v, 2, x, step, {})
+    monkeypatch.setattr(problem, "free_space_boxes", lambda mission, mode, boxes, *a: (boxes, {}))
+    full = c.problem(v, 2, x, step, {}).build()
     assert full.binaries >= pruned.binaries
     assert highs.solve(full.prob).objective == pytest.approx(best, rel=1e-6)
     assert c.solver.solve(pruned.prob).objective == pytest.approx(best, rel=1e-6)

@@ -1,15 +1,20 @@
 """Solve and verify small missions; infeasible sub-tasks; exactness of the fast encoding;
 LP export read back by HiGHS."""
 
+import dataclasses
 import warnings
 
 import highspy
 import pytest
 
 from mtlc.checker import check, load
-from mtlc.compose import plan_mission
+from mtlc.compose import Composer, Plan, plan_mission
+from mtlc.config import SEARCH, Budget
 from mtlc.errors import NoPlanError, Source
 from mtlc.parser import parse
+from mtlc.problem import PLAIN, Margin, SubtaskProblem
+from mtlc.robustness import Descent, Search, maximize_robustness
+from mtlc.solver import SolveResult, Status, make_solver
 from mtlc.verify import verify_plan
 
 from conftest import MISSIONS
@@ -132,11 +137,11 @@ vehicle r : lti { state (1, 1, 0, 0)  task go : move { eventually [0, 10 s] in g
 
 
 def test_missing_solver_is_an_mtlc_error(monkeypatch):
-    from mtlc.errors import SolverError
-    from mtlc.solver import CBC
+    import pulp
 
-    monkeypatch.setattr(CBC, "make", lambda self: (_ for _ in ()).throw(
-        SolverError("the CBC solver is not available", hint=CBC.install_hint)))
+    from mtlc.errors import SolverError
+
+    monkeypatch.setattr(pulp.PULP_CBC_CMD, "available", lambda self: False)
     with pytest.raises(SolverError) as e:
         plan_mission(load(MISSIONS / "hop.mtl"))
     assert e.value.exit_code == 4 and "pip install" in e.value.diagnostics[0].hint
@@ -153,17 +158,14 @@ def test_reach_avoid_robustness_is_half_the_goal_width(solver):
     assert all(c.ok for c in verify_plan(plan))
 
 
-def test_robustness_then_the_least_effort_that_keeps_it(monkeypatch):
+def test_robustness_then_the_least_effort_that_keeps_it():
     """The second stage: among plans with the optimal rho, the least effort. Given the time
     to finish (its budget is otherwise what is left of a second, which a loaded machine may
     not leave), it equals the effort-optimal plan at (just below) that clearance."""
-    from mtlc.compose import Composer
-
-    monkeypatch.setattr(Composer, "SUBTASK_SECONDS", 120.0)
-    monkeypatch.setattr(Composer, "EFFORT_STAGE_MIN_SECONDS", 60.0)
-    monkeypatch.setattr(Composer, "EFFORT_STAGE_SECONDS", 60.0)
+    config = dataclasses.replace(SEARCH["cbc"], subtask_seconds=120.0,
+                                 effort_stage_min_seconds=60.0, effort_stage_seconds=60.0)
     m = load(MISSIONS / "reach_avoid.mtl")
-    robust = plan_mission(m, objective="robustness").vehicles[0].subpaths[0]
+    robust = plan_mission(m, objective="robustness", config=config).vehicles[0].subpaths[0]
     kept = plan_mission(m, clearance=0.5 - 1e-5).vehicles[0].subpaths[0]
     assert robust.result.status.value == "optimal"
     assert kept.result.objective <= robust.result.objective + 1e-6
@@ -177,8 +179,7 @@ def test_settle_fixes_the_choices_exactly(solver):
     plan meets its constraints exactly and rho is what the continuous part gives."""
     import pulp
 
-    from mtlc.compose import Composer
-    from mtlc.solver import SolveResult, Status, make_solver
+    from mtlc.objectives import settle
 
     prob = pulp.LpProblem("t", pulp.LpMinimize)
     x, rho = prob.add_variable("x", 0, 10), prob.add_variable("rho", 0, 1)
@@ -189,9 +190,7 @@ def test_settle_fixes_the_choices_exactly(solver):
     prob += x >= 2.5
     prob += y >= 1
     y.varValue, x.varValue, rho.varValue = 1 - 1e-6, 2.5, 0.5 + 1e-5  # tolerance-exact only
-    composer = Composer.__new__(Composer)
-    composer.solver = make_solver(solver)
-    res = composer.settle(prob, SolveResult(Status.OPTIMAL, -rho.varValue, 1.0, solver))
+    res = settle(make_solver(solver), prob, SolveResult(Status.OPTIMAL, -rho.varValue, 1.0, solver))
     assert y.varValue == 1
     assert rho.varValue == pytest.approx(0.5, abs=1e-9)
     assert x.varValue - 3 + rho.varValue <= 1e-9
@@ -200,39 +199,71 @@ def test_settle_fixes_the_choices_exactly(solver):
     assert (y.lowBound, y.upBound) == (0, 1)
 
 
-def test_robustness_rounds_raise_the_bound_until_optimal(monkeypatch):
+class Recording:
+    """A solver through the search's one seam: it records every call and may answer some
+    itself (``answer`` returns a SolveResult, or None to let the real solver run)."""
+
+    def __init__(self, real, answer=None):
+        self.real, self.answer, self.calls = real, answer, []
+        self.name, self.config, self.settings = real.name, real.config, real.settings
+        self.time_limit, self.gap = real.time_limit, real.gap
+
+    def solve(self, prob, search="effort", time_limit=None):
+        res = self.answer(len(self.calls), prob, search, time_limit) if self.answer else None
+        if res is None:
+            res = self.real.solve(prob, search, time_limit)
+        self.calls.append((prob, search, time_limit, res))
+        return res
+
+
+@dataclasses.dataclass(frozen=True)
+class LoggedProblem(SubtaskProblem):
+    """A sub-task problem that logs every build: (its rho level, ruled out while building)."""
+
+    log: list = dataclasses.field(default_factory=list)
+
+    def build(self, margin=PLAIN, *, give_up=False):
+        milp = super().build(margin, give_up=give_up)
+        self.log.append((margin.rho_lo, bool(milp.encoder.infeasible_reasons)))
+        return milp
+
+
+def first_problem(composer):
+    """The composer's problem for its first vehicle's first sub-task, logging builds."""
+    v = composer.mission.vehicles[0]
+    p = composer.problem(v, 0, v.x0, 0, {})
+    return LoggedProblem(**{f.name: getattr(p, f.name) for f in dataclasses.fields(p)})
+
+
+def search(problem, solver):
+    return maximize_robustness(problem, solver, Budget.of(solver.time_limit))
+
+
+def test_robustness_rounds_raise_the_bound_until_optimal():
     """A first round that stops early with a poor plan (here: rho capped at 0.1, as a
     time-out would leave it): the next round's MILP is rebuilt with that rho as a lower
     bound, and it reaches the optimum 0.2, proven."""
-    from mtlc.compose import Composer
-    from mtlc.solver import SolveResult, Status
+    config = dataclasses.replace(SEARCH["cbc"], probe_slack=None)  # the rounds from below
 
-    c = Composer(load(MISSIONS / "hop.mtl"), objective="robustness")
-    monkeypatch.setattr(Composer, "PROBE_SLACK", None)  # the rounds from below
-    real, calls, bounds = c.solver.solve, [], []
-
-    def first_round_stops_early(prob, search="effort", time_limit=None):
-        if calls:
-            return real(prob, search, time_limit)
+    def first_round_stops_early(n, prob, search, time_limit):
+        if n:
+            return None
         rho = prob.variablesDict()["rho"]
         hi, rho.upBound = rho.upBound, 0.1
-        r = real(prob, search, time_limit)
+        r = real.solve(prob, search, time_limit)
         rho.upBound = hi
-        calls.append(r)
         return SolveResult(Status.FEASIBLE, r.objective, r.seconds, r.solver)
 
-    build = Composer.build
-    monkeypatch.setattr(c.solver, "solve", first_round_stops_early)
-    monkeypatch.setattr(Composer, "build", lambda self, *a, **kw: (
-        bounds.append(kw.get("rho_lo")), build(self, *a, **kw))[1])
-    plan = c.plan()
-    up = plan.vehicles[0].subpaths[0]
-    assert calls[0].objective == pytest.approx(-0.1, abs=1e-6)
-    assert bounds[1] == pytest.approx(0.1 - Composer.ROUND_SLACK, abs=1e-6)
+    real = make_solver("cbc", time_limit=60.0, config=config)
+    solver = Recording(real, first_round_stops_early)
+    c = Composer(load(MISSIONS / "hop.mtl"), objective="robustness", solver=solver)
+    problem = first_problem(c)
+    up = c.solve_subtask(problem, Plan(c.mission, [], "fast", "cbc"))  # checked by the monitor
+    assert solver.calls[0][3].objective == pytest.approx(-0.1, abs=1e-6)
+    assert problem.log[1][0] == pytest.approx(0.1 - config.round_slack, abs=1e-6)
     assert up.result.status is Status.OPTIMAL
     assert up.milp_robustness == pytest.approx(0.2, abs=1e-6)
     assert up.spec_robustness == pytest.approx(0.2, abs=1e-6)
-    assert all(c.ok for c in verify_plan(plan))
 
 
 def test_robustness_counts_another_vehicles_margin():
@@ -246,92 +277,81 @@ def test_robustness_counts_another_vehicles_margin():
     assert all(c.ok for c in verify_plan(plan))
 
 
-def test_robustness_probe_at_the_bound_proves_the_optimum_in_one_round(monkeypatch):
+def test_robustness_probe_at_the_bound_proves_the_optimum_in_one_round():
     """hop's `up` can be entered as deep as its region allows (rho 0.2): the probe, built
-    with rho within PROBE_SLACK of that bound, finds and proves it; no MILP at
+    with rho within probe_slack of that bound, finds and proves it; no MILP at
     rho >= epsilon is built."""
-    from mtlc.compose import Composer
-    from mtlc.solver import Status
-
     c = Composer(load(MISSIONS / "hop.mtl"), objective="robustness")
-    builds = []
-    build = Composer.build
-    monkeypatch.setattr(Composer, "build", lambda self, v, i, *a, **kw: (
-        builds.append((v.tasks[i].name, kw.get("rho_lo"))), build(self, v, i, *a, **kw))[1])
-    plan = c.plan()
-    up = plan.vehicles[0].subpaths[0]
-    assert [b for b in builds if b[0] == "up"] == [("up", pytest.approx(0.2 - Composer.PROBE_SLACK))]
+    problem = first_problem(c)
+    up = c.solve_subtask(problem, Plan(c.mission, [], "fast", "cbc"))
+    assert [level for level, _ in problem.log] == [
+        pytest.approx(0.2 - SEARCH["cbc"].probe_slack)]
     assert up.result.status is Status.OPTIMAL
     assert up.milp_robustness == pytest.approx(0.2, abs=1e-6)
-    assert all(c.ok for c in verify_plan(plan))
 
 
-def test_robustness_descends_from_a_bound_out_of_reach(monkeypatch):
+def test_robustness_descends_from_a_bound_out_of_reach():
     """hop's climb to pad' with a 1.35 s deadline at 20 Hz: 0.2 m deep is out of reach (the
     probe is ruled out while building) and so is 0.16 m (proven by the solver); the test
     0.8 of the way from epsilon up to that finds the optimum and proves it, without the
     MILP at rho >= epsilon. That optimum is the one the MILP at rho >= epsilon has."""
-    from mtlc.compose import Composer
-    from mtlc.solver import Status
-
     text = (MISSIONS / "hop.mtl").read_text()
     text = text.replace("eventually [0, 4 s] in pad'", "eventually [0, 1.35 s] in pad'")
     text = text.replace("timestep 0.2 s", "timestep 0.05 s")
     m = check(parse(text, "hop.mtl"), Source("hop.mtl", text))
     c = Composer(m, objective="robustness")
-    tests, build, solve = [], Composer.build, c.solver.solve
-
-    def logged_build(self, *a, **kw):
-        milp = build(self, *a, **kw)
-        tests.append([kw.get("rho_lo"), bool(milp.encoder.infeasible_reasons)])
-        return milp
-
-    def logged_solve(prob, **kw):
-        res = solve(prob, **kw)
-        tests[-1].append(res.status)
-        return res
-
-    monkeypatch.setattr(Composer, "build", logged_build)
-    monkeypatch.setattr(c.solver, "solve", logged_solve)
-    v = m.vehicles[0]
-    milp, res = c.maximize_robustness(v, 0, v.x0, 0, {})
-    eps, top = m.settings.epsilon, 0.2 - Composer.PROBE_SLACK
-    second = eps + Composer.DESCENT * (top - eps)
-    third = eps + Composer.DESCENT * (second - eps)
-    assert tests == [[pytest.approx(top), True], [pytest.approx(second), False, Status.INFEASIBLE],
-                     [pytest.approx(third), False, Status.OPTIMAL]]
+    solver, problem = Recording(c.solver), first_problem(c)
+    milp, res = search(problem, solver)
+    cfg, eps = solver.config, m.settings.epsilon
+    top = 0.2 - cfg.probe_slack
+    second = eps + cfg.descent * (top - eps)
+    third = eps + cfg.descent * (second - eps)
+    assert problem.log == [(pytest.approx(top), True), (pytest.approx(second), False),
+                           (pytest.approx(third), False)]
+    assert [call[3].status for call in solver.calls[:2]] == [Status.INFEASIBLE, Status.OPTIMAL]
     assert res.status is Status.OPTIMAL
     rho = float(milp.rho.value())
     assert third < rho < second
-    bottom = build(c, v, 0, v.x0, 0, {}, margin="robustness")
-    assert solve(bottom.prob).status is Status.OPTIMAL
+    bottom = problem.build(Margin(robust=True))
+    assert c.solver.solve(bottom.prob).status is Status.OPTIMAL
     assert float(bottom.rho.value()) == pytest.approx(rho, abs=1e-6)
 
 
-def test_a_probe_out_of_time_gets_half_the_rest_when_nothing_else_has_a_plan(monkeypatch):
+def test_a_probe_out_of_time_gets_half_the_rest_when_nothing_else_has_a_plan():
     """The probe's round and the first round from below both end without a plan (as on the
     narrow passage under CBC): the probe's MILP then gets half the time left, once, and its
     plan is the optimum."""
-    from mtlc.compose import Composer
-    from mtlc.solver import SolveResult, Status
-
     c = Composer(load(MISSIONS / "hop.mtl"), objective="robustness")
-    real, calls = c.solver.solve, []
 
-    def two_empty_rounds(prob, search="effort", time_limit=None):
-        calls.append((prob, time_limit))
-        if len(calls) <= 2:
-            return SolveResult(Status.TIMEOUT, None, 1.0, "cbc")
-        return real(prob, search, time_limit)
+    def two_empty_rounds(n, prob, search, time_limit):
+        return SolveResult(Status.TIMEOUT, None, 1.0, "cbc") if n < 2 else None
 
-    monkeypatch.setattr(c.solver, "solve", two_empty_rounds)
-    v = c.mission.vehicles[0]
-    milp, res = c.maximize_robustness(v, 0, v.x0, 0, {})
-    (probe, _), (bottom, _), (again, limit) = calls[:3]
+    solver = Recording(c.solver, two_empty_rounds)
+    milp, res = search(first_problem(c), solver)
+    (probe, *_), (bottom, *_), (again, _, limit, _) = solver.calls[:3]
     assert probe is not bottom and again is probe
     assert limit == pytest.approx((c.solver.time_limit - 2.0) / 2)
     assert res.status is Status.OPTIMAL
     assert float(milp.rho.value()) == pytest.approx(0.2, abs=1e-6)
+
+
+def test_a_descent_stage_alone_with_a_fake_solver():
+    """The descent on its own, with a solver that proves every level infeasible: it runs
+    at most descent_tests tests, each lower than the one before, and ends at the bottom."""
+    c = Composer(load(MISSIONS / "hop.mtl"), objective="robustness")
+
+    def nothing_anywhere(n, prob, search, time_limit):
+        return SolveResult(Status.INFEASIBLE, None, 0.01, "fake")
+
+    solver = Recording(c.solver, nothing_anywhere)
+    problem = first_problem(c)
+    s = Descent().run(Search(problem, solver, Budget(10.0)))
+    levels = [level for level, _ in problem.log]
+    assert levels[-1] is None and s.current is s.bottom  # the bottom, after the tests
+    tested = [lv for lv in levels[:-1]]
+    assert tested == sorted(tested, reverse=True)
+    assert len(solver.calls) <= solver.config.descent_tests + 1
+    assert s.result.status is Status.INFEASIBLE
 
 
 def test_narrow_passage_robustness_is_half_the_goal_width():
@@ -347,24 +367,20 @@ def test_narrow_passage_robustness_is_half_the_goal_width():
 
 
 def test_give_up_build_is_the_same_milp_or_stops_where_it_is_impossible():
-    """build_subtask(give_up=True) encodes the formula before the motion rows: the same
-    optimum where the margin can be kept, and the full build's reasons, without the
-    motion rows, where reachability rules it out (a 0.4 s climb to 0.8 m)."""
-    from mtlc.compose import Composer
-
+    """build(give_up=True) encodes the formula before the motion rows: the same optimum
+    where the margin can be kept, and the full build's reasons, without the motion rows,
+    where reachability rules it out (a 0.4 s climb to 0.8 m)."""
     c = Composer(load(MISSIONS / "hop.mtl"), objective="robustness")
-    v = c.mission.vehicles[0]
-    results = []
-    for give_up in (False, True):
-        milp = c.build(v, 0, v.x0, 0, {}, margin="robustness", rho_lo=0.1, give_up=give_up)
-        results.append(c.solver.solve(milp.prob).objective)
+    problem = first_problem(c)
+    margin = Margin(robust=True, rho_lo=0.1)
+    results = [c.solver.solve(problem.build(margin, give_up=g).prob).objective
+               for g in (False, True)]
     assert results[0] == pytest.approx(results[1], abs=1e-9)
 
     m = load_text(MISSIONS / "hop.mtl", "eventually [0, 4 s] in pad'", "eventually [0, 0.4 s] in pad'")
     c = Composer(m, objective="robustness")
-    v = m.vehicles[0]
-    full = c.build(v, 0, v.x0, 0, {}, margin="robustness", rho_lo=0.1)
-    early = c.build(v, 0, v.x0, 0, {}, margin="robustness", rho_lo=0.1, give_up=True)
+    problem = first_problem(c)
+    full, early = problem.build(margin), problem.build(margin, give_up=True)
     assert full.encoder.infeasible_reasons
     assert early.encoder.infeasible_reasons == full.encoder.infeasible_reasons
     assert early.constraints < full.constraints

@@ -1,0 +1,92 @@
+"""Every tuning constant of the solvers and the objective searches, named once, with why.
+
+One frozen :class:`SearchConfig` per solver (:data:`SEARCH`). The measurements behind the
+values are in docs/performance.md; each field's comment says what it trades. Tests and
+benchmarks that need another schedule pass ``dataclasses.replace(SEARCH["cbc"], ...)``.
+
+Budgets (:class:`Budget`) are wall-clock seconds. Where one decides which plan comes out
+(the robustness search's rounds and its least-effort stage), the plan therefore depends on
+the machine's speed at that moment: a documented choice (docs/composition.md, "Searches"),
+since CBC's node counts through PuLP are not a limit one can set per leg reliably.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+# CBC option sets ("legs"), tried in order by Solver.solve.
+#  effort: cut generation and CBC's heuristics cost more than they give on mtlc's MILPs
+#    (the root bound is ~0.1 % of the optimum whatever the cuts); a few strong-branching
+#    candidates, trusted after one branch per variable, make the search robust. A second
+#    leg with root cuts covers the rest.
+#  robustness: the LP bound is often the optimum already, what takes time is a plan that
+#    reaches it; the feasibility pump often finds one at the root, but can settle on a
+#    poor one, so the second leg is the plain effort search.
+#  proof: a plain enumeration (no heuristics, preprocessing or strong branching), which
+#    settles the small MILPs of a robustness descent and the least-effort stage.
+_EFFORT = ("cuts off", "strong 5", "trust 1", "heur off", "node fewest")
+CBC_LEGS = {
+    "effort": (_EFFORT, ("cuts root", "strong 5", "trust 1", "heur off", "node fewest")),
+    "robustness": (("cuts off", "strong 5", "trust 1", "node fewest"), _EFFORT),
+    "proof": (("cuts off", "heur off", "preprocess off", "strong 0", "node fewest"), _EFFORT),
+}
+
+
+@dataclass(frozen=True)
+class SearchConfig:
+    """How one solver is driven: its legs and the robustness search's schedule."""
+
+    # --- Solver.solve
+    legs: dict = field(default_factory=dict)  # search -> option sets tried in order (CBC)
+    first_leg_seconds: float = 10.0  # the first leg's share of a run; the second gets the rest
+    second_leg_min_seconds: float = 0.2  # CBC's start alone takes about this long
+    gave_up_fraction: float = 0.5  # "not solved" before this share of the limit: an error
+    # --- the robustness search (mtlc.objectives.Robustness)
+    round_seconds: float | None = 1.0  # a round's time; None: one round with all the time
+    probe_seconds: float = 10.0  # a descent test's time when there are no rounds
+    probe_slack: float | None = 1e-4  # the probe asks for rho this close to the bound; None: none
+    round_slack: float = 1e-4  # a climb's bound sits this far below the rho found
+    descent: float = 0.8  # the next test: this far from epsilon up to the ceiling
+    descent_tests: int = 8  # at most this many tests the solver runs in a descent
+    descent_floor: float = 0.1  # nor any below this fraction of the bound (the bottom is as good)
+    held_fraction: float = 0.9  # a test that used this share of its time without an answer is held
+    # --- its least-effort stage: a refinement that gets what is left of a sub-task's second
+    subtask_seconds: float = 1.0  # the time a robustness sub-task aims at, builds included
+    effort_stage_seconds: float = 0.5  # at most this for the least-effort MILP
+    effort_stage_min_seconds: float = 0.2  # skipped with less left (a CBC start alone ~0.15 s)
+    overrun: float = 0.2  # what a solver runs past its limit (CBC: its start, the model's files)
+    robustness_floor: float = 5e-7  # the least-effort plan's rho may be this below the optimum
+    # --- settle (Settle): an integer this close to a whole number is one (times a big-M of
+    # 10 m, 1e-8 m of slack, far inside the 1e-6 of the monitor's agreement check)
+    integral: float = 1e-9
+
+
+SEARCH = {
+    "cbc": SearchConfig(legs=CBC_LEGS),
+    # HiGHS's presolve and probing do much of a descent's work: one round after the tests
+    "highs": SearchConfig(round_seconds=None),
+}
+
+
+@dataclass
+class Budget:
+    """Seconds a search may spend (``total`` inf: no limit) and what it has spent."""
+
+    total: float = math.inf
+    spent: float = 0.0
+
+    @classmethod
+    def of(cls, limit: float | None) -> "Budget":
+        return cls(limit if limit else math.inf)
+
+    @property
+    def left(self) -> float:
+        return self.total - self.spent
+
+    @property
+    def exhausted(self) -> bool:
+        return self.left <= 0
+
+    def charge(self, seconds: float) -> None:
+        self.spent += seconds

@@ -1,0 +1,141 @@
+"""Why a sub-task has no plan, in the user's terms (STYLE: explain failures).
+
+:func:`explain` names the vehicle, the sub-task and the part that cannot be met, by solving
+relaxations of the sub-task's problem (:meth:`mtlc.problem.SubtaskProblem.relaxed`): without
+its hand-off and the other vehicles, without its formula, without one conjunct at a time.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mtlc.errors import NoPlanError
+from mtlc.milp import conjuncts
+from mtlc.model import Formula, Mission, Op, SubTask, Vehicle
+from mtlc.problem import PLAIN, Handoff, Margin, SubtaskProblem
+from mtlc.solver import SolveResult, Solver, Status
+
+
+def explain(problem: SubtaskProblem, solver: Solver, res: SolveResult, plan) -> NoPlanError:
+    """The error for a sub-task whose search ended with ``res`` and no plan; ``plan``: the
+    partial plan so far (kept in the error for the JSON)."""
+    v, task, mission = problem.vehicle, problem.task, problem.mission
+    what = "is infeasible" if res.status is Status.INFEASIBLE else (
+        "found no solution within the time limit" if res.status is Status.TIMEOUT
+        else f"failed ({res.status.value})")
+    reason, hint = None, None
+    if res.status is Status.INFEASIBLE:
+        reason, hint = culprit(problem, solver)
+    msg = f"{v.name}/{task.name} ({task.mode}) {what}"
+    if reason:
+        msg += f": {reason}"
+    if res.status is Status.TIMEOUT:
+        hint = "raise `time_limit` or shorten the sub-task's horizon"
+    return NoPlanError(msg, task.span, hint, partial=plan, source=mission.source)
+
+
+def explain_clearance(problem: SubtaskProblem, solver: Solver, clearance: float,
+                      plan) -> NoPlanError:
+    """The error for a clearance that cannot be kept, with the best robustness there is."""
+    task = problem.task
+    milp = problem.build(Margin(robust=True))
+    res = solver.solve(milp.prob, search="robustness")
+    best = float(milp.rho.value()) if res.status.has_solution else None
+    hint = (f"the best achievable robustness is {best:.3g} m" if best is not None else
+            "even the smallest margin (epsilon) cannot be met; see the sub-task without "
+            "a clearance")
+    return NoPlanError(f"{problem.vehicle.name}/{task.name} ({task.mode}) cannot keep a "
+                       f"clearance of {clearance:g} m", task.span, hint, partial=plan,
+                       source=problem.mission.source)
+
+
+def _feasible(problem: SubtaskProblem, solver: Solver) -> bool:
+    return solver.solve(problem.build(PLAIN).prob).status.has_solution
+
+
+def culprit(problem: SubtaskProblem, solver: Solver) -> tuple[str, str | None]:
+    """(reason, hint) for an infeasible sub-task."""
+    mission, v, task, x0 = problem.mission, problem.vehicle, problem.task, problem.x0
+    alone = problem.relaxed(handoff=Handoff(rest=False), separation={})
+    if _feasible(alone, solver):
+        if not _feasible(problem.relaxed(separation={}), solver):
+            return ("it cannot end in a state that the next sub-task can start from "
+                    "(mode-switch guard, next mode's limits or next formula)",
+                    "lengthen this sub-task or relax the next one's requirements at its start")
+        names = ", ".join(problem.others) or "other vehicles"
+        return (f"it conflicts with the plan of higher-priority {names} "
+                "(minimum separation or an exclusive region)",
+                "give this sub-task more time (a longer interval or a waiting sub-task)")
+    if not _feasible(alone.relaxed(include_formula=False), solver):
+        return ("even without its formula, the mode's limits and the obstacles leave no "
+                "trajectory", "check the start state against the mode's limits")
+    parts = conjuncts(task.formula)
+    for j, part in enumerate(parts):
+        if len(parts) > 1 and _feasible(alone.relaxed(drop_conjunct=j), solver):
+            return (f"`{_part_text(part, mission)}` cannot be met",
+                    _deadline_hint(mission, v, task, part, x0))
+    text = task.text or _part_text(task.formula, mission)
+    return f"`{text}` cannot be met", _deadline_hint(mission, v, task, task.formula, x0)
+
+
+def _part_text(part: Formula, mission: Mission) -> str:
+    """The part as the user wrote it, or printed from the model when there is no source."""
+    if mission.source is not None and part.span is not None and part.span.line:
+        from mtlc.checker import _source_text
+        text = _source_text(mission.source.text, part.span)
+        if text:
+            return text
+    return part_str(part, mission.dt)
+
+
+def part_str(f: Formula, dt: float) -> str:
+    op = f.op
+    if op is Op.IN:
+        return f"in {f.region}" if f.vehicle is None else f"{f.vehicle} in {f.region}"
+    if op in (Op.TRUE, Op.FALSE):
+        return op.value
+    iv = ""
+    if op in (Op.EVENTUALLY, Op.ALWAYS, Op.UNTIL) and not (f.lo == 0 and f.hi is None):
+        hi = "inf" if f.hi is None else f"{f.hi * dt:g}"
+        iv = f"[{f.lo * dt:g}, {hi} s] "
+    args = [part_str(a, dt) for a in f.args]
+    args = [f"({a})" if " " in a and not a.startswith("in ") else a for a in args]
+    if op in (Op.NOT, Op.NEXT):
+        return f"{op.value} {args[0]}"
+    if op in (Op.EVENTUALLY, Op.ALWAYS):
+        return f"{op.value} {iv}{args[0]}"
+    if op is Op.UNTIL:
+        return f"{args[0]} until {iv}{args[1]}"
+    return f" {op.value} ".join(args)
+
+
+def _deadline_hint(mission: Mission, v: Vehicle, task: SubTask, part: Formula, x0) -> str | None:
+    """For `eventually [a, b] in R`: how long reaching R takes at the mode's top speed."""
+    f = part
+    if f.op is not Op.EVENTUALLY or f.args[0].op is not Op.IN or f.args[0].vehicle is not None:
+        return None
+    region = mission.regions[f.args[0].region]
+    mode = v.modes[task.mode]
+    speed = mode.limits.get("max_speed")
+    if not speed:
+        return None
+    p0 = x0[list(mode.dynamics.position)]
+    dist = _distance_to(region, p0, mission)
+    if dist is None or dist <= 0:
+        return None
+    need = dist / speed
+    have = (f.hi if f.hi is not None else task.horizon) * mission.dt
+    return (f"{f.args[0].region} is {dist:.2f} m away; at the {task.mode} mode's "
+            f"{speed:g} m/s limit that takes at least {need:.1f} s, the deadline is {have:g} s")
+
+
+def _distance_to(region, p, mission) -> float | None:
+    from scipy.optimize import minimize  # small QP per piece; only on the failure path
+    best = None
+    for P in region.pieces:
+        cons = [{"type": "ineq", "fun": (lambda q, a=a, b=b: b - a @ q)} for a, b in zip(P.A, P.b)]
+        r = minimize(lambda q: float(np.sum((q - p) ** 2)), p, constraints=cons, method="SLSQP")
+        if r.success:
+            d = float(np.sqrt(r.fun))
+            best = d if best is None else min(best, d)
+    return best

@@ -1,0 +1,72 @@
+"""The geometry and reachability answers one mission asks for again and again, memoized.
+
+A :class:`Memo` lives with one mission (the Composer or the monolithic build makes one and
+hands it down), so nothing outlives it: there is no module-level cache. Keys are values
+(the polytopes' bytes, margins, steps); answers are immutable (tuples of polytopes, bools,
+floats) or copied on the way out (arrays), so no caller can change what a later one reads.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mtlc import geometry, reach
+from mtlc.geometry import Polytope, Region
+
+
+def _key(*polys: Polytope) -> tuple:
+    return tuple((p.A.tobytes(), p.b.tobytes(), p.A.shape) for p in polys)
+
+
+class Memo:
+    """Memoized :mod:`mtlc.geometry` and :func:`mtlc.reach.max_step` for one mission."""
+
+    def __init__(self):
+        self._cells: dict = {}
+        self._apart: dict = {}
+        self._disjoint: dict = {}
+        self._depth: dict = {}
+        self._box: dict = {}
+        self._step: dict = {}
+
+    def outside_cells(self, region: Region, bounds: Polytope, margin: float):
+        key = (_key(*region.pieces), _key(bounds), margin)
+        if key not in self._cells:
+            self._cells[key] = geometry.outside_cells(region, bounds, margin)
+        return self._cells[key]
+
+    def cells_apart(self, P: Polytope, Q: Polytope, step, bounds: Polytope, margin: float) -> bool:
+        step = np.asarray(step, float)
+        key = (_key(P, Q, bounds), step.tobytes(), margin)
+        if key not in self._apart:
+            self._apart[key] = geometry.cells_apart(P, Q, step, bounds, margin)
+        return self._apart[key]
+
+    def disjoint(self, P: Polytope, Q: Polytope, bounds: Polytope, margin_p: float,
+                 margin_q: float) -> bool:
+        key = (_key(P, Q, bounds), margin_p, margin_q)
+        if key not in self._disjoint:
+            self._disjoint[key] = geometry.disjoint(P, Q, bounds, margin_p, margin_q)
+        return self._disjoint[key]
+
+    def depth(self, P: Polytope, lo, hi) -> float:
+        lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+        key = (_key(P), lo.tobytes(), hi.tobytes())
+        if key not in self._depth:
+            self._depth[key] = geometry.depth(P, lo, hi)
+        return self._depth[key]
+
+    def bounding_box(self, region: Region, bounds: Polytope) -> tuple[np.ndarray, np.ndarray]:
+        key = (_key(*region.pieces), _key(bounds))
+        if key not in self._box:
+            self._box[key] = geometry.bounding_box(region, bounds)
+        lo, hi = self._box[key]
+        return lo.copy(), hi.copy()
+
+    def max_step(self, model, mode) -> np.ndarray:
+        key = (model.Ad.tobytes(), model.Bd.tobytes(), model.cd.tobytes(),
+               mode.du_lo.tobytes(), mode.du_hi.tobytes(),
+               tuple((G.tobytes(), h.tobytes()) for G, h in mode.phases))
+        if key not in self._step:
+            self._step[key] = reach.max_step(model, mode)
+        return self._step[key].copy()

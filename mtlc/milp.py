@@ -1,0 +1,199 @@
+"""The pieces of a window's MILP that every assembler shares (docs/encoding.md).
+
+A window is one sub-task's stretch of steps 0..N in one mode. The sub-task problem
+(:mod:`mtlc.problem`) puts one window in a MILP; the monolithic baseline
+(:mod:`mtlc.monolithic`) chains every window of every vehicle in one. Both build each
+window from these functions: its state and input variables, the mode's dynamics and
+limits, the rows its last state must meet (the switch's guard and the next mode's limits,
+or the mission's end), rest at the end, and the backward tightening of its position boxes
+from where it must end.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pulp
+
+from mtlc.model import F, Formula, Mission, Op, Vehicle
+
+
+def state_variables(prob, boxes, first=None, prefix: str = "x") -> list:
+    """State variables x[k][i] for k = 0..N, bounded by the reachable ``boxes``. ``first``:
+    the given start state (constants, as bounds) or the previous window's last variables."""
+    x = []
+    for k, (blo, bhi) in enumerate(boxes):
+        if k == 0 and first is not None and not isinstance(first[0], (int, float)):
+            x.append(list(first))
+            continue
+        row = []
+        for i in range(len(blo)):
+            if k == 0 and first is not None:
+                lo = hi = float(first[i])
+            else:
+                lo = float(blo[i]) if np.isfinite(blo[i]) else None
+                hi = float(bhi[i]) if np.isfinite(bhi[i]) else None
+            row.append(prob.add_variable(f"{prefix}_{k}_{i}", lo, hi))
+        x.append(row)
+    return x
+
+
+def input_variables(prob, mode, N: int, weights=None, prefix: str = "u"):
+    """Input deviations du[k][j] from the mode's trim and the cost sum_k sum_j w_j |du_j(k)|.
+
+    |du| is split as du = dp - dn with dp, dn >= 0: minimizing w (dp + dn) makes one zero."""
+    m = len(mode.du_lo)
+    if weights is None or len(weights) != m:
+        weights = (1.0,) * m
+    du, cost = [], []
+    for k in range(N):
+        row = []
+        for j in range(m):
+            hi = float(max(mode.du_hi[j], 0.0)) if np.isfinite(mode.du_hi[j]) else None
+            lo = float(max(-mode.du_lo[j], 0.0)) if np.isfinite(mode.du_lo[j]) else None
+            dp = prob.add_variable(f"{prefix}p_{k}_{j}", 0, hi)
+            dn = prob.add_variable(f"{prefix}n_{k}_{j}", 0, lo)
+            row.append(dp - dn)
+            if weights[j]:
+                cost += [weights[j] * dp, weights[j] * dn]
+        du.append(row)
+    return du, pulp.lpSum(cost)
+
+
+def add_row(prob, terms, sense: int, rhs: float) -> None:
+    """Add sum(coef * var for var, coef in terms) <sense> rhs. Built as one dict, not by
+    PuLP's operators, which copy the expression at every term (a third of the build time
+    of a sub-task went there). Repeated variables add up; zero terms are left out."""
+    coeffs: dict = {}
+    for var, coef in terms:
+        coeffs[var] = coeffs.get(var, 0.0) + coef
+    coeffs = {var: c for var, c in coeffs.items() if c != 0}
+    prob.addConstraint(pulp.LpConstraint(pulp.LpAffineExpression(coeffs), sense, rhs=rhs))
+
+
+def add_dynamics(prob, model, x, du) -> None:
+    """x[k+1] = Ad x[k] + Bd du[k] + cd (the mode's ZOH discretization, docs/dynamics.md)."""
+    n, m = model.n, model.m
+    Ad = [[(j, float(model.Ad[i, j])) for j in range(n) if abs(model.Ad[i, j]) > 1e-14]
+          for i in range(n)]
+    Bd = [[(j, float(model.Bd[i, j])) for j in range(m) if abs(model.Bd[i, j]) > 1e-14]
+          for i in range(n)]
+    for k in range(len(du)):
+        for i in range(n):
+            terms = [(x[k + 1][i], 1.0)]
+            terms += [(x[k][j], -a) for j, a in Ad[i]]
+            terms += [(var, -b * c) for j, b in Bd[i] for var, c in du[k][j].items()]
+            add_row(prob, terms, pulp.LpConstraintEQ, float(model.cd[i]))
+
+
+def mode_invariant(prob, mode, x, N, prefix: str = "phase"):
+    """G x[k] <= h for k = 1..N; for grasp, phases in order with one binary per step."""
+    n = len(x[0])
+
+    def lin(row, k):
+        return [(x[k][j], float(row[j])) for j in range(n) if row[j]]
+
+    LE = pulp.LpConstraintLE
+    if len(mode.phases) == 1:
+        G, h = mode.phases[0]
+        for k in range(1, N + 1):
+            for row, rhs in zip(G, h):
+                add_row(prob, lin(row, k), LE, float(rhs))
+        return
+    (G0, h0), (G1, h1) = mode.phases
+    hmax = np.maximum(h0, h1)
+    sigma = [None] + [prob.add_variable(f"{prefix}_{k}", 0, 1, cat="Binary") for k in range(1, N + 1)]
+    for k in range(1, N + 1):
+        if k < N:
+            prob += sigma[k] <= sigma[k + 1]  # descend first, then climb: no way back
+        for r in range(len(h0)):
+            e = lin(G0[r], k)
+            if h0[r] == h1[r]:
+                add_row(prob, e, LE, float(h0[r]))
+                continue
+            # phase 0 rows relax by (hmax - h0) once sigma = 1, phase 1 rows while sigma = 0
+            add_row(prob, e + [(sigma[k], -float(hmax[r] - h0[r]))], LE, float(h0[r]))
+            add_row(prob, e + [(sigma[k], float(hmax[r] - h1[r]))], LE, float(hmax[r]))
+
+
+def add_motion(prob, mode, x, du, N: int, prefix: str = "phase") -> None:
+    """The window's dynamics and its mode's limits."""
+    add_dynamics(prob, mode.dynamics, x, du)
+    mode_invariant(prob, mode, x, N, prefix=prefix)
+
+
+def end_rows(vehicle: Vehicle, i: int) -> list[tuple[np.ndarray, np.ndarray, str]]:
+    """(G, h, label): what the state ending sub-task ``i`` must meet, G x <= h: the guard
+    of the switch to the next mode and that mode's limits, or, after the last sub-task,
+    where its mode ends the mission (land: on the ground)."""
+    task = vehicle.tasks[i]
+    if i + 1 < len(vehicle.tasks):
+        nxt = vehicle.tasks[i + 1]
+        rows = []
+        if (task.mode, nxt.mode) in vehicle.automaton.guards:
+            G, h = vehicle.automaton.guards[(task.mode, nxt.mode)]
+            rows.append((G, h, f"guard {task.mode} -> {nxt.mode}"))
+        G, h = vehicle.modes[nxt.mode].phases[0]
+        rows.append((G, h, f"limits of mode {nxt.mode}"))
+        return rows
+    final = vehicle.automaton.final.get(task.mode)
+    return [(*final, f"{task.mode} ends on the ground")] if final is not None else []
+
+
+def add_end_rows(prob, x_end, rows) -> None:
+    """G x_end <= h for each (G, h, label) of :func:`end_rows`."""
+    for G, h, _label in rows:
+        for row, rhs in zip(G, h):
+            if np.any(row):
+                prob += pulp.lpSum(float(row[j]) * x_end[j] for j in range(len(row))
+                                   if row[j]) <= float(rhs)
+
+
+def add_rest(prob, vehicle: Vehicle, model, x_end) -> None:
+    """Hover / standstill: every state but the position zero (level, no body rates) for
+    vehicles that have one (quadrotors, double integrators)."""
+    if vehicle.kind not in ("quadrotor", "double_integrator"):
+        return
+    for i in range(model.n):
+        if i not in model.position:
+            prob += x_end[i] == 0.0
+
+
+def required_regions(formulas) -> list[str]:
+    """Regions the vehicle must be in where the ``formulas`` are required (their conjunct
+    atoms)."""
+    return [c.region for f in formulas if f is not None for c in conjuncts(f)
+            if c.op is Op.IN and c.vehicle is None]
+
+
+def target_box(mission: Mission, formulas, memo):
+    """The box the window's last position must lie in for ``formulas`` to hold there (the
+    hull of each required region, intersected), or None when nothing is required."""
+    names = required_regions(formulas)
+    if not names:
+        return None
+    lo, hi = mission.workspace_lo.copy(), mission.workspace_hi.copy()
+    for name in names:
+        rlo, rhi = memo.bounding_box(mission.regions[name], mission.workspace)
+        lo, hi = np.maximum(lo, rlo), np.minimum(hi, rhi)
+    return lo, hi
+
+
+def conjuncts(f: Formula) -> list[Formula]:
+    """Top-level conjuncts of f (for explaining infeasibility part by part)."""
+    if f.op is Op.AND:
+        return [c for a in f.args for c in conjuncts(a)]
+    return [f]
+
+
+def and_all(parts: list[Formula]) -> Formula:
+    if not parts:
+        return F(Op.TRUE)
+    out = parts[0]
+    for p in parts[1:]:
+        out = F(Op.AND, out, p)
+    return out
+
+
+def obstacle_formulas(mission: Mission) -> list[Formula]:
+    """`always not in O` for each obstacle O of the mission."""
+    return [F(Op.ALWAYS, F(Op.NOT, F(Op.IN, region=o))) for o in mission.obstacles]

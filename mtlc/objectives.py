@@ -1,0 +1,147 @@
+"""A sub-task's objective as a strategy: how its MILP is built and searched for a plan.
+
+``Effort`` (the paper's sum |u|) and ``Clearance`` (least effort with every atom a fixed
+margin clear) are one MILP each. ``Robustness`` maximizes rho, then spends what is left of
+the sub-task's time on the least effort at that rho (:mod:`mtlc.robustness`). Each has
+``model(problem)``, the MILP that stands for the sub-task (what ``mtlc export`` writes), and
+``solve(problem, solver, milp=None) -> Outcome``; the solver is the only thing they call,
+so a test can hand them a fake one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pulp
+
+from mtlc.config import Budget
+from mtlc.errors import UsageError
+from mtlc.model import Settings, SubTask
+from mtlc.problem import PLAIN, Margin, SubtaskMILP, SubtaskProblem
+from mtlc.solver import SolveResult, Solver, Status
+
+
+@dataclass
+class Outcome:
+    """What an objective's search found: the MILP whose variables hold the plan (when
+    ``result`` has one), and for robustness the rho found and the states of the plan that
+    reached it (before the least-effort stage), with whether that rho is proven optimal."""
+
+    milp: SubtaskMILP
+    result: SolveResult
+    rho: float | None = None
+    robust_states: np.ndarray | None = None
+    rho_optimal: bool = False
+
+
+class Effort:
+    kind = "effort"
+    margin = None  # what the hand-off into this sub-task must keep (none beyond epsilon)
+
+    def model(self, problem: SubtaskProblem) -> SubtaskMILP:
+        return problem.build(PLAIN)
+
+    def solve(self, problem: SubtaskProblem, solver: Solver,
+              milp: SubtaskMILP | None = None) -> Outcome:
+        milp = milp or self.model(problem)
+        return Outcome(milp, solver.solve(milp.prob))
+
+
+class Clearance(Effort):
+    kind = "clearance"
+
+    def __init__(self, clearance: float):
+        self.clearance = self.margin = clearance
+
+    def model(self, problem: SubtaskProblem) -> SubtaskMILP:
+        return problem.build(Margin(clearance=self.clearance))
+
+    def solve(self, problem, solver, milp=None) -> Outcome:
+        milp = milp or self.model(problem)
+        res = solver.solve(milp.prob)
+        if res.status.has_solution:
+            res = settle(solver, milp.prob, res)
+        return Outcome(milp, res)
+
+
+class Robustness(Effort):
+    kind = "robustness"
+
+    def __init__(self, epsilon: float):
+        self.margin = epsilon  # the next sub-task's start must already be rho >= epsilon
+
+    def model(self, problem: SubtaskProblem) -> SubtaskMILP:
+        return problem.build(Margin(robust=True))
+
+    def solve(self, problem, solver, milp=None) -> Outcome:
+        from mtlc.robustness import least_effort, maximize_robustness
+
+        milp, res = maximize_robustness(problem, solver, Budget.of(solver.time_limit), milp)
+        if not res.status.has_solution:
+            return Outcome(milp, res)
+        rho = float(milp.rho.value())
+        states = milp.states()
+        optimal = res.status is Status.OPTIMAL
+        return Outcome(milp, least_effort(milp, rho, res, solver), rho, states, optimal)
+
+
+def objective_for(task: SubTask, settings: Settings, encoding: str) -> Effort:
+    """The task's own objective or clearance, else the mission's."""
+    clearance = task.clearance if task.clearance is not None else settings.clearance
+    kind = task.objective or ("effort" if clearance is not None else settings.objective)
+    if (kind == "robustness" or clearance is not None) and encoding == "paper":
+        raise UsageError("the robustness objective and clearances need the fast encoding",
+                         hint="drop `--encoding paper` (the fast encoding is exact)")
+    if kind == "robustness":
+        return Robustness(settings.epsilon)
+    if clearance is not None:
+        return Clearance(clearance)
+    return Effort()
+
+
+# ------------------------------------------------------------ plans held in the variables
+def snapshot(prob: pulp.LpProblem) -> dict:
+    """The values the problem's variables hold (a plan), to put back with :func:`restore`."""
+    return {var.name: var.varValue for var in prob.variables()}
+
+
+def restore(prob: pulp.LpProblem, values: dict) -> None:
+    for var in prob.variables():
+        var.varValue = values[var.name]
+
+
+def settle(solver: Solver, prob: pulp.LpProblem, res: SolveResult | None) -> SolveResult:
+    """Re-solve ``prob`` as an LP with its integer variables fixed at their rounded values,
+    and keep that plan: the one whose rho and clearance the monitor checks.
+
+    A MILP solver accepts an integer within its integrality tolerance (1e-6 for CBC and
+    HiGHS) of a whole number, and a big-M of M metres turns that into up to M * 1e-6 of
+    slack: q2/DG under HiGHS ended 1.4e-6 m short of the rho it reported. With the choices
+    fixed, the plan meets every constraint to the LP's feasibility tolerance. A plan whose
+    integers are already whole (to the config's ``integral``, CBC's usual answer) is kept as
+    it is, without the LP.
+    ``res``: the MILP run whose plan is settled (its status is kept, the time added), or
+    None to fix the values the variables hold. If the LP finds no solution, the MILP's
+    values stay and the LP's status is returned for ``res=None``."""
+    fixed = [(var, var.lowBound, var.upBound) for var in prob.variables()
+             if var.cat == pulp.const.LpInteger]
+    integral = solver.config.integral
+    if res is not None and all(var.varValue is not None and
+                               abs(var.varValue - round(var.varValue)) <= integral
+                               for var, _, _ in fixed):
+        return res  # whole numbers already: nothing to settle
+    before = snapshot(prob)
+    for var, _, _ in fixed:
+        var.lowBound = var.upBound = round(var.varValue)
+    try:
+        lp = solver.solve(prob)
+    finally:
+        for var, lo, hi in fixed:
+            var.lowBound, var.upBound = lo, hi
+    if not lp.status.has_solution:
+        restore(prob, before)
+    if res is None:
+        return lp
+    objective = lp.objective if lp.status.has_solution else res.objective
+    return SolveResult(res.status, objective, res.seconds + lp.seconds, res.solver, res.bound)

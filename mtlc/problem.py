@@ -1,0 +1,256 @@
+"""One sub-task's MILP factory: everything the MILP of a sub-task depends on, and ``build``.
+
+A :class:`SubtaskProblem` is paper Problem 3 for one sub-task, with what composition fixed
+around it: the start state, the other vehicles' planned positions on its window, the
+hand-off its last state must meet and the separation boxes to avoid. ``build(margin)``
+returns the MILP (dynamics, mode limits, formula, obstacles, separation, hand-off, cost
+sum_k sum_j w_j |du_j(k)|) at a :class:`Margin`; the objective searches
+(:mod:`mtlc.objectives`) build it at the margins they test, and diagnosis
+(:mod:`mtlc.diagnose`) builds relaxations of it (:meth:`SubtaskProblem.relaxed`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import pulp
+
+from mtlc.bound import robustness_top
+from mtlc.encode import ENCODERS, FormulaEncoder
+from mtlc.geometry import Polytope, Region
+from mtlc.memo import Memo
+from mtlc.milp import (add_end_rows, add_motion, add_rest, and_all, conjuncts, input_variables,
+                       obstacle_formulas, state_variables, target_box)
+from mtlc.model import Formula, Mission, SubTask, Vehicle
+from mtlc.reach import backward_tighten, free_space_reach, reachable_boxes
+
+
+@dataclass(frozen=True)
+class Margin:
+    """What the atoms of a sub-task's formula and obstacles must hold with:
+    plain satisfaction (the default), a ``clearance`` in metres, or, ``robust``, a
+    robustness variable rho >= ``rho_lo`` (epsilon when None) that the MILP maximizes."""
+
+    clearance: float | None = None
+    robust: bool = False
+    rho_lo: float | None = None
+
+    def least(self, epsilon: float) -> float:
+        """The smallest margin any atom is held to: what the free-space cells shrink by."""
+        if self.robust:
+            return max(self.rho_lo or 0.0, epsilon)
+        return max(float(self.clearance or 0.0), epsilon)
+
+
+PLAIN = Margin()
+
+
+@dataclass
+class Handoff:
+    """What the state at the sub-task's last step must satisfy (built by mtlc.compose)."""
+
+    linear: list = field(default_factory=list)  # (G, h, label): G x[N] <= h
+    formula: Formula | None = None  # e.g. the next sub-task's step-0 obligations, `end`
+    rest: bool = False  # every non-position state at rest (an equilibrium)
+    parked_clear: list = field(default_factory=list)  # polytopes p[N] must stay out of
+    # the next sub-task's step-0 obligations and the margin they must hold with, when the
+    # next sub-task keeps one (robustness: epsilon, a clearance: itself); else in `formula`
+    next_start: tuple | None = None
+
+
+@dataclass
+class SubtaskMILP:
+    prob: pulp.LpProblem
+    x: list  # (N+1) x n variables
+    du: list  # N x m expressions
+    N: int
+    binaries: int
+    constraints: int
+    variables: int
+    build_seconds: float
+    encoder: FormulaEncoder
+    effort: object = None  # the cost expression sum w |du|
+    rho: object = None  # the robustness variable, when maximizing it
+    level: float | None = None  # the rho >= level it was built with (robust margins)
+
+    def states(self) -> np.ndarray:
+        """The state trajectory of the current solution, (N+1) x n."""
+        return np.array([[var.value() for var in row] for row in self.x], float)
+
+    def inputs(self) -> np.ndarray:
+        """The input deviations from trim of the current solution, N x m."""
+        return np.array([[float(e.value()) for e in row] for row in self.du],
+                        float).reshape(self.N, -1)
+
+
+@dataclass(frozen=True)
+class SubtaskProblem:
+    """Sub-task ``index`` of ``vehicle`` from state ``x0`` at mission step ``start``.
+
+    ``others``: other vehicles' positions on the window (row k: window step k);
+    ``separation``: window step k -> (polytope, label) to avoid there. ``include_formula``
+    and ``drop_conjunct`` relax the formula (diagnosis)."""
+
+    mission: Mission
+    vehicle: Vehicle
+    index: int
+    x0: np.ndarray
+    start: int
+    others: dict
+    handoff: Handoff
+    separation: dict
+    encoding: str
+    memo: Memo
+    include_formula: bool = True
+    drop_conjunct: int | None = None
+
+    @property
+    def task(self) -> SubTask:
+        return self.vehicle.tasks[self.index]
+
+    @property
+    def formula(self) -> Formula:
+        f = self.task.formula
+        if self.drop_conjunct is None:
+            return f
+        parts = conjuncts(f)
+        return and_all(parts[:self.drop_conjunct] + parts[self.drop_conjunct + 1:])
+
+    def relaxed(self, **changes) -> "SubtaskProblem":
+        """The same problem with some fields changed (e.g. ``handoff=Handoff()``)."""
+        return dataclasses.replace(self, **changes)
+
+    def robustness_bound(self) -> float:
+        """No plan is more robust than this (mtlc.bound.robustness_top)."""
+        return robustness_top(self.formula, self.mission, self.task.horizon, self.others,
+                              self.memo)
+
+    def build(self, margin: Margin = PLAIN, *, give_up: bool = False) -> SubtaskMILP:
+        """The sub-task's MILP at ``margin``.
+
+        ``give_up``: encode the formula before the motion rows and stop there if it is
+        already impossible (``encoder.infeasible_reasons``): a test that reachability rules
+        out costs a fraction of a build. The MILP is the same, its rows in another order."""
+        t0 = time.perf_counter()
+        mission, vehicle, task = self.mission, self.vehicle, self.task
+        mode = vehicle.modes[task.mode]
+        model = mode.dynamics
+        N = task.horizon
+        prob = pulp.LpProblem(f"{vehicle.name}_{task.name}".replace("'", "p"), pulp.LpMinimize)
+        step = self.memo.max_step(model, mode)  # from step 1 on, states keep to the limits
+        boxes = reachable_boxes(model, self.x0, mode, N, mission.workspace_lo,
+                                mission.workspace_hi, step)
+        x = state_variables(prob, boxes, first=[float(v) for v in self.x0])
+        du, effort = input_variables(prob, mode, N, task.weights or mission.settings.weights)
+        prob += effort
+        if not give_up:
+            add_motion(prob, mode, x, du, N)
+        enc = self._encoder(prob, x, boxes, step, margin)
+        h = self.handoff
+        add_end_rows(prob, x[N], h.linear)
+        if h.formula is not None:  # first, so the formula can reuse what it forces
+            enc.require(h.formula, N)
+        if h.next_start is not None:  # where the next sub-task starts with its margin
+            f, m = h.next_start
+            enc.set_margin(float(m), float(m))
+            enc.require(f, N)
+            enc.plain()
+        rho = self._margin(prob, enc, margin)
+        if self.include_formula:
+            enc.require_spec(self.formula, obstacle_formulas(mission))
+        if give_up:
+            if enc.infeasible_reasons:
+                return SubtaskMILP(prob, x, du, N, 0, prob.numConstraints(), 0,
+                                   time.perf_counter() - t0, enc, effort, rho, margin.rho_lo)
+            add_motion(prob, mode, x, du, N)
+        for k, polys in self.separation.items():
+            for P, label in polys:
+                enc.forbid_polytope(P, k, label)
+        if h.rest:
+            add_rest(prob, vehicle, model, x[N])
+        for P, label in h.parked_clear:
+            enc.forbid_polytope(P, N, label)
+        enc.finish()
+        ints = sum(1 for v in prob.variables() if v.cat == pulp.const.LpInteger)
+        return SubtaskMILP(prob, x, du, N, ints, prob.numConstraints(), len(prob.variables()),
+                           time.perf_counter() - t0, enc, effort, rho, margin.rho_lo)
+
+    def _encoder(self, prob, x, boxes, step, margin: Margin) -> FormulaEncoder:
+        """The formula encoder on the window's positions, whose boxes are tightened backwards
+        from where the window must end and through the obstacles' free space; the state
+        variables' bounds from step 1 on are set from the same boxes."""
+        mission, model = self.mission, self.vehicle.modes[self.task.mode].dynamics
+        N, n, pidx = self.task.horizon, model.n, list(model.position)
+        pos = [[x[k][i] for i in pidx] for k in range(N + 1)]
+        pos_boxes = [(b[0][pidx], b[1][pidx]) for b in boxes]
+        h = self.handoff
+        target = target_box(mission, [h.formula, h.next_start[0] if h.next_start else None],
+                            self.memo)
+        if target is not None:  # backward reachability from where the sub-task must end
+            pos_boxes = backward_tighten(pos_boxes, target, step)
+        boxes = [(lo.copy(), hi.copy()) for lo, hi in boxes]
+        for (lo, hi), (plo, phi) in zip(boxes, pos_boxes):
+            lo[pidx], hi[pidx] = plo, phi
+        cls = ENCODERS[self.encoding]
+        hints = {}
+        if cls.USES_CELL_HINTS and mission.obstacles:
+            boxes, hints = free_space_boxes(mission, self.vehicle.modes[self.task.mode], boxes,
+                                            step, margin.least(mission.settings.epsilon),
+                                            self.memo)
+            pos_boxes = [(lo[pidx], hi[pidx]) for lo, hi in boxes]
+        for k in range(1, N + 1):
+            for i in range(n):
+                lo, hi = boxes[k][0][i], boxes[k][1][i]
+                if lo > hi + 1e-9:
+                    lo = hi = (lo + hi) / 2  # empty: the MILP is infeasible anyway
+                x[k][i].lowBound = float(lo) if np.isfinite(lo) else None
+                x[k][i].upBound = float(max(hi, lo)) if np.isfinite(hi) else None
+        s = mission.settings
+        enc = cls(prob, pos, pos_boxes, mission.regions, self.others, memo=self.memo,
+                  big_m=s.big_m, epsilon=s.epsilon,
+                  workspace=(mission.workspace_lo, mission.workspace_hi),
+                  steps=[None] + [step] * (N - 1))
+        enc.cell_hints = hints
+        return enc
+
+    def _margin(self, prob, enc: FormulaEncoder, margin: Margin):
+        """Set the encoder's margins; for a robust margin add rho (its objective) and
+        return it."""
+        if margin.robust:
+            clear = margin.least(self.mission.settings.epsilon)
+            hi = self.robustness_bound()
+            rho = prob.add_variable("rho", min(clear, hi), hi)
+            enc.set_margin(rho, hi, min(clear, hi))
+            prob.setObjective(-1.0 * rho)
+            return rho
+        if margin.clearance is not None:
+            enc.set_margin(float(margin.clearance), float(margin.clearance))
+        return None
+
+
+def free_space_boxes(mission: Mission, mode, boxes, step, margin: float, memo: Memo):
+    """Tighten the state boxes by reachability through the free space of each obstacle
+    (reach.free_space_reach, one group of cells at a time: each pass is sound on its own,
+    so their composition is). Returns the boxes and the hints for the encoder:
+    {(obstacle, margin): [per group, per step, the cells the vehicle can be in]}."""
+    bounds = Polytope.box(mission.workspace_lo, mission.workspace_hi)
+    hints = {}
+    for name in mission.obstacles:
+        per_group = []
+        for cells in memo.outside_cells(mission.regions[name], bounds, margin):
+            shrunk = [memo.bounding_box(Region.convex(Polytope(C.A, C.b - margin)), bounds)
+                      for C in cells]
+            shrunk = [(np.nan_to_num(lo, nan=np.inf), np.nan_to_num(hi, nan=-np.inf))
+                      for lo, hi in shrunk]
+
+            def apart(i, j, k, cells=cells):
+                return k > 0 and memo.cells_apart(cells[i], cells[j], step, bounds, margin)
+
+            boxes, possible = free_space_reach(mode.dynamics, mode, boxes, cells, shrunk,
+                                               apart, step)
+            per_group.append(possible)
+        hints[(name, margin)] = per_group
+    return boxes, hints
