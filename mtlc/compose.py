@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mtlc import monitor
+from mtlc.accept import check_margin, measure
 from mtlc.diagnose import explain, explain_clearance
 from mtlc.errors import InternalError, SolverError
 from mtlc.geometry import Polytope
@@ -274,20 +275,21 @@ class Composer:
         """The sub-path of a plan the monitor accepts: its formula holds on the window, and
         its robustness is what the MILP promised (docs/encoding.md)."""
         v, task, milp = problem.vehicle, problem.task, out.milp
+        gap = self.solver.gap or 0.0
         if out.robust_states is not None:
-            self.check_margin(problem, objective.kind, None, out.rho,
-                              self.measure(problem, out.robust_states)[1], exact=out.rho_optimal)
+            check_margin(problem, objective.kind, None, out.rho,
+                         measure(problem, out.robust_states, self.regions)[1],
+                         exact=out.rho_optimal and gap == 0)
         states, du = milp.states(), milp.inputs()
         model = v.modes[task.mode].dynamics
         sp = SubPath(task, problem.start, states, du + model.u_trim, du, out.result,
                      milp.binaries, milp.constraints, milp.variables, milp.build_seconds)
-        sp.verdict, measured = self.measure(problem, states)
+        sp.verdict, measured = measure(problem, states, self.regions)
         sp.objective_kind, sp.milp_robustness = objective.kind, out.rho
         sp.clearance = objective.clearance if isinstance(objective, Clearance) else None
         if objective.kind != "effort":
             sp.spec_robustness = measured
-            self.check_margin(problem, objective.kind, sp.clearance, out.rho, measured,
-                              exact=False)
+            check_margin(problem, objective.kind, sp.clearance, out.rho, measured, exact=False)
         if not sp.verdict.holds:
             raise InternalError(
                 f"the monitor rejects the solver's plan for {v.name}/{task.name}: "
@@ -295,34 +297,6 @@ class Composer:
                 task.span, "this is a bug in mtlc's encoding; please report the mission file",
                 source=self.mission.source)
         return sp
-
-    def measure(self, problem: SubtaskProblem, states):
-        """The monitor on a sub-task's states: the formula's verdict, and the robustness of
-        the formula with the obstacles (what rho measures)."""
-        model = problem.vehicle.modes[problem.task.mode].dynamics
-        trace = monitor.Trace(states[:, list(model.position)], self.regions, problem.others)
-        spec = problem.task.formula
-        for o in self.mission.obstacles:
-            spec = F(Op.AND, spec, F(Op.ALWAYS, F(Op.NOT, F(Op.IN, region=o))))
-        return monitor.evaluate(problem.task.formula, trace), monitor.robustness(spec, trace)
-
-    def check_margin(self, problem, kind, margin, rho, measured, exact: bool):
-        """The MILP's rho and the monitor's robustness must agree (docs/encoding.md): to
-        1e-6 for the robustness solve when it is optimal (``exact``; below, a plan may be
-        more robust than its rho says), within 1e-6 below rho for the least-effort plan."""
-        gap = self.solver.gap or 0.0
-        if kind == "clearance":
-            ok = measured >= margin - 1e-6
-        else:
-            ok = measured >= rho - 1e-6 and (not exact or gap > 0 or measured <= rho + 1e-6)
-        if not ok:
-            v, task = problem.vehicle, problem.task
-            want = f"clearance {margin:g} m" if kind == "clearance" else f"robustness {rho:.6g} m"
-            raise InternalError(
-                f"the monitor measures robustness {measured:.6g} m for {v.name}/{task.name}, "
-                f"but the MILP promised {want}", task.span,
-                "this is a bug in mtlc's encoding; please report the mission file",
-                source=self.mission.source)
 
 
 def plan_mission(mission: Mission, **kw) -> Plan:
