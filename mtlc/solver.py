@@ -10,6 +10,7 @@ values in the variables, so values are read only for a status with a solution.
 from __future__ import annotations
 
 import os
+import sys
 import tempfile
 import time
 import warnings
@@ -215,7 +216,27 @@ class HiGHS(Solver):
             raise SolverError("the HiGHS solver is not available", hint=self.install_hint)
         # HiGHS reports an unbounded MILP as infeasible; mtlc's MILPs have every variable
         # bounded (workspace, mode limits), so "infeasible" can be taken at its word.
-        yield cmd, _highs_bound
+        with _silenced_stdout(not s.msg):
+            yield cmd, _highs_bound
+
+
+@contextmanager
+def _silenced_stdout(silence: bool):
+    """File descriptor 1 to /dev/null while HiGHS runs: its first run in a process prints
+    a banner from C++ ("Running HiGHS ... Copyright ...") whatever `output_flag` says, and
+    `mtlc solve -q` promises a quiet stdout."""
+    if not silence:
+        yield
+        return
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
 
 
 def _highs_bound(prob) -> float | None:

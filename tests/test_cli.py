@@ -76,3 +76,16 @@ def test_clearance_is_in_the_json_and_drawn_as_a_tube(tmp_path):
     draw_tube(ax3, np.c_[P, np.zeros(5)], 0.2, "red", three_d=True)
     assert ax3.collections
     plt.close("all")
+
+
+def test_quiet_solve_with_highs_prints_no_solver_banner(tmp_path):
+    """HiGHS prints a banner from C++ on its first run in a process; `-q` keeps stdout to
+    mtlc's own report (a subprocess: the banner comes once per process)."""
+    import subprocess
+    import sys
+
+    run = subprocess.run([sys.executable, "-m", "mtlc.cli", "solve", str(MISSIONS / "hop.mtl"),
+                          "-q", "--solver", "highs"], capture_output=True, text=True, cwd=tmp_path)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "Running HiGHS" not in run.stdout and "Copyright" not in run.stdout
+    assert "2 sub-tasks (highs" in run.stdout
