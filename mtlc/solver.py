@@ -154,17 +154,11 @@ class CBC(Solver):
     @contextmanager
     def _command(self, options: tuple, limit: float | None):
         s = self.settings
-        kw = dict(msg=s.msg, options=list(options))
         # `-threads 1` is not CBC's serial search but its parallel one with one worker, and
         # CBC 2.10 there once called a plan 0.16 % above the optimum optimal (q1/CF's
         # effort MILP; the serial search and HiGHS agree on the optimum). Serial unless
         # more threads are asked for.
-        if s.threads and s.threads > 1:
-            kw["threads"] = s.threads
-        if limit:
-            kw["timeLimit"] = limit
-        if s.gap is not None:
-            kw["gapRel"] = s.gap
+        kw = dict(_pulp_options(s, limit), options=list(options))
         log = None
         if not s.msg:  # the log is where the best bound of an early stop is read from
             fd, log = tempfile.mkstemp(prefix="mtlc-cbc-", suffix=".log")
@@ -180,6 +174,19 @@ class CBC(Solver):
         finally:
             if log is not None and os.path.exists(log):
                 os.remove(log)
+
+
+def _pulp_options(s: SolveSettings, limit: float | None) -> dict:
+    """The PuLP command options both solvers take: the log, threads only when more than
+    one is asked for (see CBC's and HiGHS's reasons), the run's time limit, the gap."""
+    kw: dict = dict(msg=s.msg)
+    if s.threads and s.threads > 1:
+        kw["threads"] = s.threads
+    if limit:
+        kw["timeLimit"] = limit
+    if s.gap is not None:
+        kw["gapRel"] = s.gap
+    return kw
 
 
 def _cbc_bound(log: str | None) -> float | None:
@@ -204,14 +211,7 @@ class HiGHS(Solver):
         # later run return "not solved" at once (seen with highspy 1.16 through PuLP 3.3).
         # So the option is passed only when the user asks for more than one thread.
         s = self.settings
-        kw = dict(msg=s.msg)
-        if s.threads and s.threads > 1:
-            kw["threads"] = s.threads
-        if limit:
-            kw["timeLimit"] = limit
-        if s.gap is not None:
-            kw["gapRel"] = s.gap
-        cmd = pulp.HiGHS(**kw)
+        cmd = pulp.HiGHS(**_pulp_options(s, limit))
         if not cmd.available():
             raise SolverError("the HiGHS solver is not available", hint=self.install_hint)
         # HiGHS reports an unbounded MILP as infeasible; mtlc's MILPs have every variable
