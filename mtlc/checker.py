@@ -50,7 +50,8 @@ MODE_PARAMS = {"max_speed": "speed", "max_climb": "speed", "max_descent": "speed
 GUARD_PARAMS = {"max_speed": "speed", "max_vertical_speed": "speed", "min_altitude": "length",
                 "max_altitude": "length"}
 DI_PARAMS = {"dims": "number", "max_accel": "accel", "max_speed": "speed"}
-LINEAR_PARAMS = {"A": "matrix", "B": "matrix", "position": "vector", "max_input": "vector"}
+LINEAR_PARAMS = {"A": "matrix", "B": "matrix", "position": "vector", "max_input": "vector",
+                 "min_state": "vector", "max_state": "vector"}
 VEHICLE_PARAMS = {"start": "length", "velocity": "speed", "state": "vector"}
 MODEL_KINDS = ("quadrotor", "double_integrator", "linear")
 
@@ -89,7 +90,10 @@ class Checker:
             return None
         return value * units[unit]
 
-    def vector(self, p: ast.Param, dim: str, what: str, length: int | None = None):
+    def vector(self, p: ast.Param, dim: str, what: str, length: int | None = None,
+               allow_inf: bool = False):
+        """The components in SI units, or None after reporting why not. ``inf`` is a
+        component only where ``allow_inf`` (a bound that may be absent)."""
         v = p.value
         if isinstance(v, ast.Quantity):
             items, unit = (v.value,), v.unit
@@ -100,6 +104,10 @@ class Checker:
             return None
         if length is not None and len(items) != length:
             self.error(f"`{what}` needs {length} components, got {len(items)}", v.span)
+            return None
+        if not allow_inf and not all(np.isfinite(items)):
+            self.error(f"`{what}` takes finite numbers", v.span,
+                       "`inf` is allowed in `max_input`, `min_state` and `max_state` only")
             return None
         scale = self._scale(1.0, unit, dim, what, v.span) if dim != "vector" else 1.0
         if scale is None:
@@ -577,12 +585,41 @@ class Checker:
             return None
         umax = np.full(B.shape[1], np.inf)
         if "max_input" in ps:
-            umax = self.vector(ps["max_input"], "vector", "max_input", B.shape[1])
+            umax = self.vector(ps["max_input"], "vector", "max_input", B.shape[1], allow_inf=True)
             if umax is None:
                 return None
+            if np.any(umax <= 0):
+                self.error("`max_input` must be positive", ps["max_input"].value.span)
+                return None
+        bounds = self.state_bounds(ps, n)
+        if bounds is None:
+            return None
+        lo, hi = bounds
+        rows = [(hybrid._row(n, i), hi[i]) for i in range(n) if np.isfinite(hi[i])]
+        rows += [(hybrid._row(n, i, -1), -lo[i]) for i in range(n) if np.isfinite(lo[i])]
+        limits = dict(max_input=tuple(umax), min_state=tuple(lo), max_state=tuple(hi))
         model = dyn.discrete_linear(A, B, pos)
-        mode = hybrid.linear_mode(model, [], -umax, umax, dict(max_input=tuple(umax)))
-        return dict(kind="linear", modes={"move": mode}, automaton=hybrid.single_mode_automaton())
+        mode = hybrid.linear_mode(model, rows, -umax, umax, limits)
+        return dict(kind="linear", modes={"move": mode}, automaton=hybrid.single_mode_automaton(),
+                    state_bounds=(lo, hi, ps.get("min_state"), ps.get("max_state")))
+
+    def state_bounds(self, ps: dict, n: int):
+        """(lo, hi) per state from `min_state` / `max_state` (unbounded where absent or
+        `inf`), or None after reporting why not."""
+        lo, hi = np.full(n, -np.inf), np.full(n, np.inf)
+        for key, into in (("min_state", lo), ("max_state", hi)):
+            if key in ps:
+                v = self.vector(ps[key], "vector", key, n, allow_inf=True)
+                if v is None:
+                    return None
+                into[:] = v
+        bad = [i for i in range(n) if lo[i] > hi[i]]
+        if bad:
+            i = bad[0]
+            self.error(f"state {i} has min_state {lo[i]:g} above its max_state {hi[i]:g}",
+                       ps["max_state"].value.span)
+            return None
+        return lo, hi
 
     def no_modes(self, d: ast.ModelDecl):
         for x in (*d.modes, *d.edges, *d.guards):
@@ -648,6 +685,8 @@ class Checker:
                 self.error(f"vehicle `{vd.name}` needs its initial `state`", vd.name_span)
                 return None, False
             x0 = self.vector(ps["state"], "vector", "state", dyn_model.n)
+            if x0 is not None and not self.within_state_bounds(x0, model, ps["state"].value.span):
+                return None, False
             return x0, False
         if "start" not in ps:
             self.error(f"vehicle `{vd.name}` needs a `start` position", vd.name_span,
@@ -676,6 +715,18 @@ class Checker:
         if on_ground and "velocity" in ps and np.any(x0[3:6] != 0):
             self.error("a vehicle on the ground must start at rest", ps["velocity"].value.span)
         return x0, on_ground
+
+    def within_state_bounds(self, x0, model, span) -> bool:
+        lo, hi, lo_p, hi_p = model["state_bounds"]
+        for i, v in enumerate(x0):
+            if v < lo[i] - 1e-9 or v > hi[i] + 1e-9:
+                where, side, b, p = (("below", "min_state", lo[i], lo_p) if v < lo[i]
+                                     else ("above", "max_state", hi[i], hi_p))
+                self.error(f"state {i} starts at {v:g}, {where} the model's {side} {b:g}",
+                           span, f"the model (line {p.span.line}) allows state {i} in "
+                           f"[{lo[i]:g}, {hi[i]:g}]")
+                return False
+        return True
 
     def check_task(self, td, vname, higher, lower, settings, model) -> SubTask | None:
         if model is not None and td.mode.name not in model["modes"]:

@@ -52,6 +52,12 @@ class _ToAst(Transformer):
     def neg_number(self, meta, c):
         return -float(c[0])
 
+    def inf_number(self, meta, c):
+        return float("inf")
+
+    def neg_inf_number(self, meta, c):
+        return -float("inf")
+
     def quantity(self, meta, c):
         return ast.Quantity(c[0], str(c[1]) if len(c) > 1 else None, span=_span(meta))
 

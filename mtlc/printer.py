@@ -6,6 +6,8 @@
 
 from __future__ import annotations
 
+import math
+
 from mtlc import ast
 
 # binding strength: implies 1 < or 2 < and 3 < until 4 < prefix 5 < atom 6
@@ -13,6 +15,8 @@ _LEVEL = {ast.Implies: 1, ast.Or: 2, ast.And: 3, ast.Until: 4}
 
 
 def num(v: float) -> str:
+    if math.isinf(v):
+        return "inf" if v > 0 else "-inf"
     if v == int(v) and abs(v) < 1e15:
         return str(int(v))
     return repr(float(v))
