@@ -24,7 +24,7 @@ from mtlc.diagnose import explain, explain_clearance
 from mtlc.errors import InternalError, SolverError
 from mtlc.geometry import Polytope
 from mtlc.memo import Memo
-from mtlc.milp import end_rows
+from mtlc.milp import end_rows, ends_at_rest
 from mtlc.model import F, Formula, Mission, Op, SubTask, Vehicle
 from mtlc.objectives import Clearance, Effort, Outcome, objective_for
 from mtlc.problem import Handoff, SubtaskProblem
@@ -201,7 +201,7 @@ class Composer:
         nxt = v.tasks[i + 1] if i + 1 < len(v.tasks) else None
         # every switch happens in hover (the paper: hover "is involved in switching between
         # modes"): at rest, the next sub-task can hold any region its start is in
-        h = Handoff(linear=end_rows(v, i), rest=True)
+        h = Handoff(linear=end_rows(v, i), rest=ends_at_rest(self.mission, v, i))
         parts = [task.end] if task.end is not None else []
         if nxt is not None:
             need = self.objective(nxt).margin

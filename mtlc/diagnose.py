@@ -59,9 +59,7 @@ def culprit(problem: SubtaskProblem, solver: Solver) -> tuple[str, str | None]:
     alone = problem.relaxed(handoff=Handoff(rest=False), separation={})
     if _feasible(alone, solver):
         if not _feasible(problem.relaxed(separation={}), solver):
-            return ("it cannot end in a state that the next sub-task can start from "
-                    "(mode-switch guard, next mode's limits or next formula)",
-                    "lengthen this sub-task or relax the next one's requirements at its start")
+            return _end_reason(problem)
         names = ", ".join(problem.others) or "other vehicles"
         return (f"it conflicts with the plan of higher-priority {names} "
                 "(minimum separation or an exclusive region)",
@@ -76,6 +74,26 @@ def culprit(problem: SubtaskProblem, solver: Solver) -> tuple[str, str | None]:
                     _deadline_hint(mission, v, task, part, x0))
     text = task.text or _part_text(task.formula, mission)
     return f"`{text}` cannot be met", _deadline_hint(mission, v, task, task.formula, x0)
+
+
+def _end_reason(problem: SubtaskProblem) -> tuple[str, str]:
+    """(reason, hint) when the sub-task can meet its formula but not end as it must."""
+    v, task, h = problem.vehicle, problem.task, problem.handoff
+    if problem.index + 1 < len(v.tasks):
+        return ("it cannot end in a state that the next sub-task can start from "
+                "(mode-switch guard, next mode's limits or next formula)",
+                "lengthen this sub-task or relax the next one's requirements at its start")
+    needs = []
+    if task.mode in v.automaton.final:
+        needs.append(f"on the ground ({task.mode} ends the mission there)")
+    if h.rest:
+        needs.append("at rest, to stay parked while the other vehicles fly")
+    if task.end is not None:
+        needs.append(f"with `end {_part_text(task.end, problem.mission)}`")
+    if h.parked_clear:
+        needs.append("clear of where higher-priority vehicles go after it")
+    return (f"it cannot end as the vehicle's last sub-task must: {', '.join(needs)}",
+            "lengthen this sub-task (its `horizon`, or a later deadline)")
 
 
 def _part_text(part: Formula, mission: Mission) -> str:

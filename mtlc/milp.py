@@ -139,6 +139,17 @@ def end_rows(vehicle: Vehicle, i: int) -> list[tuple[np.ndarray, np.ndarray, str
     return [(*final, f"{task.mode} ends on the ground")] if final is not None else []
 
 
+def ends_at_rest(mission: Mission, vehicle: Vehicle, i: int) -> bool:
+    """Whether sub-task ``i`` of ``vehicle`` must end at rest (docs/composition.md, "The
+    hand-off rule"): every switch happens at hover rest; the last sub-task ends at rest when
+    its mode ends on the ground (land) or when other vehicles are planned around it, which
+    then see it parked at its last position for the rest of the mission. A vehicle alone
+    ends its last sub-task free: its plan ends there, and nothing is claimed after it."""
+    if i + 1 < len(vehicle.tasks):
+        return True
+    return vehicle.tasks[i].mode in vehicle.automaton.final or len(mission.vehicles) > 1
+
+
 def add_end_rows(prob, x_end, rows) -> None:
     """G x_end <= h for each (G, h, label) of :func:`end_rows`."""
     for G, h, _label in rows:

@@ -24,8 +24,8 @@ from mtlc.compose import Plan, SubPath, VehiclePlan, step0_obligation
 from mtlc.encode import ENCODERS, FormulaEncoder, VehicleView
 from mtlc.errors import NoPlanError, SolverError, UsageError
 from mtlc.memo import Memo
-from mtlc.milp import (add_end_rows, add_motion, add_rest, end_rows, input_variables,
-                       obstacle_formulas, state_variables, target_box)
+from mtlc.milp import (add_end_rows, add_motion, add_rest, end_rows, ends_at_rest,
+                       input_variables, obstacle_formulas, state_variables, target_box)
 from mtlc.model import Mission
 from mtlc.reach import backward_tighten, invariant_box, reachable_boxes
 from mtlc.solver import SolveResult, Status, make_solver
@@ -157,7 +157,7 @@ def _chain_windows(prob, mission: Mission, memo: Memo) -> _Track:
                                          prefix=f"v{vi}w{i}_u")
             add_motion(prob, mode, x, du, N, prefix=f"v{vi}w{i}_phase")
             add_end_rows(prob, x[N], end_rows(v, i))
-            if i + 1 == len(v.tasks):  # the mission ends at rest, as composed
+            if i + 1 == len(v.tasks) and ends_at_rest(mission, v, i):  # as composed
                 add_rest(prob, v, model, x[N])
             k0 = 0 if i == 0 else 1
             p_g += [[x[k][j] for j in pos] for k in range(k0, N + 1)]

@@ -1,0 +1,127 @@
+"""How a vehicle's last sub-task ends (docs/composition.md) and state bounds on `linear`
+models (docs/language.md), on small missions solved for real."""
+
+import numpy as np
+import pytest
+
+from mtlc.checker import check
+from mtlc.compose import plan_mission
+from mtlc.errors import MtlcError, NoPlanError, Source
+from mtlc.parser import parse
+from mtlc.verify import verify_plan
+
+PLANE = """
+workspace [0, 10] x [0, 10]
+timestep 1 s
+region obstacle = box [3, 5] x [4, 6]
+region goal     = box [7, 8] x [8, 9]
+region home     = box [0, 2] x [0, 3]
+"""
+DI = "model di = double_integrator { max_accel 0.5 m/s^2  max_speed 1 m/s }\n"
+STLPY_DI = """
+model di = linear {
+    A [[1, 0, 1, 0], [0, 1, 0, 1], [0, 0, 1, 0], [0, 0, 0, 1]]
+    B [[0, 0], [0, 0], [1, 0], [0, 1]]
+    position (0, 1)  max_input (0.5, 0.5)
+    min_state (0, 0, -VMAX, -VMAX)  max_state (10, 10, VMAX, VMAX)
+}
+"""
+REACH = "always [0, 10 s] not in obstacle and eventually [0, 10 s] in goal"
+
+
+def mission(text: str):
+    return check(parse(text, "t.mtl"), Source("t.mtl", text))
+
+
+def solved(text: str, **kw):
+    plan = plan_mission(mission(text), **kw)
+    checks = verify_plan(plan)
+    assert all(c.ok for c in checks), [c for c in checks if not c.ok]
+    return plan
+
+
+def test_a_vehicle_alone_ends_its_last_sub_task_free():
+    """stlpy's reach-avoid with |v| <= 1 per axis: the goal is reachable in 10 s but not
+    with a stop there, and nothing in the file asks for one."""
+    plan = solved(PLANE + DI + f"vehicle r : di {{ start (1, 2)  task reach : move {{ {REACH} }} }}")
+    end = plan.vehicles[0].subpaths[-1].states[-1]
+    assert np.abs(end[2:]).max() > 0.1  # still moving: the plan ends there
+
+
+def test_an_end_condition_is_honoured_and_named_when_it_fails():
+    ok = solved(PLANE + DI + "vehicle r : di { start (1, 2)  task t : move { "
+                "eventually [0, 10 s] in goal  end in goal } }")
+    assert ok.mission.regions["goal"].contains(ok.vehicles[0].subpaths[-1].states[-1][:2])
+    with pytest.raises(NoPlanError) as e:
+        plan_mission(mission(PLANE + DI + "vehicle r : di { start (1, 2)  task t : move { "
+                             f"{REACH}  end in home }} }}"))
+    msg = str(e.value)
+    assert "last sub-task" in msg and "end in home" in msg
+    assert "next sub-task" not in msg
+
+
+def test_switches_and_a_fleet_still_end_at_rest():
+    """Between sub-tasks the vehicle switches at rest; with another vehicle in the mission,
+    the last sub-task ends at rest too (it stays parked while the other flies)."""
+    two = (PLANE + DI + "vehicle a : di { start (1, 2)  task go : move { eventually [0, 10 s] "
+           "in goal }  task back : move { eventually [0, 12 s] in home } }\n"
+           "vehicle b : di { start (9, 1)  task go : move { eventually [0, 10 s] in goal } }\n")
+    plan = solved(two)
+    for vp in plan.vehicles:
+        for sp in vp.subpaths:
+            assert np.abs(sp.states[-1][2:]).max() < 1e-6, (vp.vehicle.name, sp.task.name)
+
+
+def test_land_ends_on_the_ground_at_rest():
+    text = """
+workspace [0, 4] x [0, 4] x [0, 2]
+timestep 0.2 s
+region pad = box [0.5, 1.5] x [0.5, 1.5]
+model quad = quadrotor { mass 0.5 kg }
+vehicle q : quad {
+    start (1, 1, 1)
+    task down : land { always in pad  horizon 5 s }
+}
+"""
+    end = solved(text).vehicles[0].subpaths[-1].states[-1]
+    assert end[2] == pytest.approx(0.0, abs=1e-6)
+    assert np.abs(end[3:]).max() < 1e-6
+
+
+@pytest.mark.parametrize("vmax", [0.4, 0.9])
+def test_a_plan_never_leaves_the_state_bounds(vmax):
+    text = (PLANE + STLPY_DI.replace("VMAX", str(vmax)) +
+            f"vehicle r : di {{ state (1, 2, 0, 0)  task t : move {{ {REACH} }} }}")
+    if vmax < 0.5:  # 9 m to go at 0.4 m/s: out of reach in 10 steps
+        with pytest.raises(NoPlanError):
+            plan_mission(mission(text))
+        return
+    x = solved(text).vehicles[0].subpaths[0].states
+    assert np.abs(x[:, 2:]).max() <= vmax + 1e-7
+    assert np.abs(x[:, 2:]).max() > 0.95 * vmax  # the bound is what limits the plan
+
+
+def test_inf_bounds_leave_a_state_free():
+    text = (PLANE + STLPY_DI.replace("-VMAX, -VMAX", "-inf, -inf").replace("VMAX, VMAX", "inf, inf")
+            + f"vehicle r : di {{ state (1, 2, 0, 0)  task t : move {{ {REACH} }} }}")
+    m = mission(text)
+    G, h = m.vehicles[0].modes["move"].phases[0]
+    assert len(h) == 4  # the positions' four bounds, nothing on the velocities
+    solved(text)
+
+
+def test_a_double_integrator_starts_with_the_given_velocity():
+    plan = solved(PLANE + DI + "vehicle r : di { start (1, 2)  velocity (0.5, 0.5)  "
+                  f"task reach : move {{ {REACH} }} }}")
+    assert plan.vehicles[0].subpaths[0].states[0][2:] == pytest.approx([0.5, 0.5])
+
+
+def test_state_bounds_print_and_parse_back():
+    from mtlc.printer import print_mission
+    text = PLANE + STLPY_DI.replace("-VMAX, -VMAX", "-inf, -1").replace("VMAX, VMAX", "inf, 1") + \
+        "vehicle r : di { state (1, 2, 0, 0)  task t : move { eventually [0, 10 s] in goal } }"
+    tree = parse(text, "t.mtl")
+    again = parse(print_mission(tree), "t.mtl")
+    assert print_mission(again) == print_mission(tree)
+    with pytest.raises(MtlcError):
+        check(parse(text.replace("max_input (0.5, 0.5)", "max_input (0.5, -inf)"), "t.mtl"))
