@@ -66,6 +66,9 @@ SEARCH = {
     "cbc": SearchConfig(legs=CBC_LEGS),
     # HiGHS's presolve and probing do much of a descent's work: one round after the tests
     "highs": SearchConfig(round_seconds=None),
+    # a race's run ends when either entrant proves its answer; each entrant (mtlc.race)
+    # keeps its own solver's legs. Rounds would restart both entrants every second.
+    "race": SearchConfig(round_seconds=None),
 }
 
 

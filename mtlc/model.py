@@ -79,7 +79,7 @@ def F(op: Op, *args: Formula, **kw) -> Formula:
 @dataclass(frozen=True)
 class Settings:
     horizon: int = 30  # steps; the default window for sub-tasks without a bounded operator
-    solver: str = "cbc"
+    solver: str | None = None  # None: mtlc.solver.default_solver() (race, or CBC on one core)
     time_limit: float = 60.0
     gap: float = 0.0
     threads: int = 1

@@ -46,10 +46,13 @@ def print_plan(plan, checks, console: Console) -> None:
         how = "one monolithic MILP" if mono else f"{plan.encoding} encoding"
         t = Table(title=f"{vp.vehicle.name}: {len(vp.subpaths)} sub-tasks "
                         f"({plan.solver}, {how})", title_justify="left")
-        for col in ("sub-task", "mode", "formula", "steps", "binaries", "constraints", "status",
-                    "cost", "solve s", "monitor", "rho m"):
+        # in a race, which entrant answered each sub-task's deciding run
+        raced = plan.solver == "race" and not mono
+        cols = ("sub-task", "mode", "formula", "steps", "binaries", "constraints", "status",
+                *(("solver",) if raced else ()), "cost", "solve s", "monitor", "rho m")
+        for col in cols:
             t.add_column(col, justify="left" if col in ("sub-task", "mode", "formula", "status",
-                                                         "monitor") else "right",
+                                                         "solver", "monitor") else "right",
                          no_wrap=col != "formula", max_width=46 if col == "formula" else None)
         solve = 0.0
         for sp in vp.subpaths:
@@ -57,7 +60,8 @@ def print_plan(plan, checks, console: Console) -> None:
             t.add_row(sp.task.name, sp.task.mode, sp.task.text,
                       f"{sp.start_step}-{sp.end_step}", str(sp.binaries),
                       "-" if mono else str(sp.constraints),
-                      sp.result.status.value, f"{sp.result.objective:.4g}",
+                      sp.result.status.value, *((sp.result.solver,) if raced else ()),
+                      f"{sp.result.objective:.4g}",
                       "-" if mono else f"{sp.result.seconds:.2f}",
                       ("[green]holds[/]" if verdict.holds else "[red]fails[/]") if verdict else "-",
                       _fmt_rho(verdict.robustness if verdict else None))
@@ -68,7 +72,7 @@ def print_plan(plan, checks, console: Console) -> None:
         t.add_row("total", "", "", f"{vp.end_step} steps",
                   "-" if mono else str(sum(s.binaries for s in vp.subpaths)),
                   "-" if mono else str(sum(s.constraints for s in vp.subpaths)), "",
-                  f"{cost:.4g}", "-" if mono else f"{solve:.2f}", "", "", style="bold")
+                  *(("",) if raced else ()), f"{cost:.4g}", "-" if mono else f"{solve:.2f}", "", "", style="bold")
         console.print(t)
     ok = all(c.ok for c in checks)
     if mono:
@@ -118,6 +122,7 @@ def plan_to_json(plan, checks=None, status: str = "solved", error: str | None = 
                 "name": sp.task.name, "mode": sp.task.mode, "formula": sp.task.text,
                 "tree": sp.task.formula.to_json(), "start_step": sp.start_step,
                 "end_step": sp.end_step, "status": sp.result.status.value,
+                "solver": sp.result.solver,
                 "objective": sp.result.objective,
                 "solve_seconds": None if plan.monolithic else sp.result.seconds,
                 "build_seconds": sp.build_seconds, "binaries": sp.binaries,

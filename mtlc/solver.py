@@ -201,12 +201,19 @@ def _cbc_bound(log: str | None) -> float | None:
         return None
 
 
+# whether HiGHS has run in this process (its thread pool then exists, and mtlc.race does
+# not fork from it)
+highs_ran_here = False
+
+
 class HiGHS(Solver):
     name = "highs"
     install_hint = "install HiGHS's Python bindings: `pip install highspy`"
 
     @contextmanager
     def _command(self, options: tuple, limit: float | None):
+        global highs_ran_here
+        highs_ran_here = True
         # HiGHS's thread pool is process-wide: setting `threads` once it exists makes every
         # later run return "not solved" at once (seen with highspy 1.16 through PuLP 3.3).
         # So the option is passed only when the user asks for more than one thread.
@@ -249,14 +256,32 @@ def _highs_bound(prob) -> float | None:
 SOLVERS = {"cbc": CBC, "highs": HiGHS}
 
 
-def make_solver(name: str, settings: SolveSettings | None = None,
-                config: SearchConfig | None = None, **kw) -> Solver:
-    """The solver called ``name``; ``kw`` (time_limit, gap, threads, msg) as SolveSettings."""
+SOLVER_NAMES = ("cbc", "highs", "race")
+
+
+def default_solver() -> str:
+    """The solver a mission gets when neither it nor the command line names one: the race
+    on a machine with two or more cores (its entrants run side by side), else CBC."""
     try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        cores = os.cpu_count() or 1
+    return "race" if cores >= 2 else "cbc"
+
+
+def make_solver(name: str | None, settings: SolveSettings | None = None,
+                config: SearchConfig | None = None, **kw) -> Solver:
+    """The solver called ``name`` (None: :func:`default_solver`); ``kw`` (time_limit, gap,
+    threads, msg) as SolveSettings."""
+    name = name or default_solver()
+    if name == "race":
+        from mtlc.race import Race
+        cls = Race
+    elif name in SOLVERS:
         cls = SOLVERS[name]
-    except KeyError:
+    else:
         from mtlc.errors import UsageError
-        raise UsageError(f"unknown solver `{name}`", hint="use `cbc` or `highs`") from None
+        raise UsageError(f"unknown solver `{name}`", hint="use `cbc`, `highs` or `race`")
     if kw:
         settings = SolveSettings(**{k: v for k, v in kw.items() if v is not None})
     return cls(settings, config)

@@ -7,6 +7,16 @@ ROOT = Path(__file__).resolve().parent.parent
 MISSIONS = ROOT / "missions"
 
 
+@pytest.fixture(autouse=True)
+def _cbc_by_default(monkeypatch):
+    """Tests that name no solver get CBC, the solver they were written against, not the
+    race that is the default on two cores: a race runs two solvers per MILP and would double
+    the suite's CPU time. tests/test_race.py and the subprocess CLI tests run the race."""
+    import mtlc.solver
+
+    monkeypatch.setattr(mtlc.solver, "default_solver", lambda: "cbc")
+
+
 @pytest.fixture(scope="session")
 def rescue_result(tmp_path_factory):
     """The rescue mission solved once through the CLI; returns (exit code, output, JSON)."""

@@ -143,7 +143,7 @@ def test_missing_solver_is_an_mtlc_error(monkeypatch):
 
     monkeypatch.setattr(pulp.PULP_CBC_CMD, "available", lambda self: False)
     with pytest.raises(SolverError) as e:
-        plan_mission(load(MISSIONS / "hop.mtl"))
+        plan_mission(load(MISSIONS / "hop.mtl"), solver="cbc")
     assert e.value.exit_code == 4 and "pip install" in e.value.diagnostics[0].hint
 
 

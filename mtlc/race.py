@@ -1,0 +1,177 @@
+"""Racing solvers: one MILP solved by CBC and HiGHS at once, the first proven answer wins.
+
+Neither solver wins everywhere on mtlc's MILPs (docs/performance.md, "Racing"): CBC with
+mtlc's option legs is the faster one on the rescue's small crossings, HiGHS proves stlpy's
+benchmarks in seconds where CBC finds no plan in minutes. :class:`Race` is a
+:class:`mtlc.solver.Solver` like the others, so every search and diagnosis runs on it
+unchanged; each of its runs forks one process per entrant.
+
+Each entrant runs in its own process group (CBC is a child binary of its process), so the
+loser is stopped with everything it started, on a win, on a time-out, on Ctrl-C and on any
+error in the parent. The entrants write their temporary files into one directory that the
+race removes afterwards. The winner's variable values are copied into the caller's problem,
+which then reads as if it had been solved in place.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing
+import os
+import shutil
+import signal
+import tempfile
+import time
+from multiprocessing.connection import wait
+
+import pulp
+
+from mtlc.config import SearchConfig
+from mtlc import solver as solver_mod
+from mtlc.solver import SOLVERS, SolveResult, Solver, SolveSettings, Status
+
+PROVEN = (Status.OPTIMAL, Status.INFEASIBLE, Status.UNBOUNDED)
+# how long past its own time limit an entrant may take to answer before it is stopped (CBC
+# writes and reads its model's files after the limit, a second leg starts afresh)
+GRACE_SECONDS = 5.0
+
+
+class Race(Solver):
+    """CBC and HiGHS on every MILP, each in a process of its own; the first proven answer
+    (optimal or infeasible) wins and the other entrant is stopped. With no proof from
+    either, the better plan found (or the more informative failure) is the answer. The
+    :class:`SolveResult` names the entrant that answered."""
+
+    name = "race"
+    install_hint = "`--solver race` needs both CBC (PuLP 3.x) and HiGHS (highspy)"
+    entrant_names = ("cbc", "highs")
+
+    def __init__(self, settings: SolveSettings | None = None, config: SearchConfig | None = None):
+        super().__init__(settings, config)
+        self.entrants = tuple(SOLVERS[n](self.settings) for n in self.entrant_names)
+
+    def solve(self, prob: pulp.LpProblem, search: str = "effort",
+              time_limit: float | None = None) -> SolveResult:
+        return race(prob, self.entrants, search, time_limit or self.time_limit)
+
+
+def race(prob: pulp.LpProblem, entrants, search: str, limit: float | None) -> SolveResult:
+    """Solve ``prob`` with every solver of ``entrants`` at once (see :class:`Race`)."""
+    t0 = time.perf_counter()
+    # Forking is the cheap start (the problem is not copied), but HiGHS's thread pool does
+    # not survive a fork: once HiGHS has run in this process, the entrants come from a
+    # fork server started clean, and the problem is pickled to them (a few ms).
+    ctx = multiprocessing.get_context("forkserver" if solver_mod.highs_ran_here else "fork")
+    tmp = tempfile.mkdtemp(prefix="mtlc-race-")
+    running: dict = {}  # connection -> (process, solver)
+    procs, answers = [], []
+    try:
+        for solver in entrants:
+            recv, send = ctx.Pipe(duplex=False)
+            p = ctx.Process(target=_entrant, args=(send, solver, prob, search, limit, tmp),
+                            daemon=True)
+            p.start()
+            procs.append(p)
+            send.close()
+            _own_group(p.pid)
+            running[recv] = (p, solver)
+        deadline = time.monotonic() + (limit + GRACE_SECONDS if limit else math.inf)
+        while running:
+            left = deadline - time.monotonic()
+            ready = wait(list(running), timeout=None if math.isinf(left) else max(left, 0))
+            if not ready:
+                break  # past every entrant's limit and grace: stopped below
+            for conn in ready:
+                p, solver = running.pop(conn)
+                answers.append(_answer(conn, solver))
+                conn.close()
+            if any(a[0].status in PROVEN for a in answers):
+                break
+    finally:
+        for conn, (p, _solver) in running.items():
+            _stop(p)
+            conn.close()
+        for p in procs:
+            p.join()
+        shutil.rmtree(tmp, ignore_errors=True)
+    res, values, status = _choose(answers, prob.sense)
+    bound = _best_bound(answers, prob.sense)
+    if values is not None:
+        for var in prob.variables():
+            var.varValue = values.get(var.name)
+    if status is not None:
+        prob.status, prob.sol_status = status
+    if res.status is Status.OPTIMAL:
+        bound = res.bound
+    return SolveResult(res.status, res.objective, time.perf_counter() - t0, res.solver, bound)
+
+
+def _entrant(conn, solver: Solver, prob: pulp.LpProblem, search: str, limit, tmp: str) -> None:
+    """One entrant's process: solve, send (result, values, PuLP statuses) back."""
+    try:
+        os.setpgid(0, 0)
+    except OSError:
+        pass  # the parent set it already
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when it stops
+    tempfile.tempdir = tmp
+    os.environ["TMPDIR"] = tmp
+    try:
+        res = solver.solve(prob, search, limit)
+        values = ({v.name: v.varValue for v in prob.variables()} if res.status.has_solution
+                  else None)
+        conn.send((res, values, (prob.status, prob.sol_status), None))
+    except BaseException as e:  # noqa: BLE001 - reported to the parent as this entrant's error
+        conn.send((SolveResult(Status.ERROR, None, 0.0, solver.name), None, None,
+                   f"{type(e).__name__}: {e}"))
+    finally:
+        conn.close()
+
+
+def _own_group(pid: int) -> None:
+    try:
+        os.setpgid(pid, pid)
+    except OSError:
+        pass  # the child set it itself first, or has exited
+
+
+def _stop(p) -> None:
+    """Stop an entrant and everything it started (its CBC binary)."""
+    try:
+        os.killpg(p.pid, signal.SIGKILL)
+    except (ProcessLookupError, PermissionError):  # not yet in a group of its own
+        p.kill()
+
+
+def _answer(conn, solver: Solver):
+    try:
+        return conn.recv()
+    except (EOFError, OSError):  # the entrant died without answering
+        return (SolveResult(Status.ERROR, None, 0.0, solver.name), None, None,
+                f"{solver.name} stopped without an answer")
+
+
+_FAILURE_RANK = {Status.TIMEOUT: 0, Status.ERROR: 1}
+
+
+def _choose(answers: list, sense: int):
+    """(result, values, PuLP statuses) of the answer to report: the first proven one; else
+    the best plan; else a time-out before an error (a time-out says more)."""
+    if not answers:
+        return SolveResult(Status.TIMEOUT, None, 0.0, "race"), None, None
+    for a in answers:
+        if a[0].status in PROVEN:
+            return a[:3]
+    plans = [a for a in answers if a[0].status.has_solution]
+    if plans:
+        best = min(plans, key=lambda a: sense * (a[0].objective or 0.0))
+        return best[:3]
+    a = min(answers, key=lambda a: _FAILURE_RANK.get(a[0].status, 2))
+    return a[:3]
+
+
+def _best_bound(answers: list, sense: int) -> float | None:
+    """The tightest bound any entrant proved (both bound the same optimum)."""
+    bounds = [a[0].bound for a in answers if a[0].bound is not None]
+    if not bounds:
+        return None
+    return max(bounds) if sense == pulp.LpMinimize else min(bounds)

@@ -1,0 +1,130 @@
+"""`--solver race`: CBC and HiGHS on one MILP at once, the first proven answer wins."""
+
+import os
+import time
+
+import pulp
+import pytest
+
+from mtlc.checker import load
+from mtlc.compose import plan_mission
+from mtlc.race import Race, race
+from mtlc.solver import CBC, HiGHS, SolveResult, Solver, Status, make_solver
+
+from conftest import MISSIONS
+
+
+def knapsack(n: int = 12) -> pulp.LpProblem:
+    prob = pulp.LpProblem("knap", pulp.LpMaximize)
+    x = [prob.add_variable(f"x{i}", 0, 1, cat="Binary") for i in range(n)]
+    prob += pulp.lpSum((i % 5 + 3) * x[i] for i in range(n))
+    prob += pulp.lpSum((i % 7 + 2) * x[i] for i in range(n)) <= 3 * n
+    return prob
+
+
+def values(prob):
+    return {v.name: v.varValue for v in prob.variables()}
+
+
+class Sleeper(Solver):
+    """An entrant that never answers in time: it marks its pid, then sleeps."""
+
+    name = "sleeper"
+
+    def __init__(self, mark):
+        super().__init__(config=CBC().config)
+        self.mark = mark
+
+    def solve(self, prob, search="effort", time_limit=None):
+        self.mark.write_text(str(os.getpid()))
+        time.sleep(60)
+        return SolveResult(Status.TIMEOUT, None, 60.0, self.name)
+
+
+class Late(CBC):
+    """CBC, after the other entrant has surely started."""
+
+    def solve(self, prob, search="effort", time_limit=None):
+        time.sleep(1.0)
+        return super().solve(prob, search, time_limit)
+
+
+class Broken(Solver):
+    name = "broken"
+
+    def __init__(self):
+        super().__init__(config=CBC().config)
+
+    def solve(self, prob, search="effort", time_limit=None):
+        raise RuntimeError("no solver here")
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    with open(f"/proc/{pid}/stat") as fh:  # a zombie is not running
+        return fh.read().split()[2] != "Z"
+
+
+def test_the_race_answers_what_each_solver_answers_alone():
+    for cls in (CBC, HiGHS):
+        alone = knapsack()
+        res = cls().solve(alone)
+        raced = knapsack()
+        r = Race().solve(raced)
+        assert r.status is res.status is Status.OPTIMAL
+        assert r.objective == pytest.approx(res.objective)
+        assert r.solver in ("cbc", "highs")
+        assert pulp.value(raced.objective) == pytest.approx(r.objective)
+
+
+def test_an_infeasible_milp_is_infeasible_in_the_race():
+    prob = knapsack()
+    prob += pulp.lpSum(prob.variables()) >= 13
+    assert Race().solve(prob).status is Status.INFEASIBLE
+
+
+def test_the_loser_is_stopped(tmp_path):
+    mark = tmp_path / "pid"
+    t0 = time.perf_counter()
+    r = race(knapsack(), (Late(), Sleeper(mark)), "effort", 30)
+    assert r.status is Status.OPTIMAL and r.solver == "cbc"
+    assert time.perf_counter() - t0 < 20
+    assert mark.exists() and not _alive(int(mark.read_text()))
+    assert not list(tmp_path.glob("mtlc-race-*"))
+
+
+def test_a_time_limit_stops_every_entrant(tmp_path):
+    mark = tmp_path / "pid"
+    r = race(knapsack(), (Sleeper(mark),), "effort", 0.5)
+    assert r.status is Status.TIMEOUT
+    assert not _alive(int(mark.read_text()))
+
+
+def test_one_entrant_failing_still_gives_the_others_answer():
+    r = race(knapsack(), (Broken(), HiGHS()), "effort", 30)
+    assert r.status is Status.OPTIMAL and r.solver == "highs"
+    assert race(knapsack(), (Broken(),), "effort", 30).status is Status.ERROR
+
+
+def test_a_raced_mission_names_who_answered_and_keeps_its_optima():
+    m = load(MISSIONS / "hop.mtl")
+    raced = plan_mission(m, solver="race")
+    alone = plan_mission(m, solver="highs")
+    assert raced.solver == "race"
+    for a, b in zip(raced.vehicles[0].subpaths, alone.vehicles[0].subpaths):
+        assert a.result.solver in ("cbc", "highs")
+        assert a.result.objective == pytest.approx(b.result.objective, rel=1e-6, abs=1e-9)
+
+
+def test_after_highs_ran_in_process_the_race_still_works():
+    """HiGHS's thread pool does not survive a fork: the race then uses a fork server."""
+    HiGHS().solve(knapsack())
+    r = Race().solve(knapsack())
+    assert r.status is Status.OPTIMAL
+
+
+def test_make_solver_knows_the_race():
+    assert make_solver("race").name == "race"
