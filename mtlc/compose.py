@@ -20,12 +20,13 @@ import numpy as np
 
 from mtlc import monitor
 from mtlc.accept import check_margin, measure
-from mtlc.diagnose import explain, explain_clearance
+from mtlc.diagnose import (disagreement, explain, explain_clearance, second_opinion,
+                            start_violation)
 from mtlc.errors import InternalError, SolverError
 from mtlc.geometry import Polytope
 from mtlc.memo import Memo
-from mtlc.milp import end_rows, ends_at_rest
-from mtlc.model import F, Formula, Mission, Op, SubTask, Vehicle
+from mtlc.milp import end_rows, ends_at_rest, step0_obligation
+from mtlc.model import F, Mission, Op, SubTask, Vehicle
 from mtlc.objectives import Clearance, Effort, Outcome, objective_for
 from mtlc.problem import Handoff, SubtaskProblem
 from mtlc.solver import SolveResult, Status, make_solver
@@ -86,36 +87,6 @@ class Plan:
     @property
     def steps(self) -> int:
         return max((vp.end_step for vp in self.vehicles), default=0)
-
-
-def step0_obligation(f: Formula) -> Formula:
-    """A state-only formula implied by ``f`` holding at step 0 (docs/composition.md, rule c).
-
-    Evaluated at the previous sub-task's last step, it keeps that sub-task from handing over
-    a state from which the next formula is already lost (e.g. `always in F` needs x in F)."""
-    op = f.op
-    if op in (Op.TRUE, Op.FALSE, Op.IN):
-        return f
-    if op in (Op.NOT, Op.AND, Op.OR, Op.IMPLIES) and _state_only(f):
-        return f
-    if op is Op.AND:
-        return F(Op.AND, *(step0_obligation(a) for a in f.args))
-    if op is Op.OR:
-        return F(Op.OR, *(step0_obligation(a) for a in f.args))
-    if op is Op.ALWAYS and f.lo == 0:
-        return step0_obligation(f.args[0])
-    if op is Op.EVENTUALLY and f.lo == 0 and f.hi == 0:
-        return step0_obligation(f.args[0])
-    if op is Op.UNTIL:
-        left, right = f.args
-        if f.lo == 0:
-            return F(Op.OR, step0_obligation(left), step0_obligation(right))
-        return step0_obligation(left)
-    return F(Op.TRUE)
-
-
-def _state_only(f: Formula) -> bool:
-    return all(n.op not in (Op.NEXT, Op.EVENTUALLY, Op.ALWAYS, Op.UNTIL) for n in f.walk())
 
 
 def _extend(arr: np.ndarray, length: int) -> np.ndarray:
@@ -255,6 +226,8 @@ class Composer:
         """The objective's search on ``problem``, then the monitor's checks of its plan."""
         v, task = problem.vehicle, problem.task
         objective = self.objective(task)
+        if problem.index == 0 and (err := start_violation(problem, plan)) is not None:
+            raise err
         milp = None
         if self.on_build is not None:
             milp = objective.model(problem)
@@ -266,9 +239,15 @@ class Composer:
                               task.span, "try `--solver cbc` or `--solver highs`, and check "
                               "the solver's installation", source=self.mission.source)
         if not res.status.has_solution:
+            confirmed = None
+            if res.status is Status.INFEASIBLE:  # one solver's word is not a proof
+                confirmed = second_opinion(problem, objective.model(problem), self.solver, res)
+                if confirmed is not None and confirmed.status is not Status.INFEASIBLE and (
+                        confirmed.status.has_solution or confirmed.status is Status.ERROR):
+                    raise disagreement(problem, res, confirmed)
             if isinstance(objective, Clearance) and res.status is Status.INFEASIBLE:
                 raise explain_clearance(problem, self.solver, objective.clearance, plan)
-            raise explain(problem, self.solver, res, plan)
+            raise explain(problem, self.solver, res, plan, confirmed)
         return self.accept(problem, objective, out)
 
     def accept(self, problem: SubtaskProblem, objective: Effort, out: Outcome) -> SubPath:

@@ -9,18 +9,21 @@ from __future__ import annotations
 
 import numpy as np
 
-from mtlc.errors import NoPlanError
-from mtlc.milp import conjuncts
+from mtlc import monitor
+from mtlc.errors import NoPlanError, SolverError
+from mtlc.milp import conjuncts, step0_obligation
 from mtlc.model import Formula, Mission, Op, SubTask, Vehicle
-from mtlc.problem import PLAIN, Handoff, Margin, SubtaskProblem
-from mtlc.solver import SolveResult, Solver, Status
+from mtlc.problem import PLAIN, Handoff, Margin, SubtaskMILP, SubtaskProblem
+from mtlc.solver import CBC, HiGHS, SolveResult, Solver, Status
 
 
-def explain(problem: SubtaskProblem, solver: Solver, res: SolveResult, plan) -> NoPlanError:
+def explain(problem: SubtaskProblem, solver: Solver, res: SolveResult, plan,
+            confirmed: SolveResult | None = None) -> NoPlanError:
     """The error for a sub-task whose search ended with ``res`` and no plan; ``plan``: the
-    partial plan so far (kept in the error for the JSON)."""
+    partial plan so far (kept in the error for the JSON); ``confirmed``: the second
+    solver's agreeing verdict, if one was asked."""
     v, task, mission = problem.vehicle, problem.task, problem.mission
-    what = "is infeasible" if res.status is Status.INFEASIBLE else (
+    what = f"is infeasible ({_who(res, confirmed)})" if res.status is Status.INFEASIBLE else (
         "found no solution within the time limit" if res.status is Status.TIMEOUT
         else f"failed ({res.status.value})")
     reason, hint = None, None
@@ -32,6 +35,56 @@ def explain(problem: SubtaskProblem, solver: Solver, res: SolveResult, plan) -> 
     if res.status is Status.TIMEOUT:
         hint = "raise `time_limit` or shorten the sub-task's horizon"
     return NoPlanError(msg, task.span, hint, partial=plan, source=mission.source)
+
+
+def start_violation(problem: SubtaskProblem, plan) -> NoPlanError | None:
+    """The error for a first sub-task whose given start already breaks what its formula
+    asks of step 0 (e.g. a start inside a region the formula forbids), found without a
+    solver; None when the start is fine."""
+    mission, v, task = problem.mission, problem.vehicle, problem.task
+    pos = problem.x0[list(v.modes[task.mode].dynamics.position)]
+    trace = monitor.Trace([pos], monitor.regions_of(mission),
+                          {n: traj[:1] for n, traj in problem.others.items()})
+    where = "(" + ", ".join(f"{c:g}" for c in pos) + ")"
+    for o in mission.obstacles:
+        if trace.margin(o, pos) > monitor.TOL:
+            return NoPlanError(f"{v.name}/{task.name} ({task.mode}) cannot start: its start "
+                               f"{where} is inside obstacle {o}", task.span,
+                               "move the vehicle's start out of the obstacle",
+                               partial=plan, source=mission.source)
+    for part in conjuncts(problem.formula):
+        if not monitor.holds(step0_obligation(part), trace):
+            return NoPlanError(
+                f"{v.name}/{task.name} ({task.mode}) cannot start: `{_part_text(part, mission)}` "
+                f"is already false at its start {where}", task.span,
+                "move the vehicle's start, or let the formula allow where it starts",
+                partial=plan, source=mission.source)
+    return None
+
+
+def second_opinion(problem: SubtaskProblem, milp: SubtaskMILP, first: Solver,
+                   res: SolveResult) -> SolveResult | None:
+    """Ask a solver other than the one that answered ``res`` (infeasible) whether the
+    sub-task's MILP has any plan: its feasibility alone, the objective dropped. None when
+    no other solver is installed."""
+    other = HiGHS if res.solver == "cbc" else CBC
+    solver = other(first.settings)
+    milp.prob.setObjective(0 * milp.x[0][0])
+    try:
+        return solver.solve(milp.prob, search="proof")
+    except SolverError:
+        return None
+
+
+def disagreement(problem: SubtaskProblem, res: SolveResult, other: SolveResult) -> SolverError:
+    """The error for two solvers that disagree on whether a sub-task has a plan."""
+    v, task = problem.vehicle, problem.task
+    found = ("finds a plan" if other.status.has_solution
+             else f"ends with `{other.status.value}`")
+    return SolverError(f"the solvers disagree on {v.name}/{task.name} ({task.mode}): "
+                       f"{res.solver} proves it infeasible, {other.solver} {found}",
+                       task.span, f"a solver bug, not a verdict: try `--solver {other.solver}` "
+                       "and report the mission file", source=problem.mission.source)
 
 
 def explain_clearance(problem: SubtaskProblem, solver: Solver, clearance: float,
@@ -74,6 +127,14 @@ def culprit(problem: SubtaskProblem, solver: Solver) -> tuple[str, str | None]:
                     _deadline_hint(mission, v, task, part, x0))
     text = task.text or _part_text(task.formula, mission)
     return f"`{text}` cannot be met", _deadline_hint(mission, v, task, task.formula, x0)
+
+
+def _who(res: SolveResult, confirmed: SolveResult | None) -> str:
+    if confirmed is None:
+        return f"{res.solver}; no second solver to confirm it"
+    if confirmed.status is Status.INFEASIBLE:
+        return f"{res.solver} and {confirmed.solver} agree"
+    return f"{res.solver}; {confirmed.solver} could not confirm it in its time limit"
 
 
 def _end_reason(problem: SubtaskProblem) -> tuple[str, str]:

@@ -189,6 +189,36 @@ def target_box(mission: Mission, formulas, memo):
     return lo, hi
 
 
+def step0_obligation(f: Formula) -> Formula:
+    """A state-only formula implied by ``f`` holding at step 0 (docs/composition.md, rule c).
+
+    Evaluated at the previous sub-task's last step, it keeps that sub-task from handing over
+    a state from which the next formula is already lost (e.g. `always in F` needs x in F)."""
+    op = f.op
+    if op in (Op.TRUE, Op.FALSE, Op.IN):
+        return f
+    if op in (Op.NOT, Op.AND, Op.OR, Op.IMPLIES) and _state_only(f):
+        return f
+    if op is Op.AND:
+        return F(Op.AND, *(step0_obligation(a) for a in f.args))
+    if op is Op.OR:
+        return F(Op.OR, *(step0_obligation(a) for a in f.args))
+    if op is Op.ALWAYS and f.lo == 0:
+        return step0_obligation(f.args[0])
+    if op is Op.EVENTUALLY and f.lo == 0 and f.hi == 0:
+        return step0_obligation(f.args[0])
+    if op is Op.UNTIL:
+        left, right = f.args
+        if f.lo == 0:
+            return F(Op.OR, step0_obligation(left), step0_obligation(right))
+        return step0_obligation(left)
+    return F(Op.TRUE)
+
+
+def _state_only(f: Formula) -> bool:
+    return all(n.op not in (Op.NEXT, Op.EVENTUALLY, Op.ALWAYS, Op.UNTIL) for n in f.walk())
+
+
 def conjuncts(f: Formula) -> list[Formula]:
     """Top-level conjuncts of f (for explaining infeasibility part by part)."""
     if f.op is Op.AND:

@@ -125,3 +125,50 @@ def test_state_bounds_print_and_parse_back():
     assert print_mission(again) == print_mission(tree)
     with pytest.raises(MtlcError):
         check(parse(text.replace("max_input (0.5, 0.5)", "max_input (0.5, -inf)"), "t.mtl"))
+
+
+# ------------------------------------------------------------ "no plan" is confirmed
+class Liar:
+    """CBC's name and settings, but every answer is "infeasible"."""
+
+    def __init__(self):
+        from mtlc.solver import CBC
+        real = CBC()
+        self.name, self.config, self.settings = real.name, real.config, real.settings
+        self.time_limit, self.gap, self.calls = None, None, 0
+
+    def solve(self, prob, search="effort", time_limit=None):
+        from mtlc.solver import SolveResult, Status
+        self.calls += 1
+        return SolveResult(Status.INFEASIBLE, None, 0.0, "cbc")
+
+
+def test_an_infeasible_verdict_the_other_solver_refutes_is_a_solver_error():
+    from mtlc.errors import SolverError
+    text = PLANE + DI + f"vehicle r : di {{ start (1, 2)  task reach : move {{ {REACH} }} }}"
+    with pytest.raises(SolverError) as e:
+        plan_mission(mission(text), solver=Liar())
+    assert e.value.exit_code == 4
+    msg = str(e.value)
+    assert "cbc proves it infeasible" in msg and "highs finds a plan" in msg
+
+
+def test_an_agreed_infeasible_verdict_says_so():
+    text = PLANE + DI + ("vehicle r : di { start (1, 2)  task reach : move { "
+                         "eventually [0, 3 s] in goal } }")
+    with pytest.raises(NoPlanError) as e:
+        plan_mission(mission(text), solver="cbc")
+    assert "cbc and highs agree" in str(e.value)
+
+
+def test_a_start_that_breaks_step_0_is_reported_without_a_solver():
+    liar = Liar()
+    text = PLANE + DI + f"vehicle r : di {{ start (4, 5)  task reach : move {{ {REACH} }} }}"
+    with pytest.raises(NoPlanError) as e:
+        plan_mission(mission(text), solver=liar)
+    assert liar.calls == 0
+    assert "cannot start" in str(e.value) and "not in obstacle" in str(e.value)
+    declared = text.replace("region home", "obstacle obstacle\nregion home")
+    with pytest.raises(NoPlanError) as e:
+        plan_mission(mission(declared.replace(REACH, "eventually [0, 10 s] in goal")), solver=liar)
+    assert liar.calls == 0 and "inside obstacle obstacle" in str(e.value)
