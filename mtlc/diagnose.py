@@ -108,7 +108,7 @@ def _feasible(problem: SubtaskProblem, solver: Solver) -> bool:
 
 def culprit(problem: SubtaskProblem, solver: Solver) -> tuple[str, str | None]:
     """(reason, hint) for an infeasible sub-task."""
-    mission, v, task, x0 = problem.mission, problem.vehicle, problem.task, problem.x0
+    mission, task = problem.mission, problem.task
     alone = problem.relaxed(handoff=Handoff(rest=False), separation={})
     if _feasible(alone, solver):
         if not _feasible(problem.relaxed(separation={}), solver):
@@ -124,9 +124,28 @@ def culprit(problem: SubtaskProblem, solver: Solver) -> tuple[str, str | None]:
     for j, part in enumerate(parts):
         if len(parts) > 1 and _feasible(alone.relaxed(drop_conjunct=j), solver):
             return (f"`{_part_text(part, mission)}` cannot be met",
-                    _deadline_hint(mission, v, task, part, x0))
+                    _hint(alone, solver, part))
     text = task.text or _part_text(task.formula, mission)
-    return f"`{text}` cannot be met", _deadline_hint(mission, v, task, task.formula, x0)
+    return f"`{text}` cannot be met", _hint(alone, solver, task.formula)
+
+
+def _hint(problem: SubtaskProblem, solver: Solver, part: Formula) -> str | None:
+    """The deadline hint for ``part``; when the straight line to its region fits in the
+    deadline, the distance is not what fails, and the hint names what cuts every path
+    instead: a region (an obstacle, or one the formula forbids) without which the
+    sub-task has a plan."""
+    mission, v, task = problem.mission, problem.vehicle, problem.task
+    hint, met = _deadline_hint(mission, v, task, part, problem.x0)
+    if not met:
+        return hint
+    forbidden = [n.args[0].region for n in problem.formula.walk()
+                 if n.op is Op.NOT and n.args[0].op is Op.IN and n.args[0].vehicle is None]
+    for name in dict.fromkeys([*mission.obstacles, *forbidden]):
+        if _feasible(problem.without_region(name), solver):
+            return (f"{hint}: the distance is not what fails; every path that meets it in "
+                    f"time enters {name}")
+    return (f"{hint}: the distance is not what fails; the mode's other limits or the rest "
+            "of the formula rule it out")
 
 
 def _who(res: SolveResult, confirmed: SolveResult | None) -> str:
@@ -188,24 +207,30 @@ def part_str(f: Formula, dt: float) -> str:
     return f" {op.value} ".join(args)
 
 
-def _deadline_hint(mission: Mission, v: Vehicle, task: SubTask, part: Formula, x0) -> str | None:
-    """For `eventually [a, b] in R`: how long reaching R takes at the mode's top speed."""
+def _deadline_hint(mission: Mission, v: Vehicle, task: SubTask, part: Formula,
+                   x0) -> tuple[str | None, bool]:
+    """For `eventually [a, b] in R`: how long reaching R takes at the mode's top speed, and
+    whether that fits in the deadline."""
     f = part
     if f.op is not Op.EVENTUALLY or f.args[0].op is not Op.IN or f.args[0].vehicle is not None:
-        return None
+        return None, False
     region = mission.regions[f.args[0].region]
     mode = v.modes[task.mode]
     speed = mode.limits.get("max_speed")
     if not speed:
-        return None
+        return None, False
     p0 = x0[list(mode.dynamics.position)]
     dist = _distance_to(region, p0, mission)
     if dist is None or dist <= 0:
-        return None
+        return None, False
     need = dist / speed
     have = (f.hi if f.hi is not None else task.horizon) * mission.dt
+    if need <= have:
+        return (f"{f.args[0].region} is {dist:.2f} m away, {need:.1f} s at the {task.mode} "
+                f"mode's {speed:g} m/s limit, within the {have:g} s deadline"), True
     return (f"{f.args[0].region} is {dist:.2f} m away; at the {task.mode} mode's "
-            f"{speed:g} m/s limit that takes at least {need:.1f} s, the deadline is {have:g} s")
+            f"{speed:g} m/s limit that takes at least {need:.1f} s, the deadline is "
+            f"{have:g} s"), False
 
 
 def _distance_to(region, p, mission) -> float | None:

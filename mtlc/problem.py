@@ -24,7 +24,7 @@ from mtlc.geometry import Polytope, Region
 from mtlc.memo import Memo
 from mtlc.milp import (add_end_rows, add_motion, add_rest, and_all, conjuncts, input_variables,
                        obstacle_formulas, state_variables, target_box)
-from mtlc.model import Formula, Mission, SubTask, Vehicle
+from mtlc.model import F, Formula, Mission, Op, SubTask, Vehicle
 from mtlc.reach import backward_tighten, free_space_reach, reachable_boxes
 
 
@@ -106,6 +106,7 @@ class SubtaskProblem:
     memo: Memo
     include_formula: bool = True
     drop_conjunct: int | None = None
+    without: frozenset = frozenset()  # regions taken out of the world (diagnosis)
 
     @property
     def task(self) -> SubTask:
@@ -113,11 +114,18 @@ class SubtaskProblem:
 
     @property
     def formula(self) -> Formula:
-        f = self.task.formula
+        f = _without(self.task.formula, self.without)
         if self.drop_conjunct is None:
             return f
         parts = conjuncts(f)
         return and_all(parts[:self.drop_conjunct] + parts[self.drop_conjunct + 1:])
+
+    def without_region(self, name: str) -> "SubtaskProblem":
+        """The problem in a world without region ``name``: not an obstacle, and `in name`
+        false for this vehicle wherever the formula asks (so `not in name` holds)."""
+        m = self.mission
+        mission = dataclasses.replace(m, obstacles=tuple(o for o in m.obstacles if o != name))
+        return self.relaxed(mission=mission, without=self.without | {name})
 
     def relaxed(self, **changes) -> "SubtaskProblem":
         """The same problem with some fields changed (e.g. ``handoff=Handoff()``)."""
@@ -229,6 +237,16 @@ class SubtaskProblem:
         if margin.clearance is not None:
             enc.set_margin(float(margin.clearance), float(margin.clearance))
         return None
+
+
+def _without(f: Formula, names: frozenset) -> Formula:
+    if not names:
+        return f
+    if f.op is Op.IN and f.vehicle is None and f.region in names:
+        return F(Op.FALSE, span=f.span)
+    if not f.args:
+        return f
+    return dataclasses.replace(f, args=tuple(_without(a, names) for a in f.args))
 
 
 def free_space_boxes(mission: Mission, mode, boxes, step, margin: float, memo: Memo):

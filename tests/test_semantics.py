@@ -172,3 +172,24 @@ def test_a_start_that_breaks_step_0_is_reported_without_a_solver():
     with pytest.raises(NoPlanError) as e:
         plan_mission(mission(declared.replace(REACH, "eventually [0, 10 s] in goal")), solver=liar)
     assert liar.calls == 0 and "inside obstacle obstacle" in str(e.value)
+
+
+def test_a_closed_window_is_blamed_on_the_wall_not_the_deadline():
+    """`region O = W` closes the rescue's window: q1/CF is rightly infeasible, and the
+    straight line to F fits in its deadline, so the hint names what cuts every path."""
+    from conftest import MISSIONS
+    text = (MISSIONS / "rescue.mtl").read_text().replace("region O  = W - E", "region O  = W")
+    with pytest.raises(NoPlanError) as e:
+        plan_mission(mission(text))
+    msg, hint = str(e.value), e.value.diagnostics[0].hint
+    assert "q1/CF" in msg and "in F" in msg
+    assert "within the 10 s deadline" in hint and "enters O" in hint
+    assert "takes at least" not in hint
+
+
+def test_a_short_deadline_is_still_blamed_on_the_distance():
+    text = PLANE + DI + ("vehicle r : di { start (1, 2)  task reach : move { "
+                         "eventually [0, 3 s] in goal } }")
+    with pytest.raises(NoPlanError) as e:
+        plan_mission(mission(text))
+    assert "takes at least" in e.value.diagnostics[0].hint
