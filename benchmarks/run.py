@@ -7,7 +7,7 @@ the objectives side by side, and the robustness search under other deadlines.
 
 Writes to benchmarks/results/ (or --out): summary.md (every part measured so far, from
 part_<name>.md), subtasks.csv,
-composed_vs_monolithic.csv, scaling.csv, objectives.csv, memory.csv, deadlines.csv,
+composed_vs_monolithic.csv, scaling.csv, objectives.csv, memory.csv, deadlines.csv, peers.csv,
 machine.txt, and the plots
 subtasks.png and scaling.png. Times are wall clock around each solver call (for CBC that
 includes writing the model and starting the process), medians over the repeats. Not part
@@ -501,6 +501,84 @@ def part_deadlines(say, out: Path, limit: float) -> None:
 
 # ------------------------------------------------------------------ 4. memory
 
+STLPY = ROOT / "missions" / "stlpy"
+# stlpy's own optimum (pure robustness, its MILP solved to proven optimality) and its MILP's
+# median solve seconds on this machine class as measured when issue 16 was filed (120 s
+# limit; ">": stopped there): std + CBC, SOS1 + CBC, std + HiGHS, SOS1 + HiGHS, Gurobi on
+# the HiGHS-presolved model. Not re-measured here: stlpy's encodings need gurobipy or Drake.
+STLPY_PEERS = {
+    "reach_avoid": (0.5, "0.06", "0.07", "0.01", "0.09", "0.00"),
+    "either_or": (0.5, ">120", "1.80", "6.6", "0.40", "0.07"),
+    "narrow_passage": (0.4, "56", "1.55", "0.60", "0.63", "0.03"),
+    "random_multitarget": (0.5, ">120", "37.5", ">120", "6.8", "0.31"),
+    "door_puzzle": (0.4, ">120 none", ">120 none", "6.9-39", "23.5", "0.79"),
+    "stepping_stones": (0.052717, ">120", ">120 none", "1.8", "91", "0.08"),
+}
+PEER_SOLVERS = ("cbc", "highs", "race")
+
+
+def _peer_run(m, solver: str, objective: str, limit: float):
+    """(seconds building + solving, status, rho, cost, binaries, who answered)."""
+    t0 = time.perf_counter()
+    try:
+        plan = Composer(m, solver=solver, time_limit=limit, objective=objective).plan()
+    except NoPlanError as e:
+        return time.perf_counter() - t0, "no plan", None, None, None, e.message.split(":")[0]
+    wall = time.perf_counter() - t0
+    (sp,) = plan.vehicles[0].subpaths
+    return (wall, sp.result.status.value, sp.spec_robustness, sp.result.objective,
+            sp.binaries, sp.result.solver)
+
+
+def part_peers(say, out: Path, repeats: int, limit: float) -> None:
+    say("## 7. stlpy's six benchmarks (missions/stlpy/), against stlpy's own MILP")
+    say(f"mtlc's wall seconds for the sub-task's search (MILP builds included), median of "
+        f"{repeats} interleaved runs, {limit:g} s limit per MILP; rho as the monitor "
+        "measures it; `*` = not proven optimal. stlpy columns: its MILP's solve time as "
+        "measured when issue 16 was filed (not re-run here).")
+    say()
+    rows = []
+    for objective in ("robustness", "effort"):
+        say(f"### objective {objective}")
+        say()
+        say("| scenario | binaries | " + " | ".join(f"{s} s" for s in PEER_SOLVERS)
+            + " | race answered by | rho | stlpy rho | stlpy std+CBC | SOS1+CBC | std+HiGHS "
+              "| SOS1+HiGHS | Gurobi |")
+        say("|---|---:|" + "---:|" * len(PEER_SOLVERS) + "---|---:|---:|---:|---:|---:|---:|---:|")
+        for path in sorted(STLPY.glob("*.mtl")):
+            m = load(path)
+            runs = {s: [] for s in PEER_SOLVERS}
+            for _ in range(repeats):
+                for s in PEER_SOLVERS:
+                    runs[s].append(_peer_run(m, s, objective, limit))
+            cells, row = [], {"scenario": path.stem, "objective": objective}
+            for s in PEER_SOLVERS:
+                t = median([r[0] for r in runs[s]])
+                proven = all(r[1] == "optimal" for r in runs[s])
+                cells.append(f"{t:.2f}" + ("" if proven else "*"))
+                row[f"{s} s"], row[f"{s} proven"] = round(t, 3), proven
+            last = runs["race"][-1]
+            rho = last[2]
+            peer = STLPY_PEERS.get(path.stem, (None,) + ("-",) * 5)
+            row.update(binaries=last[4], rho=rho, cost=last[3], answered=last[5])
+            rows.append(row)
+            say(f"| {path.stem} | {last[4]} | " + " | ".join(cells)
+                + f" | {', '.join(sorted({r[5] or '-' for r in runs['race']}))} | "
+                + ("-" if rho is None else f"{rho:.6f}") + f" | {peer[0]} | "
+                + " | ".join(peer[1:]) + " |")
+        say()
+    write_csv(out / "peers.csv", rows)
+    say("### the rescue, CBC alone against the race (end to end, interleaved)")
+    times = {"cbc": [], "race": []}
+    for _ in range(repeats):
+        for s in times:
+            times[s].append(end_to_end(RESCUE, ("--solver", s))[0])
+    say()
+    say(f"- `mtlc solve missions/rescue.mtl`: CBC {median(times['cbc']):.2f} s, race "
+        f"{median(times['race']):.2f} s (ratio {median(times['race']) / median(times['cbc']):.2f})")
+    say()
+
+
 def part_memory(say, out: Path, largest: int) -> None:
     say("## 4. Memory: peak RSS of `mtlc solve` (largest process: mtlc or a solver child)")
     rows = []
@@ -523,7 +601,8 @@ def part_memory(say, out: Path, largest: int) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
-    ap.add_argument("--parts", default="subtasks,monolithic,scaling,objectives,memory,deadlines")
+    ap.add_argument("--parts",
+                    default="subtasks,monolithic,scaling,objectives,memory,deadlines,peers")
     ap.add_argument("--quick", action="store_true", help="one repeat, short limits")
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args()
@@ -542,6 +621,7 @@ def main() -> None:
         "objectives": lambda: part_objectives(say, args.out, 20.0 if quick else 60.0),
         "memory": lambda: part_memory(say, args.out, 2 if quick else 8),
         "deadlines": lambda: part_deadlines(say, args.out, 20.0 if quick else 60.0),
+        "peers": lambda: part_peers(say, args.out, reps, 30.0 if quick else 120.0),
     }
     unknown = set(args.parts.split(",")) - set(runs)
     if unknown:

@@ -143,7 +143,7 @@ def mission_text(s: Scenario) -> str:
         "",
         "vehicle robot : di {",
         f"    state ({', '.join(_num(c) for c in s.x0)})",
-        f"    task spec : move {{",
+        "    task spec : move {",
         f"        {s.formula}",
         "    }",
         "}",

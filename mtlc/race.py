@@ -20,8 +20,10 @@ import multiprocessing
 import os
 import shutil
 import signal
+import sys
 import tempfile
 import time
+from contextlib import contextmanager
 from multiprocessing.connection import wait
 
 import pulp
@@ -61,7 +63,7 @@ def race(prob: pulp.LpProblem, entrants, search: str, limit: float | None) -> So
     # Forking is the cheap start (the problem is not copied), but HiGHS's thread pool does
     # not survive a fork: once HiGHS has run in this process, the entrants come from a
     # fork server started clean, and the problem is pickled to them (a few ms).
-    ctx = multiprocessing.get_context("forkserver" if solver_mod.highs_ran_here else "fork")
+    ctx = _forkserver() if solver_mod.highs_ran_here else multiprocessing.get_context("fork")
     tmp = tempfile.mkdtemp(prefix="mtlc-race-")
     running: dict = {}  # connection -> (process, solver)
     procs, answers = [], []
@@ -70,7 +72,8 @@ def race(prob: pulp.LpProblem, entrants, search: str, limit: float | None) -> So
             recv, send = ctx.Pipe(duplex=False)
             p = ctx.Process(target=_entrant, args=(send, solver, prob, search, limit, tmp),
                             daemon=True)
-            p.start()
+            with _main_unseen(ctx):
+                p.start()
             procs.append(p)
             send.close()
             _own_group(p.pid)
@@ -104,6 +107,34 @@ def race(prob: pulp.LpProblem, entrants, search: str, limit: float | None) -> So
     if res.status is Status.OPTIMAL:
         bound = res.bound
     return SolveResult(res.status, res.objective, time.perf_counter() - t0, res.solver, bound)
+
+
+def _forkserver():
+    """The fork-server context, its server started with mtlc's solvers imported, so that
+    an entrant forked from it starts at once."""
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(["mtlc.race", "mtlc.solver", "pulp", "highspy"])
+    return ctx
+
+
+@contextmanager
+def _main_unseen(ctx):
+    """Start a fork-server entrant without the caller's main module: multiprocessing would
+    re-run a script's top level in the child (a script without a main guard would plan its
+    mission again there). The entrant needs nothing of it: its code is mtlc's."""
+    main = sys.modules.get("__main__")
+    if ctx.get_start_method() != "forkserver" or main is None:
+        yield
+        return
+    saved = {k: getattr(main, k) for k in ("__file__", "__spec__") if hasattr(main, k)}
+    try:
+        main.__spec__ = None
+        if "__file__" in saved:
+            del main.__file__
+        yield
+    finally:
+        for k, v in saved.items():
+            setattr(main, k, v)
 
 
 def _entrant(conn, solver: Solver, prob: pulp.LpProblem, search: str, limit, tmp: str) -> None:
