@@ -515,6 +515,56 @@ STLPY_PEERS = {
     "stepping_stones": (0.052717, ">120", ">120 none", "1.8", "91", "0.08"),
 }
 PEER_SOLVERS = ("cbc", "highs", "race")
+_HIGHS_MPS = """
+import sys, time, highspy
+h = highspy.Highs(); h.setOptionValue("output_flag", False)
+h.setOptionValue("time_limit", float(sys.argv[2])); h.setOptionValue("threads", 1)
+h.readModel(sys.argv[1])
+t = time.perf_counter(); h.run(); dt = time.perf_counter() - t
+ok = h.getModelStatus() == highspy.HighsModelStatus.kOptimal
+print("RESULT", dt, ok, h.getInfo().objective_function_value if h.getInfo().primal_solution_status else "nan")
+"""
+
+
+def _stlpy_models(peer_python: str | None, tmp: Path) -> dict:
+    """stlpy's own MILPs as MPS files (benchmarks/stlpy_peer.py, run by a Python with
+    stlpy and gurobipy), or {} when there is none."""
+    if not peer_python:
+        return {}
+    r = subprocess.run([peer_python, str(ROOT / "benchmarks" / "stlpy_peer.py"), str(tmp)],
+                       capture_output=True, text=True)
+    if r.returncode != 0:
+        print(f"   stlpy's models not written: {r.stderr.strip().splitlines()[-1:]}", flush=True)
+        return {}
+    return {p.stem: p for p in tmp.glob("*.mps")}
+
+
+def _solve_mps(path: Path, solver: str, limit: float):
+    """(wall seconds, proven optimal, objective) of an MPS file under CBC (PuLP's bundled
+    binary) or HiGHS (one thread, like CBC), each in a process of its own."""
+    if solver == "highs":
+        out = subprocess.run([sys.executable, "-c", _HIGHS_MPS, str(path), str(limit)],
+                             capture_output=True, text=True).stdout  # after HiGHS's banner
+        dt, ok, obj = out.split("RESULT")[-1].split()
+        return float(dt), ok == "True", float(obj)
+    import pulp
+    t0 = time.perf_counter()
+    r = subprocess.run([pulp.PULP_CBC_CMD().path, str(path), "-sec", str(limit), "-solve"],
+                       capture_output=True, text=True)
+    dt = time.perf_counter() - t0
+    lines = r.stdout.splitlines()
+    ok = any(ln.startswith("Result - Optimal solution found") for ln in lines)
+    obj = next((float(ln.split(":")[1]) for ln in lines if ln.startswith("Objective value:")),
+               float("nan"))
+    return dt, ok, obj
+
+
+def _peer_cell(runs) -> str:
+    t = median([r[0] for r in runs])
+    if not all(r[1] for r in runs):
+        found = any(r[2] == r[2] for r in runs)  # not nan: a plan was found
+        return f">{t:.0f}" + ("" if found else " none")
+    return f"{t:.2f}"
 
 
 def _peer_run(m, solver: str, objective: str, limit: float):
@@ -530,12 +580,32 @@ def _peer_run(m, solver: str, objective: str, limit: float):
             sp.binaries, sp.result.solver)
 
 
-def part_peers(say, out: Path, repeats: int, limit: float) -> None:
+def part_peers(say, out: Path, repeats: int, limit: float, peer_python: str | None) -> None:
     say("## 7. stlpy's six benchmarks (missions/stlpy/), against stlpy's own MILP")
     say(f"mtlc's wall seconds for the sub-task's search (MILP builds included), median of "
         f"{repeats} interleaved runs, {limit:g} s limit per MILP; rho as the monitor "
-        "measures it; `*` = not proven optimal. stlpy columns: its MILP's solve time as "
-        "measured when issue 16 was filed (not re-run here).")
+        "measures it; `*` = not proven optimal.")
+    with tempfile.TemporaryDirectory() as tmp:
+        models = _stlpy_models(peer_python, Path(tmp))
+        own = {}
+        for name, path in sorted(models.items()):
+            own[name] = {sv: [_solve_mps(path, sv, limit) for _ in range(repeats)]
+                         for sv in ("cbc", "highs")}
+            print(f"   stlpy {name}: " + ", ".join(f"{sv} {_peer_cell(r)}"
+                                                    for sv, r in own[name].items()), flush=True)
+    if own:
+        say("stlpy columns: stlpy 0.3.0's own MILP (its standard encoding, built by "
+            "benchmarks/stlpy_peer.py through gurobipy and written as MPS), solved here by "
+            f"CBC and by HiGHS (one thread), median of {repeats}, {limit:g} s limit "
+            "(`>`: stopped there, `none`: without a plan). SOS1 and Gurobi: as measured when "
+            "issue 16 was filed (they need Drake and a full Gurobi licence).")
+        for name, runs in own.items():
+            old = STLPY_PEERS[name]
+            STLPY_PEERS[name] = (old[0], _peer_cell(runs["cbc"]), old[2],
+                                 _peer_cell(runs["highs"]), old[4], old[5])
+    else:
+        say("stlpy columns: its MILP's solve times as measured when issue 16 was filed "
+            "(stlpy and gurobipy not available to this run: `--peer-python`).")
     say()
     rows = []
     for objective in ("robustness", "effort"):
@@ -598,6 +668,12 @@ def part_memory(say, out: Path, largest: int) -> None:
     say()
 
 
+def _default_peer_python() -> str | None:
+    import importlib.util
+    ok = all(importlib.util.find_spec(m) for m in ("stlpy", "gurobipy"))
+    return sys.executable if ok else None
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
@@ -605,6 +681,8 @@ def main() -> None:
                     default="subtasks,monolithic,scaling,objectives,memory,deadlines,peers")
     ap.add_argument("--quick", action="store_true", help="one repeat, short limits")
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--peer-python", default=_default_peer_python(),
+                    help="a Python with stlpy==0.3.0 and gurobipy, to build stlpy's own MILPs")
     args = ap.parse_args()
     quick = args.quick
     reps = 1 if quick else args.repeats
@@ -621,7 +699,8 @@ def main() -> None:
         "objectives": lambda: part_objectives(say, args.out, 20.0 if quick else 60.0),
         "memory": lambda: part_memory(say, args.out, 2 if quick else 8),
         "deadlines": lambda: part_deadlines(say, args.out, 20.0 if quick else 60.0),
-        "peers": lambda: part_peers(say, args.out, reps, 30.0 if quick else 120.0),
+        "peers": lambda: part_peers(say, args.out, reps, 30.0 if quick else 120.0,
+                                    args.peer_python),
     }
     unknown = set(args.parts.split(",")) - set(runs)
     if unknown:

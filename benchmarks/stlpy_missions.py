@@ -31,6 +31,7 @@ class Scenario:
     regions: dict = field(default_factory=dict)  # name -> (xmin, xmax, ymin, ymax)
     formula: str = ""
     comment: str = ""
+    stlpy: object = None  # stlpy's own scenario object
 
 
 def _num(v: float) -> str:
@@ -111,6 +112,29 @@ def scenarios() -> list[Scenario]:
         "stepping_stones", "SteppingStones", s.T, (2, 1.3, 0, 0), (10, 10), 1, regions,
         f"always [0, {s.T} steps] ({stones})\n        and eventually [0, {s.T} steps] in stone{len(s.stones)}",
         "num_stones=15, seed=1; the target is the last stone"))
+    return out
+
+
+def with_objects() -> list[Scenario]:
+    """The scenarios with stlpy's objects attached (benchmarks/stlpy_peer.py builds stlpy's
+    own MILP from them)."""
+    from stlpy.benchmarks import (DoorPuzzle, EitherOr, NarrowPassage, RandomMultitarget,
+                                  ReachAvoid, SteppingStones)
+
+    objects = {
+        "reach_avoid": ReachAvoid(goal_bounds=(7, 8, 8, 9), obstacle_bounds=(3, 5, 4, 6), T=10),
+        "either_or": EitherOr(goal=(7, 8, 8, 9), target_one=(1, 2, 6, 7),
+                              target_two=(7, 8, 4.5, 5.5), obstacle=(3, 5, 4, 6), T=20,
+                              T_dwell=5),
+        "narrow_passage": NarrowPassage(T=25),
+        "random_multitarget": RandomMultitarget(num_obstacles=1, num_groups=5,
+                                                targets_per_group=2, T=25, seed=0),
+        "door_puzzle": DoorPuzzle(T=25, N=2),
+        "stepping_stones": SteppingStones(num_stones=15, T=15, seed=1),
+    }
+    out = scenarios()
+    for s in out:
+        s.stlpy = objects[s.name]
     return out
 
 
