@@ -128,3 +128,45 @@ def test_after_highs_ran_in_process_the_race_still_works():
 
 def test_make_solver_knows_the_race():
     assert make_solver("race").name == "race"
+
+
+def test_ctrl_c_leaves_no_solver_behind(tmp_path):
+    """Ctrl-C on `mtlc solve --solver race` stops both entrants and CBC's binary: nothing
+    that names the race's temporary files or the mission outlives the command."""
+    import shutil
+    import signal
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    mission = tmp_path / "long_race.mtl"
+    shutil.copy(MISSIONS / "stlpy" / "random_multitarget.mtl", mission)
+    exe = Path(sys.executable).parent / "mtlc"
+    p = subprocess.Popen([str(exe), "solve", str(mission), "--solver", "race", "-q",
+                          "--objective", "effort"],
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline and not _running(str(mission), p.pid):
+        time.sleep(0.1)  # until an entrant runs
+    assert _running(str(mission), p.pid), "no entrant started"
+    time.sleep(0.5)
+    p.send_signal(signal.SIGINT)
+    p.wait(timeout=20)
+    time.sleep(0.3)
+    assert not _running(str(mission), p.pid) and not _running("mtlc-race-", p.pid)
+
+
+def _running(needle: str, parent: int) -> list[int]:
+    """Live processes other than ``parent`` whose command line contains ``needle``."""
+    out = []
+    for d in os.listdir("/proc"):
+        if not d.isdigit() or int(d) == parent:
+            continue
+        try:
+            with open(f"/proc/{d}/cmdline", "rb") as fh:
+                cmd = fh.read().replace(b"\0", b" ").decode(errors="replace")
+            if needle in cmd and _alive(int(d)):
+                out.append(int(d))
+        except (FileNotFoundError, ProcessLookupError, PermissionError):
+            continue
+    return out
