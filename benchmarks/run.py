@@ -611,10 +611,13 @@ def part_peers(say, out: Path, repeats: int, limit: float, peer_python: str | No
     for objective in ("robustness", "effort"):
         say(f"### objective {objective}")
         say()
+        peers = objective == "robustness"  # stlpy's times are of its robustness objective
         say("| scenario | binaries | " + " | ".join(f"{s} s" for s in PEER_SOLVERS)
-            + " | race answered by | rho | stlpy rho | stlpy std+CBC | SOS1+CBC | std+HiGHS "
-              "| SOS1+HiGHS | Gurobi |")
-        say("|---|---:|" + "---:|" * len(PEER_SOLVERS) + "---|---:|---:|---:|---:|---:|---:|---:|")
+            + " | race answered by | "
+            + ("rho | stlpy rho | stlpy std+CBC | SOS1+CBC | std+HiGHS | SOS1+HiGHS | "
+               "Gurobi |" if peers else "cost |"))
+        say("|---|---:|" + "---:|" * len(PEER_SOLVERS) + "---|"
+            + ("---:|" * 7 if peers else "---:|"))
         for path in sorted(STLPY.glob("*.mtl")):
             m = load(path)
             runs = {s: [] for s in PEER_SOLVERS}
@@ -632,10 +635,14 @@ def part_peers(say, out: Path, repeats: int, limit: float, peer_python: str | No
             peer = STLPY_PEERS.get(path.stem, (None,) + ("-",) * 5)
             row.update(binaries=last[4], rho=rho, cost=last[3], answered=last[5])
             rows.append(row)
-            say(f"| {path.stem} | {last[4]} | " + " | ".join(cells)
-                + f" | {', '.join(sorted({r[5] or '-' for r in runs['race']}))} | "
-                + ("-" if rho is None else f"{rho:.6f}") + f" | {peer[0]} | "
-                + " | ".join(peer[1:]) + " |")
+            who = ", ".join(sorted({r[5] or "-" for r in runs["race"]}))
+            if peers:
+                say(f"| {path.stem} | {last[4]} | " + " | ".join(cells) + f" | {who} | "
+                    + ("-" if rho is None else f"{rho:.6f}") + f" | {peer[0]} | "
+                    + " | ".join(peer[1:]) + " |")
+            else:
+                say(f"| {path.stem} | {last[4]} | " + " | ".join(cells) + f" | {who} | "
+                    + ("-" if last[3] is None else f"{last[3]:.4f}") + " |")
         say()
     write_csv(out / "peers.csv", rows)
     say("### the rescue, CBC alone against the race (end to end, interleaved)")
