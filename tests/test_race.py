@@ -170,3 +170,19 @@ def _running(needle: str, parent: int) -> list[int]:
         except (FileNotFoundError, ProcessLookupError, PermissionError):
             continue
     return out
+
+
+def test_the_race_is_the_default_on_two_cores_and_cbc_on_one(monkeypatch):
+    import mtlc.solver
+
+    monkeypatch.undo()  # the suite's own pin to CBC (conftest)
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1})
+    assert mtlc.solver.default_solver() == "race" and make_solver(None).name == "race"
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0})
+    assert mtlc.solver.default_solver() == "cbc" and make_solver(None).name == "cbc"
+
+
+def test_the_json_names_who_answered_each_sub_task(rescue_result):
+    _res, data, _out = rescue_result
+    assert data["solver"] in ("race", "cbc")
+    assert all(t["solver"] in ("cbc", "highs") for v in data["vehicles"] for t in v["subtasks"])
