@@ -263,7 +263,7 @@ _TERMINAL_WORDS = {
     "CMP": "`<=` or `>=`", "_BY": "`x`", "LBRACE": "`{`", "RBRACE": "`}`", "LPAR": "`(`",
     "RPAR": "`)`", "LSQB": "`[`", "RSQB": "`]`", "COMMA": "`,`", "COLON": "`:`", "EQUAL": "`=`",
     "SEMICOLON": "`;`", "MINUS": "`-`", "PLUS": "`+`", "VBAR": "`|`", "MORETHAN": "`>`",
-    "__ANON_0": "`->`", "$END": "the end of the file",
+    "__ANON_0": "`->`", "_INF": "`inf`", "$END": "the end of the file",
 }
 
 # After these words, say what should follow in the user's terms.
