@@ -60,7 +60,7 @@ def print_plan(plan, checks, console: Console) -> None:
             t.add_row(sp.task.name, sp.task.mode, sp.task.text,
                       f"{sp.start_step}-{sp.end_step}", str(sp.binaries),
                       "-" if mono else str(sp.constraints),
-                      sp.result.status.value, *((sp.result.solver,) if raced else ()),
+                      _status_cell(sp), *((sp.result.solver,) if raced else ()),
                       f"{sp.result.objective:.4g}",
                       "-" if mono else f"{sp.result.seconds:.2f}",
                       ("[green]holds[/]" if verdict.holds else "[red]fails[/]") if verdict else "-",
@@ -81,8 +81,12 @@ def print_plan(plan, checks, console: Console) -> None:
         console.print(f"monolithic MILP: {mono.binaries} binaries, {mono.constraints} constraints, "
                       f"{r.status.value}, cost {r.objective:.4g}{bound}")
         grand_bin, grand_solve = mono.binaries, r.seconds
+    stopped = "" if mono else unproven(plan)
     console.print(f"mission: {plan.steps} steps ({plan.steps * m.dt:g} s), {grand_bin} binaries, "
-                  f"solver time {grand_solve:.2f} s, wall time {plan.wall_seconds:.2f} s")
+                  f"solver time {grand_solve:.2f} s, wall time {plan.wall_seconds:.2f} s"
+                  + (f"; [yellow]{stopped} of {sum(len(vp.subpaths) for vp in plan.vehicles)} "
+                     "sub-tasks stopped at the time limit, not proven optimal[/]"
+                     if stopped else ""))
     failed = [c for c in checks if not c.ok]
     global_checks = [c for c in checks if "/" not in c.name]
     console.print(f"independent monitor: {sum(c.ok for c in checks)}/{len(checks)} checks pass"
@@ -90,6 +94,13 @@ def print_plan(plan, checks, console: Console) -> None:
     for c in global_checks:
         mark = "[green]✓[/]" if c.ok else "[red]✗[/]"
         console.print(f"  {mark} {c.name}" + (f"  [dim]{c.detail}[/]" if c.detail else ""))
+
+
+def _status_cell(sp) -> str:
+    bound, gap = cost_gap(sp)
+    if gap is None:
+        return sp.result.status.value
+    return f"{sp.result.status.value}, gap {gap:.1%}"
 
 
 def plan_to_json(plan, checks=None, status: str = "solved", error: str | None = None) -> dict:
@@ -110,6 +121,7 @@ def plan_to_json(plan, checks=None, status: str = "solved", error: str | None = 
         "encoding": plan.encoding,
         "solver": plan.solver,
         "wall_seconds": plan.wall_seconds,
+        "unproven": None if plan.monolithic else unproven(plan),
         "monolithic": _monolithic_json(plan.monolithic),
         "checks": [{"name": c.name, "ok": c.ok, "detail": c.detail} for c in (checks or [])],
         "vehicles": [],
@@ -124,6 +136,7 @@ def plan_to_json(plan, checks=None, status: str = "solved", error: str | None = 
                 "end_step": sp.end_step, "status": sp.result.status.value,
                 "solver": sp.result.solver,
                 "objective": sp.result.objective,
+                "bound": cost_gap(sp)[0], "gap": cost_gap(sp)[1],
                 "solve_seconds": None if plan.monolithic else sp.result.seconds,
                 "build_seconds": sp.build_seconds, "binaries": sp.binaries,
                 "constraints": sp.constraints, "variables": sp.variables,
@@ -148,6 +161,22 @@ def _monolithic_json(info) -> dict | None:
             "solve_seconds": r.seconds, "build_seconds": info.build_seconds,
             "binaries": info.binaries, "constraints": info.constraints,
             "variables": info.variables}
+
+
+def cost_gap(sp) -> tuple[float | None, float | None]:
+    """(best bound, relative gap) of a sub-task's cost when its solve stopped before
+    proving the plan optimal (status feasible), else (None, None). The robustness search's
+    status is about rho, whose bound it does not carry: None there too."""
+    r = sp.result
+    if r.status.value != "feasible" or r.bound is None or sp.objective_kind == "robustness":
+        return None, None
+    obj = r.objective or 0.0
+    return r.bound, max(obj - r.bound, 0.0) / max(abs(obj), 1e-9)
+
+
+def unproven(plan) -> int:
+    """How many of the plan's sub-tasks stopped with a plan not proven optimal."""
+    return sum(sp.result.status.value == "feasible" for vp in plan.vehicles for sp in vp.subpaths)
 
 
 def _finite(x):

@@ -193,3 +193,30 @@ def test_a_short_deadline_is_still_blamed_on_the_distance():
     with pytest.raises(NoPlanError) as e:
         plan_mission(mission(text))
     assert "takes at least" in e.value.diagnostics[0].hint
+
+
+# ------------------------------------------------------------ how good a stopped plan is
+def test_a_stopped_sub_task_reports_its_bound_gap_and_the_count():
+    """A sub-task stopped at its limit (status feasible) shows its best bound and gap in
+    the table and the JSON, and the mission line counts the unproven sub-tasks."""
+    import dataclasses
+    import io
+
+    from rich.console import Console
+
+    from mtlc.report import plan_to_json, print_plan
+    from mtlc.solver import Status
+
+    plan = solved(PLANE + DI + f"vehicle r : di {{ start (1, 2)  task reach : move {{ {REACH} }} }}")
+    sp = plan.vehicles[0].subpaths[0]
+    assert plan_to_json(plan)["unproven"] == 0
+    cost = sp.result.objective
+    sp.result = dataclasses.replace(sp.result, status=Status.FEASIBLE, bound=cost * 0.75)
+    data = plan_to_json(plan)
+    t = data["vehicles"][0]["subtasks"][0]
+    assert data["unproven"] == 1
+    assert t["bound"] == pytest.approx(cost * 0.75) and t["gap"] == pytest.approx(0.25)
+    out = io.StringIO()
+    print_plan(plan, [], Console(file=out, width=250))
+    text = out.getvalue()
+    assert "gap 25.0%" in text and "1 of 1 sub-tasks stopped at the time limit" in text
