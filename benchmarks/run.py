@@ -1,7 +1,7 @@
 """mtlc beside the paper: per-sub-task times, composed vs monolithic, scaling, memory,
 the objectives side by side, and the robustness search under other deadlines.
 
-    .venv/bin/python benchmarks/run.py                # everything, ~35 min on 2 cores
+    .venv/bin/python benchmarks/run.py                # everything, ~70 min on 2 cores
     .venv/bin/python benchmarks/run.py --quick        # one repeat, short limits, ~5 min
     .venv/bin/python benchmarks/run.py --parts subtasks,memory
 
@@ -706,7 +706,8 @@ def main() -> None:
         "objectives": lambda: part_objectives(say, args.out, 20.0 if quick else 60.0),
         "memory": lambda: part_memory(say, args.out, 2 if quick else 8),
         "deadlines": lambda: part_deadlines(say, args.out, 20.0 if quick else 60.0),
-        "peers": lambda: part_peers(say, args.out, reps, 30.0 if quick else 120.0,
+        # 30 s per MILP: at 120 s the unproven cells alone take over two hours
+        "peers": lambda: part_peers(say, args.out, reps, 30.0,
                                     args.peer_python),
     }
     unknown = set(args.parts.split(",")) - set(runs)
