@@ -91,10 +91,11 @@ def race(prob: pulp.LpProblem, entrants, search: str, limit: float | None) -> So
             if any(a[0].status in PROVEN for a in answers):
                 break
     finally:
-        for conn, (p, _solver) in running.items():
-            _stop(p)
+        for conn in running:
             conn.close()
-        for p in procs:
+        for p in procs:  # every entrant still running, also one started just before an error
+            if p.is_alive():
+                _stop(p)
             p.join()
         shutil.rmtree(tmp, ignore_errors=True)
     res, values, status = _choose(answers, prob.sense)
