@@ -58,6 +58,7 @@ def scenarios() -> list[Scenario]:
         {"obstacle": s.obstacle_bounds, "goal": s.goal_bounds},
         f"always [0, {s.T} steps] not in obstacle and eventually [0, {s.T} steps] in goal"))
 
+    out[-1].stlpy = s
     s = EitherOr(goal=(7, 8, 8, 9), target_one=(1, 2, 6, 7), target_two=(7, 8, 4.5, 5.5),
                  obstacle=(3, 5, 4, 6), T=20, T_dwell=5)
     d = s.T_dwell
@@ -69,6 +70,7 @@ def scenarios() -> list[Scenario]:
         f"target_two)\n        and always [0, {s.T} steps] not in obstacle and eventually [0, {s.T} steps] "
         "in goal"))
 
+    out[-1].stlpy = s
     s = NarrowPassage(T=25)
     regions = {f"obstacle{i + 1}": b for i, b in enumerate(s.obstacles)}
     regions.update({f"goal{i + 1}": b for i, b in enumerate(s.goals)})
@@ -78,6 +80,7 @@ def scenarios() -> list[Scenario]:
         "narrow_passage", "NarrowPassage", s.T, (3, 3.6, 0, 0), (10, 10), 1, regions,
         f"eventually [0, {s.T} steps] ({goals})\n        and always [0, {s.T} steps] ({avoid})"))
 
+    out[-1].stlpy = s
     s = RandomMultitarget(num_obstacles=1, num_groups=5, targets_per_group=2, T=25, seed=0)
     regions = {f"obstacle{i + 1}": b for i, b in enumerate(s.obstacles)}
     groups = []
@@ -91,6 +94,7 @@ def scenarios() -> list[Scenario]:
         f"always [0, {s.T} steps] ({avoid})\n        and " + "\n        and ".join(groups),
         "num_obstacles=1, num_groups=5, targets_per_group=2, seed=0"))
 
+    out[-1].stlpy = s
     s = DoorPuzzle(T=25, N=2)
     regions = {f"obstacle{i}": getattr(s, f"obs{i}_bounds") for i in range(1, 6)}
     keys = []
@@ -105,6 +109,7 @@ def scenarios() -> list[Scenario]:
         f"always [0, {s.T} steps] ({avoid})\n        and " + "\n        and ".join(keys)
         + f"\n        and eventually [0, {s.T} steps] in goal", "N=2"))
 
+    out[-1].stlpy = s
     s = SteppingStones(num_stones=15, T=15, seed=1)
     regions = {f"stone{i + 1}": b for i, b in enumerate(s.stones)}
     stones = " or ".join(f"in stone{i + 1}" for i in range(len(s.stones)))
@@ -112,29 +117,7 @@ def scenarios() -> list[Scenario]:
         "stepping_stones", "SteppingStones", s.T, (2, 1.3, 0, 0), (10, 10), 1, regions,
         f"always [0, {s.T} steps] ({stones})\n        and eventually [0, {s.T} steps] in stone{len(s.stones)}",
         "num_stones=15, seed=1; the target is the last stone"))
-    return out
-
-
-def with_objects() -> list[Scenario]:
-    """The scenarios with stlpy's objects attached (benchmarks/stlpy_peer.py builds stlpy's
-    own MILP from them)."""
-    from stlpy.benchmarks import (DoorPuzzle, EitherOr, NarrowPassage, RandomMultitarget,
-                                  ReachAvoid, SteppingStones)
-
-    objects = {
-        "reach_avoid": ReachAvoid(goal_bounds=(7, 8, 8, 9), obstacle_bounds=(3, 5, 4, 6), T=10),
-        "either_or": EitherOr(goal=(7, 8, 8, 9), target_one=(1, 2, 6, 7),
-                              target_two=(7, 8, 4.5, 5.5), obstacle=(3, 5, 4, 6), T=20,
-                              T_dwell=5),
-        "narrow_passage": NarrowPassage(T=25),
-        "random_multitarget": RandomMultitarget(num_obstacles=1, num_groups=5,
-                                                targets_per_group=2, T=25, seed=0),
-        "door_puzzle": DoorPuzzle(T=25, N=2),
-        "stepping_stones": SteppingStones(num_stones=15, T=15, seed=1),
-    }
-    out = scenarios()
-    for s in out:
-        s.stlpy = objects[s.name]
+    out[-1].stlpy = s
     return out
 
 

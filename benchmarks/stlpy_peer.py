@@ -23,11 +23,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 def write_models(out: Path) -> dict[str, Path]:
     from gurobipy import GRB
     from stlpy.solvers import GurobiMICPSolver
-    from stlpy_missions import with_objects
+    from stlpy_missions import scenarios
 
     out.mkdir(parents=True, exist_ok=True)
     paths = {}
-    for s in with_objects():
+    for s in scenarios():
         sc = s.stlpy
         spec, sys_ = sc.GetSpecification(), sc.GetSystem()
         x0 = np.array(s.x0, float)

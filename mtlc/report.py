@@ -97,7 +97,7 @@ def print_plan(plan, checks, console: Console) -> None:
 
 
 def _status_cell(sp) -> str:
-    bound, gap = cost_gap(sp)
+    _bound, gap = cost_gap(sp)
     if gap is None:
         return sp.result.status.value
     return f"{sp.result.status.value}, gap {gap:.1%}"
@@ -130,13 +130,14 @@ def plan_to_json(plan, checks=None, status: str = "solved", error: str | None = 
         v = vp.vehicle
         subtasks = []
         for sp in vp.subpaths:
+            bound, gap = cost_gap(sp)
             subtasks.append({
                 "name": sp.task.name, "mode": sp.task.mode, "formula": sp.task.text,
                 "tree": sp.task.formula.to_json(), "start_step": sp.start_step,
                 "end_step": sp.end_step, "status": sp.result.status.value,
                 "solver": sp.result.solver,
                 "objective": sp.result.objective,
-                "bound": cost_gap(sp)[0], "gap": cost_gap(sp)[1],
+                "bound": bound, "gap": gap,
                 "solve_seconds": None if plan.monolithic else sp.result.seconds,
                 "build_seconds": sp.build_seconds, "binaries": sp.binaries,
                 "constraints": sp.constraints, "variables": sp.variables,
