@@ -238,6 +238,16 @@ class Timestep:
 
 
 @dataclass(frozen=True, slots=True)
+class Origin:
+    """``origin LAT, LON, ALT``: the geodetic point at the local frame's (0, 0, 0)."""
+
+    lat: Quantity
+    lon: Quantity
+    alt: Quantity
+    span: Span = _span()
+
+
+@dataclass(frozen=True, slots=True)
 class Settings:
     params: tuple[Param, ...]
     span: Span = _span()
@@ -328,7 +338,7 @@ class PriorityDecl:
     span: Span = _span()
 
 
-Decl = Union[MissionName, Workspace, Timestep, Settings, RegionDecl, ObstacleDecl,
+Decl = Union[MissionName, Workspace, Timestep, Origin, Settings, RegionDecl, ObstacleDecl,
              ExclusiveDecl, ModelDecl, VehicleDecl, PriorityDecl]
 
 

@@ -16,6 +16,7 @@ from mtlc import dynamics as dyn
 from mtlc import hybrid
 from mtlc.errors import CheckError, Diagnostic, Source, Span
 from mtlc.geometry import Polytope, Region
+from mtlc.geo import Origin, origin_problem
 from mtlc.model import F, Formula, Mission, Op, Settings, SubTask, Vehicle
 
 MAX_COORD = 1e5  # metres; beyond this big-M constants make the MILP numerically unsafe
@@ -162,10 +163,11 @@ class Checker:
         single = {}
         for d in decls:
             key = type(d)
-            if key in (ast.MissionName, ast.Workspace, ast.Timestep, ast.Settings):
+            if key in (ast.MissionName, ast.Workspace, ast.Timestep, ast.Origin, ast.Settings):
                 if key in single:
                     word = {ast.MissionName: "mission", ast.Workspace: "workspace",
-                            ast.Timestep: "timestep", ast.Settings: "settings"}[key]
+                            ast.Timestep: "timestep", ast.Origin: "origin",
+                            ast.Settings: "settings"}[key]
                     self.error(f"`{word}` is declared twice", d.span,
                                f"the first is on line {single[key].span.line}")
                 else:
@@ -173,6 +175,7 @@ class Checker:
         name = single[ast.MissionName].name if ast.MissionName in single else "mission"
         self.check_timestep(single.get(ast.Timestep))
         self.check_workspace(single.get(ast.Workspace))
+        origin = self.check_origin(single.get(ast.Origin))
         settings = self.check_settings(single.get(ast.Settings))
         for d in decls:
             if isinstance(d, ast.RegionDecl):
@@ -196,7 +199,25 @@ class Checker:
         if self.diags:
             raise CheckError(self.diags[0].message, diagnostics=self.diags, source=self.source)
         return Mission(name, self.dt, self.ws_lo, self.ws_hi, self.regions, obstacles, exclusive,
-                       tuple(vehicles), settings, self.source)
+                       tuple(vehicles), settings, self.source, origin=origin)
+
+    def check_origin(self, d: ast.Origin | None) -> Origin | None:
+        if d is None:
+            return None
+        parts = (d.lat, d.lon, d.alt)
+        ok = True
+        for q, unit, what in zip(parts, ("deg", "deg", "m"), ("latitude", "longitude", "altitude")):
+            if q.unit not in (None, unit):
+                self.error(f"the origin's {what} is in {unit}, not {q.unit}", q.span,
+                           "write `origin LAT, LON, ALT` in degrees, degrees and metres")
+                ok = False
+        if not ok:
+            return None
+        problem = origin_problem(*(q.value for q in parts))
+        if problem is not None:
+            self.error(problem[1], parts[problem[0]].span)
+            return None
+        return Origin(*(q.value for q in parts))
 
     def check_timestep(self, d: ast.Timestep | None):
         if d is None:

@@ -192,73 +192,56 @@ def _write_json(path: Path, data: dict) -> None:
 
 
 @app.command()
-def export(mission: MissionArg,
+def export(source: Annotated[Path, typer.Argument(
+               help="A .mtl mission (solved first) or a result written by `mtlc solve --json`.",
+               show_default=False)],
            output: Annotated[Path, typer.Option("--output", "-o", help="Directory for the files.")] = Path("lp"),
-           mps: Annotated[bool, typer.Option("--mps", help="Also write MPS files.")] = False,
+           formats: Annotated[str, typer.Option(
+               "--format", "-f", help="Comma-separated: lp, mps, qgc, wpl, setpoints, crazyswarm, "
+                                      "rosbag, geojson (docs/export.md).")] = "lp",
+           origin: Annotated[Optional[str], typer.Option(
+               "--origin", help="LAT,LON,ALT of the local frame's (0, 0, 0), degrees and metres "
+                                "(overrides the mission's `origin`).")] = None,
+           rate: Annotated[float, typer.Option("--rate", help="Hz, for setpoints.")] = 50.0,
+           tolerance: Annotated[float, typer.Option(
+               "--tolerance", help="Metres the qgc/wpl waypoints' segments may leave the plan.")] = 0.05,
+           fit_tolerance: Annotated[float, typer.Option(
+               "--fit-tolerance", help="Metres the crazyswarm polynomials may leave the plan.")] = 0.01,
+           firmware: Annotated[str, typer.Option("--firmware", help="qgc: `px4` or `ardupilot`.")] = "px4",
+           mps: Annotated[bool, typer.Option("--mps", help="Same as adding `mps` to --format.")] = False,
            encoding: Encoding = None, solver: SolverOpt = None, time_limit: TimeLimit = None,
-           gap: Gap = None, threads: Threads = None,
+           gap: Gap = None, threads: Threads = None, objective: Objective = None,
+           clearance: Clearance = None,
            monolithic: Annotated[bool, typer.Option(
-               "--monolithic", help="Write the whole mission's one MILP instead (no solve).")] = False):
-    """Write one `<vehicle>_<subtask>.lp` per sub-task (and `.mps` with --mps).
+               "--monolithic", help="lp/mps: the whole mission's one MILP instead (no solve).")] = False):
+    """Write the mission's MILPs (lp, mps: one `<vehicle>_<subtask>` file per sub-task) or its
+    verified plan for flight stacks (qgc, wpl, setpoints, crazyswarm, rosbag, geojson).
 
     A sub-task's MILP starts from the state its predecessor ends in, so the sub-tasks are
     solved in order to build the next; each file is the model exactly as mtlc solves it.
-    With --monolithic: one `<mission>_monolithic.lp`, built without solving anything."""
-    from mtlc.checker import load
-    from mtlc.compose import plan_mission
+    Nothing is written unless every format succeeds. Exit codes as for `solve`."""
+    from mtlc.export import Options, export_files, parse_formats
 
-    opts = _run(_options, encoding, solver, time_limit, gap, threads)
-    m = _run(load, mission)
-    try:
-        output.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        _fail(_usage(f"cannot create {output}: {e.strerror}"))
-    written = []
-
-    def write_prob(prob, stem):
-        prob.writeLP(str(stem) + ".lp")
-        written.append(str(stem) + ".lp")
-        if mps:
-            prob.writeMPS(str(stem) + ".mps")
-            written.append(str(stem) + ".mps")
-
-    if monolithic:
-        from mtlc.monolithic import build_monolithic
-        milp = _run(build_monolithic, m, encoding=encoding)
-        _run(write_prob, milp.prob, output / lp_name(m.name, "monolithic"))
-    else:
-        _run(plan_mission, m, on_build=lambda v, task, milp: write_prob(
-            milp.prob, output / lp_name(v.name, task.name)), **opts)
+    names = _run(parse_formats, formats + (",mps" if mps else ""))
+    opts = _run(_options, encoding, solver, time_limit, gap, threads, objective, clearance)
+    options = Options(rate=rate, tolerance=tolerance, fit_tolerance=fit_tolerance, firmware=firmware)
+    written = _run(export_files, source, names, output, origin=origin, options=options,
+                   solve_options=opts, monolithic=monolithic)
     for w in written:
-        out.print(w)
-
-
-def lp_name(vehicle: str, task: str) -> str:
-    """`<vehicle>_<subtask>`, with the prime of `A'` spelled `p` (safe in every file system)."""
-    return f"{vehicle}_{task}".replace("'", "p")
+        if str(w.path) in ("", "."):
+            out.print(f"note: {w.note}")
+        else:
+            out.print(f"{output / w.path}" + (f"  ({w.note})" if w.note else ""))
 
 
 @app.command("plot")
 def plot_cmd(result: Annotated[Path, typer.Argument(help="A result written by `mtlc solve --json`.")],
              output: Annotated[Path, typer.Option("--output", "-o", help="Image file (.png/.svg/.pdf).")] = Path("plan.png")):
     """Redraw the plot of a saved result."""
-    import json
-
-    from mtlc.errors import UsageError
     from mtlc.plot import plot as draw
+    from mtlc.report import read_result
 
-    def load_result():
-        try:
-            data = json.loads(result.read_text())
-        except FileNotFoundError:
-            raise UsageError(f"no such file: {result}") from None
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-            raise UsageError(f"{result} is not a result file written by `mtlc solve --json`: {e}") from None
-        if not isinstance(data, dict) or "vehicles" not in data or "regions" not in data:
-            raise UsageError(f"{result} is not a result file written by `mtlc solve --json`")
-        return data
-
-    data = _run(load_result)
+    data = _run(read_result, result)
     _run(draw, data, output)
     out.print(f"wrote {output}")
 

@@ -346,6 +346,23 @@ def disjoint(P: Polytope, Q: Polytope, bounds: Polytope, margin_p: float, margin
     return not _nonempty(A, b, bounds)
 
 
+def piece_vertices(A, b, lo, hi) -> np.ndarray:
+    """The vertices ``(k, d)`` of ``{p : A p <= b}`` cut to the box ``[lo, hi]``; empty (0, d)
+    when the cut has no interior. ``A``, ``b`` as lists (a result file's pieces) or arrays."""
+    from scipy.spatial import HalfspaceIntersection
+
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    d = len(lo)
+    A = np.vstack([np.asarray(A, float).reshape(-1, d), np.eye(d), -np.eye(d)])
+    b = np.concatenate([np.asarray(b, float).reshape(-1), hi, -lo])
+    norm = np.linalg.norm(A, axis=1)
+    res = linprog(np.r_[np.zeros(d), -1], A_ub=np.c_[A, norm], b_ub=b,
+                  bounds=[(None, None)] * d + [(0, None)], method="highs")
+    if res.status != 0 or res.x[-1] < 1e-6:
+        return np.zeros((0, d))
+    return HalfspaceIntersection(np.c_[A, -b], res.x[:-1]).intersections
+
+
 def depth(P: Polytope, lo, hi) -> float:
     """max over p in the box [lo, hi] of min_i (b_i - a_i . p): rows are unit-norm, so this
     is the margin by which a point of the box can be inside P (the box's own faces do not

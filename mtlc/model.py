@@ -168,6 +168,7 @@ class Mission:
     vehicles: tuple[Vehicle, ...]  # in priority order, highest first
     settings: Settings
     source: Source | None = None
+    origin: "Origin | None" = None  # mtlc.geo.Origin: the local frame's geodetic origin, if declared
 
     @property
     def dim(self) -> int:

@@ -185,6 +185,9 @@ class _ToAst(Transformer):
     def timestep(self, meta, c):
         return ast.Timestep(c[0], span=_span(meta))
 
+    def origin(self, meta, c):
+        return ast.Origin(c[0], c[1], c[2], span=_span(meta))
+
     def settings(self, meta, c):
         return ast.Settings(tuple(c), span=_span(meta))
 
@@ -286,12 +289,13 @@ _AFTER = {
     "box": "expected a range `[lo, hi]` after `box`",
     "workspace": "expected a range `[lo, hi]` after `workspace`",
     "timestep": "expected a duration such as `0.2 s` or `5 Hz` after `timestep`",
+    "origin": "expected `LAT, LON, ALT` after `origin` (degrees, degrees, metres)",
 }
 
 
 KEYWORDS = ("eventually", "always", "until", "next", "not", "and", "or", "implies", "true",
             "false", "region", "vehicle", "task", "model", "mission", "workspace", "timestep",
-            "settings", "obstacle", "exclusive", "priority", "polytope", "altitude", "horizon",
+            "origin", "settings", "obstacle", "exclusive", "priority", "polytope", "altitude", "horizon",
             "weights", "objective", "clearance", "mode", "edge", "guard")
 
 

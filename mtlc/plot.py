@@ -17,10 +17,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
-from scipy.optimize import linprog  # noqa: E402
-from scipy.spatial import ConvexHull, HalfspaceIntersection  # noqa: E402
+from scipy.spatial import ConvexHull  # noqa: E402
 
 from mtlc.errors import UsageError  # noqa: E402
+from mtlc.geometry import piece_vertices  # noqa: E402
 
 VEHICLE_COLOURS = ["tab:red", "tab:blue", "tab:green", "tab:purple", "tab:orange", "tab:brown"]
 FORMATS = {".png", ".svg", ".pdf"}
@@ -43,18 +43,9 @@ def _owners(result: dict) -> dict[str, set[str]]:
 
 def _piece_faces(A, b, lo, hi):
     """Faces of {p: A p <= b} within the workspace box, as lists of 3-D vertices."""
-    A = np.asarray(A, float)
-    b = np.asarray(b, float)
-    d = len(lo)
-    A = np.vstack([A, np.eye(d), -np.eye(d)])
-    b = np.concatenate([b, hi, -np.asarray(lo)])
-    norm = np.linalg.norm(A, axis=1)
-    res = linprog(np.r_[np.zeros(d), -1], A_ub=np.c_[A, norm], b_ub=b,
-                  bounds=[(None, None)] * d + [(0, None)], method="highs")
-    if res.status != 0 or res.x[-1] < 1e-6:
+    pts = piece_vertices(A, b, lo, hi)
+    if not len(pts):
         return []
-    hs = HalfspaceIntersection(np.c_[A, -b], res.x[:-1])
-    pts = hs.intersections
     hull = ConvexHull(pts)
     return [pts[s] for s in hull.simplices]
 

@@ -134,6 +134,8 @@ def print_mission(m: ast.MissionFile) -> str:
             out.append("workspace " + " x ".join(_range(r) for r in d.ranges))
         elif isinstance(d, ast.Timestep):
             out.append(f"timestep {value(d.value)}")
+        elif isinstance(d, ast.Origin):
+            out.append(f"origin {value(d.lat)}, {value(d.lon)}, {value(d.alt)}")
         elif isinstance(d, ast.Settings):
             out += ["settings {", *_params(d.params, "    "), "}"]
         elif isinstance(d, ast.RegionDecl):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from rich.console import Console
 from rich.table import Table
 
@@ -15,6 +17,11 @@ def print_summary(m: Mission, console: Console) -> None:
                   f"({1 / m.dt:g} Hz), {len(m.regions)} regions"
                   + (f", obstacles {', '.join(m.obstacles)}" if m.obstacles else "")
                   + (f", exclusive {', '.join(m.exclusive)}" if m.exclusive else ""))
+    if m.origin is not None:
+        o = m.origin
+        console.print(f"origin {abs(o.lat):.7g}° {'N' if o.lat >= 0 else 'S'}, "
+                      f"{abs(o.lon):.7g}° {'E' if o.lon >= 0 else 'W'}, {o.alt:g} m "
+                      f"(x east, y north, z up)")
     for rank, v in enumerate(m.vehicles, 1):
         t = Table(title=f"{v.name} ({v.kind}, priority {rank})", title_justify="left")
         for col in ("sub-task", "mode", "formula", "steps", "seconds"):
@@ -111,6 +118,7 @@ def plan_to_json(plan, checks=None, status: str = "solved", error: str | None = 
     out = {
         "mission": m.name,
         "status": status,
+        "origin": m.origin.to_json() if m.origin is not None else None,
         "error": error,
         "dt": m.dt,
         "workspace": {"min": m.workspace_lo.tolist(), "max": m.workspace_hi.tolist()},
@@ -150,8 +158,41 @@ def plan_to_json(plan, checks=None, status: str = "solved", error: str | None = 
             })
         out["vehicles"].append({"name": v.name, "priority": rank, "kind": v.kind,
                                 "state_names": list(next(iter(v.modes.values())).dynamics.state_names),
+                                "position_index": list(v.position),
+                                "dynamics": {name: _dynamics_json(spec.dynamics)
+                                             for name, spec in v.modes.items()},
                                 "subtasks": subtasks, "trajectory": _trajectory(m, vp, T)})
     return out
+
+
+def read_result(path) -> dict:
+    """A result document written by :func:`plan_to_json` (``mtlc solve --json``), read back;
+    :class:`UsageError` when the file is missing or is not one."""
+    import json
+
+    from mtlc.errors import UsageError
+
+    what = f"{path} is not a result file written by `mtlc solve --json`"
+    try:
+        doc = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise UsageError(f"no such file: {path}") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise UsageError(f"{what}: {e}") from None
+    if not isinstance(doc, dict) or not isinstance(doc.get("vehicles"), list) or "regions" not in doc:
+        raise UsageError(what)
+    return doc
+
+
+def _dynamics_json(model) -> dict:
+    """A mode's model in the absolute input ``u`` the trajectory lists: continuous-time
+    ``x' = A x + B u + c`` where the mode has one (quadrotor, double integrator), else the
+    discrete ``x+ = Ad x + Bd u + cd`` it was given as (``linear``)."""
+    if model.A is not None:
+        return {"time": "continuous", "A": model.A.tolist(), "B": model.B.tolist(),
+                "c": (model.c - model.B @ model.u_trim).tolist()}
+    return {"time": "discrete", "Ad": model.Ad.tolist(), "Bd": model.Bd.tolist(),
+            "cd": (model.cd - model.Bd @ model.u_trim).tolist()}
 
 
 def _monolithic_json(info) -> dict | None:

@@ -1,0 +1,288 @@
+"""``mtlc export``: a mission's MILPs, or its verified plan in the formats flight stacks read.
+
+Two kinds of format. The MILP formats (``lp``, ``mps``) write each sub-task's model as mtlc
+solves it, so they need the mission file. The plan formats start from a result document (the
+``mtlc solve --json`` schema, docs/json.md): either one written earlier, or the one mtlc makes
+by solving the mission and verifying the plan with the independent monitor. Each plan format is
+one module of this package, from the document (and the geodetic origin, where the format is
+on the globe) to files.
+
+Everything is written into a staging directory inside the output directory and moved into
+place only when every format has succeeded: an error leaves nothing half-written.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import shutil
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+from mtlc.errors import UsageError
+from mtlc.geo import Origin
+
+
+@dataclass(frozen=True)
+class Format:
+    name: str
+    what: str
+    milp: bool = False  # a model of the mission (needs the .mtl), not of its plan
+    geodetic: bool = False  # latitude/longitude: needs an origin
+    airborne: bool = False  # a flight stack's mission: needs a 3-D plan
+    extra: str | None = None  # the pip extra whose package the writer imports
+    module: str | None = None
+
+
+FORMATS = {f.name: f for f in (
+    Format("lp", "each sub-task's MILP, CPLEX LP format", milp=True),
+    Format("mps", "each sub-task's MILP, MPS format", milp=True),
+    Format("qgc", "QGroundControl .plan per vehicle", geodetic=True, airborne=True),
+    Format("wpl", "MAVLink QGC WPL 110 waypoints per vehicle", geodetic=True, airborne=True),
+    Format("setpoints", "dense ENU and NED setpoints CSV per vehicle"),
+    Format("crazyswarm", "Crazyswarm2 polynomial trajectory CSV per vehicle", airborne=True),
+    Format("rosbag", "ROS 2 bag: nav_msgs/Path and MultiDOFJointTrajectory per vehicle",
+           extra="ros", module="rosbags"),
+    Format("geojson", "GeoJSON map of the paths and regions", geodetic=True),
+)}
+
+
+@dataclass(frozen=True)
+class Options:
+    rate: float = 50.0  # Hz, setpoints
+    tolerance: float = 0.05  # metres, qgc/wpl: path to the straight segments between items
+    fit_tolerance: float = 0.01  # metres, crazyswarm: path to the polynomials
+    firmware: str = "px4"  # qgc: firmwareType
+
+
+@dataclass(frozen=True)
+class Written:
+    path: Path  # relative to the output directory
+    note: str = ""
+
+
+def parse_formats(text: str) -> list[str]:
+    """``qgc,wpl`` -> ``["qgc", "wpl"]``, in the order given, without repeats."""
+    names = []
+    for raw in text.split(","):
+        name = raw.strip().lower()
+        if name not in FORMATS:
+            raise UsageError(f"unknown export format `{raw.strip()}`",
+                             hint="use one or more of " + ", ".join(FORMATS) + ", comma-separated")
+        if name not in names:
+            names.append(name)
+    if not names:
+        raise UsageError("--format names no format", hint="e.g. --format qgc,setpoints")
+    return names
+
+
+def require(formats: list[str], *, origin: Origin | None, dim: int, source: str) -> None:
+    """Raise :class:`UsageError` before any work when a format cannot be written."""
+    for name in formats:
+        f = FORMATS[name]
+        if f.extra and importlib.util.find_spec(f.module) is None:
+            raise UsageError(f"format `{name}` needs the `{f.extra}` extra, which is not installed",
+                             hint=f"pip install 'mtlc[{f.extra}]'")
+        if f.geodetic and origin is None:
+            raise UsageError(f"format `{name}` needs a geodetic origin, and {source} has none",
+                             hint="add `origin LAT, LON, ALT` to the mission (degrees, degrees, "
+                                  "metres) or pass --origin LAT,LON,ALT")
+        if f.airborne and dim < 3:
+            raise UsageError(f"format `{name}` is a flight plan and needs altitude; "
+                             f"{source} is planar (2-D)",
+                             hint="setpoints, rosbag and geojson take 2-D plans (z = 0)")
+
+
+def check_options(options: Options) -> None:
+    if not options.rate > 0:
+        raise UsageError("--rate must be positive (Hz)")
+    if not options.tolerance > 0 or not options.fit_tolerance > 0:
+        raise UsageError("tolerances must be positive (metres)")
+    from mtlc.export.mavlink import FIRMWARE
+    if options.firmware not in FIRMWARE:
+        raise UsageError(f"unknown firmware `{options.firmware}`", hint="use px4 or ardupilot")
+
+
+def file_stem(name: str) -> str:
+    """A vehicle's or mission's name as a file or ROS topic name: the prime of `q'` is `p`."""
+    return name.replace("'", "p")
+
+
+def load_result(path: Path) -> dict:
+    """A result document that a plan can be exported from: written by ``mtlc solve --json``,
+    solved, and verified by the monitor."""
+    from mtlc.report import read_result
+
+    doc = read_result(path)
+    if doc.get("status") != "solved":
+        raise UsageError(f"{path} is the result of a failed solve ({doc.get('status')}): "
+                         f"it has no plan to export", hint=doc.get("error") or None)
+    bad = [c["name"] for c in doc.get("checks", []) if not c.get("ok")]
+    bad += [f"{v['name']}/{st['name']}" for v in doc["vehicles"] for st in v.get("subtasks", [])
+            if st.get("verified") is not True]
+    if bad or not doc.get("checks"):
+        raise UsageError(f"{path} holds a plan the monitor did not accept"
+                         + (f" ({', '.join(bad[:3])})" if bad else ""))
+    if any("dynamics" not in v for v in doc["vehicles"]):
+        raise UsageError(f"{path} was written by an older mtlc (no `dynamics`)",
+                         hint="solve the mission again with `mtlc solve --json`")
+    return doc
+
+
+def export_files(source: Path, formats: list[str], out: Path, *, origin: str | Origin | None = None,
+                 options: Options = Options(), solve_options: dict | None = None,
+                 monolithic: bool = False) -> list[Written]:
+    """Export ``source`` (a ``.mtl`` mission, solved and verified first, or a result document
+    from ``mtlc solve --json``) in ``formats`` into directory ``out``. ``origin`` (an
+    :class:`Origin` or ``"LAT,LON,ALT"``) overrides the mission's. Returns what was written."""
+    from mtlc.geo import parse_origin
+
+    check_options(options)
+    if isinstance(origin, str):
+        origin = parse_origin(origin)
+    milp = [f for f in formats if FORMATS[f].milp]
+    plan = [f for f in formats if not FORMATS[f].milp]
+    if monolithic and plan:
+        raise UsageError("--monolithic writes the mission's one MILP (lp, mps), not a plan",
+                         hint=f"drop --monolithic to export {', '.join(plan)}")
+    if source.suffix.lower() == ".json":
+        if milp:
+            raise UsageError(f"{', '.join(milp)} write the mission's MILPs: they need the .mtl "
+                             f"file, not a result", hint="export the plan formats from the result")
+        doc = load_result(source)
+        origin = origin or (Origin(**doc["origin"]) if doc.get("origin") else None)
+        require(plan, origin=origin, dim=len(doc["workspace"]["min"]), source=str(source))
+        with Staging(out) as stage:
+            return stage.commit(write_plan(doc, plan, stage.dir, origin, options))
+    from mtlc.checker import load
+
+    m = load(source)
+    origin = origin or m.origin
+    require(plan, origin=origin, dim=m.dim, source=str(source))
+    with Staging(out) as stage:
+        written, result = _write_milps(m, milp, stage.dir, solve_options or {}, monolithic)
+        if plan:
+            from mtlc.compose import plan_mission
+            from mtlc.report import plan_to_json
+            from mtlc.verify import require_verified, verify_plan
+
+            if result is None:
+                result = plan_mission(m, **(solve_options or {}))
+            checks = verify_plan(result)
+            require_verified(result, checks)
+            written += write_plan(plan_to_json(result, checks), plan, stage.dir, origin, options)
+        return stage.commit(written)
+
+
+def _write_milps(m, formats, out: Path, solve_options: dict, monolithic: bool):
+    """Write the lp/mps files; returns them and the plan of the solve that built them (None
+    without one), so a mission exported as MILPs and as a plan is solved once."""
+    written: list[Written] = []
+    if not formats:
+        return written, None
+
+    def write(prob, stem: str):
+        for ext in formats:
+            (prob.writeLP if ext == "lp" else prob.writeMPS)(str(out / f"{stem}.{ext}"))
+            written.append(Written(Path(f"{stem}.{ext}")))
+
+    if monolithic:
+        from mtlc.monolithic import build_monolithic
+        milp = build_monolithic(m, encoding=solve_options.get("encoding"))
+        write(milp.prob, file_stem(f"{m.name}_monolithic"))
+        return written, None
+    from mtlc.compose import plan_mission
+    plan = plan_mission(m, on_build=lambda v, task, milp: write(
+        milp.prob, file_stem(f"{v.name}_{task.name}")), **solve_options)
+    return written, plan
+
+
+def write_plan(doc: dict, formats: list[str], out: Path, origin: Origin | None,
+               options: Options) -> list[Written]:
+    """Write the plan formats among ``formats`` for result document ``doc`` into ``out``."""
+    from mtlc.export import crazyswarm, mavlink, setpoints
+    from mtlc.export.flight import flights as make_flights
+
+    fl = make_flights(doc)
+    written = []
+
+    def put(rel: str, text: str, note: str = ""):
+        (out / rel).write_text(text)
+        written.append(Written(Path(rel), note))
+
+    if "qgc" in formats or "wpl" in formats:
+        rings, fence_notes = mavlink.fence_rings(doc) if "qgc" in formats else ([], [])
+        for f in fl:
+            ms = mavlink.mission_items(f, options.tolerance, options.rate)
+            note = (f"{len(ms.items)} items, {ms.waits} loiters, path within "
+                    f"{ms.deviation * 1000:.1f} mm of the plan")
+            if "qgc" in formats:
+                plan = mavlink.qgc_plan(ms, origin, rings, options.firmware)
+                put(f"{file_stem(f.name)}.plan", mavlink.dumps_plan(plan),
+                    note + (f"; {len(rings)} geofence polygons" if rings else ""))
+            if "wpl" in formats:
+                put(f"{file_stem(f.name)}.waypoints", mavlink.wpl_text(ms, origin), note)
+        for n in fence_notes:
+            written.append(Written(Path(""), n))
+    if "setpoints" in formats:
+        for f in fl:
+            text, rows = setpoints.setpoints_csv(f, options.rate)
+            put(f"{file_stem(f.name)}.setpoints.csv", text, f"{rows} rows at {options.rate:g} Hz")
+    if "crazyswarm" in formats:
+        for f in fl:
+            fit = crazyswarm.fit_flight(f, options.fit_tolerance, options.rate)
+            if fit.deviation > options.fit_tolerance:
+                raise UsageError(f"{f.name}: no degree-7 pieces keep within "
+                                 f"{options.fit_tolerance:g} m of the plan (best "
+                                 f"{fit.deviation:.3g} m)", hint="raise --fit-tolerance")
+            texts = crazyswarm.csv_files(fit)
+            names = ([f"{file_stem(f.name)}.crazyswarm.csv"] if len(texts) == 1 else
+                     [f"{file_stem(f.name)}.crazyswarm.{i}.csv" for i in range(1, len(texts) + 1)])
+            for i, (name, text) in enumerate(zip(names, texts)):
+                note = (f"{len(fit.pieces)} pieces in {len(texts)} file{'s' * (len(texts) > 1)}, within "
+                        f"{fit.deviation * 1000:.2f} mm of the plan") if i == 0 else ""
+                put(name, text, note)
+    if "rosbag" in formats:
+        from mtlc.export.rosbag import write_bag
+        rel = f"{file_stem(doc['mission'])}_bag"
+        n = write_bag(out / rel, fl)
+        written.append(Written(Path(rel), f"{n} messages on {2 * len(fl)} topics"))
+    if "geojson" in formats:
+        from mtlc.export.geojson import feature_collection
+        fc = feature_collection(doc, fl, origin)
+        put(f"{file_stem(doc['mission'])}.geojson", json.dumps(fc, allow_nan=False) + "\n",
+            f"{len(fl)} paths, {len(fc['features']) - len(fl)} regions")
+    return written
+
+
+class Staging:
+    """A directory inside ``out`` that becomes ``out``'s content on :meth:`commit`, and
+    disappears without a trace otherwise."""
+
+    def __init__(self, out: Path):
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+            self.dir = Path(tempfile.mkdtemp(prefix=".mtlc-export-", dir=out))
+        except OSError as e:
+            raise UsageError(f"cannot create {out}: {e.strerror}") from None
+        self.out = out
+
+    def __enter__(self) -> "Staging":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        shutil.rmtree(self.dir, ignore_errors=True)
+
+    def commit(self, written: list[Written]) -> list[Written]:
+        """Move every written file (or directory) into place; returns them relative to
+        ``out``'s parent as given."""
+        for w in written:
+            if not str(w.path) or str(w.path) == ".":
+                continue
+            target = self.out / w.path
+            if target.is_dir() and not target.is_symlink():
+                shutil.rmtree(target)
+            os.replace(self.dir / w.path, target)
+        return written
