@@ -208,7 +208,7 @@ class Checker:
         ok = True
         for q, unit, what in zip(parts, ("deg", "deg", "m"), ("latitude", "longitude", "altitude")):
             if q.unit not in (None, unit):
-                self.error(f"the origin's {what} is in {unit}, not {q.unit}", q.span,
+                self.error(f"the origin's {what} takes {unit}, not {q.unit}", q.span,
                            "write `origin LAT, LON, ALT` in degrees, degrees and metres")
                 ok = False
         if not ok:

@@ -11,7 +11,8 @@ from mtlc.parser import parse
 from mtlc.printer import formula as print_formula
 from mtlc.printer import print_mission
 
-MISSIONS = sorted((Path(__file__).parent.parent / "missions").glob("*.mtl"))
+MISSIONS = sorted((Path(__file__).parent.parent / "missions").glob("*.mtl")) + [
+    Path(__file__).parent / "fixtures" / "export" / "survey.mtl"]
 
 
 @pytest.mark.parametrize("path", MISSIONS, ids=[p.stem for p in MISSIONS])

@@ -13,6 +13,7 @@ place only when every format has succeeded: an error leaves nothing half-written
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import json
 import os
@@ -154,14 +155,14 @@ def export_files(source: Path, formats: list[str], out: Path, *, origin: str | O
         doc = load_result(source)
         origin = origin or (Origin(**doc["origin"]) if doc.get("origin") else None)
         require(plan, origin=origin, dim=len(doc["workspace"]["min"]), source=str(source))
-        with Staging(out) as stage:
+        with Staging(out) as stage, stage.errors():
             return stage.commit(write_plan(doc, plan, stage.dir, origin, options))
     from mtlc.checker import load
 
     m = load(source)
     origin = origin or m.origin
     require(plan, origin=origin, dim=m.dim, source=str(source))
-    with Staging(out) as stage:
+    with Staging(out) as stage, stage.errors():
         written, result = _write_milps(m, milp, stage.dir, solve_options or {}, monolithic)
         if plan:
             from mtlc.compose import plan_mission
@@ -274,6 +275,14 @@ class Staging:
 
     def __exit__(self, *exc) -> None:
         shutil.rmtree(self.dir, ignore_errors=True)
+
+    @contextlib.contextmanager
+    def errors(self):
+        """A file system error while writing is the user's to fix (space, permissions)."""
+        try:
+            yield
+        except OSError as e:
+            raise UsageError(f"cannot write into {self.out}: {e.strerror or e}") from None
 
     def commit(self, written: list[Written]) -> list[Written]:
         """Move every written file (or directory) into place; returns them relative to

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mtlc.export.flight import Flight, chord_deviation, simplify
+from mtlc.export.flight import MIN_WAIT_SECONDS, Flight, chord_deviation, simplify
 from mtlc.export.shapes import footprint
 from mtlc.geo import Origin, to_geodetic
 
@@ -84,9 +84,9 @@ def mission_items(flight: Flight, tolerance: float, rate: float) -> Mission:
         deviation = max(deviation, horizontal_span(last, end, P[end]))
     # waypoints between take-off, waits and landing
     cuts = []
-    for k0, k1 in flight.waits(tolerance):
-        i0, i1 = idx(k0), idx(k1)
-        if i0 > first and i1 < last:
+    for k0, k1 in flight.waits(tolerance):  # the parts of each wait after take-off, before landing
+        i0, i1 = max(idx(k0), first), min(idx(k1), last)
+        if t[i1] - t[i0] >= MIN_WAIT_SECONDS - 1e-9:
             cuts.append((i0, i1))
     starts = [first] + [i1 for _, i1 in cuts]
     stops = [i0 for i0, _ in cuts] + [last]
