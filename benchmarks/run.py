@@ -8,7 +8,7 @@ the objectives side by side, and the robustness search under other deadlines.
 Writes to benchmarks/results/ (or --out): summary.md (every part measured so far, from
 part_<name>.md), subtasks.csv,
 composed_vs_monolithic.csv, scaling.csv, objectives.csv, memory.csv, deadlines.csv, peers.csv,
-machine.txt, and the plots
+export.csv, machine.txt, and the plots
 subtasks.png and scaling.png. Times are wall clock around each solver call (for CBC that
 includes writing the model and starting the process), medians over the repeats. Not part
 of the test suite: nothing here asserts a time.
@@ -656,6 +656,65 @@ def part_peers(say, out: Path, repeats: int, limit: float, peer_python: str | No
     say()
 
 
+EXPORT_FORMATS = "qgc,wpl,setpoints,crazyswarm,rosbag,geojson"
+EXPORT_ORIGIN = "47.397742,8.545594,488"
+
+
+def _mtlc(*args) -> tuple[float, int]:
+    exe = Path(sys.executable).parent / "mtlc"
+    t0 = time.perf_counter()
+    code = subprocess.run([str(exe), *args], stdout=subprocess.DEVNULL,
+                          stderr=subprocess.DEVNULL).returncode
+    return time.perf_counter() - t0, code
+
+
+def part_export(say, out: Path, repeats: int) -> None:
+    import json
+
+    from mtlc.export import Options, write_plan
+    from mtlc.geo import parse_origin
+
+    say("## 8. Export to flight stacks (issue 18): the rescue in every plan format")
+    say(f"`mtlc export missions/rescue.mtl --format {EXPORT_FORMATS} --origin {EXPORT_ORIGIN} "
+        f"-o DIR`, end to end (solve, verify, six formats), median of {repeats}; target 10 s.")
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        full, from_json = [], []
+        code = _mtlc("solve", str(RESCUE), "-q", "--json", str(tmp / "r.json"))[1]
+        for i in range(repeats):
+            t, c = _mtlc("export", str(RESCUE), "--format", EXPORT_FORMATS, "--origin",
+                         EXPORT_ORIGIN, "-o", str(tmp / f"a{i}"))
+            full.append(t); code = code or c
+            t, c = _mtlc("export", str(tmp / "r.json"), "--format", EXPORT_FORMATS, "--origin",
+                         EXPORT_ORIGIN, "-o", str(tmp / f"b{i}"))
+            from_json.append(t); code = code or c
+        files = sorted(p.name for p in (tmp / "a0").iterdir())
+        say()
+        say(f"- from the mission: {median(full):.2f} s; from a saved result: "
+            f"{median(from_json):.2f} s (exit {code}); {len(files)} entries: {', '.join(files)}")
+        doc = json.loads((tmp / "r.json").read_text())
+        origin = parse_origin(EXPORT_ORIGIN)
+        say()
+        say("| format | seconds (in process, median) | what |")
+        say("|---|---:|---|")
+        for name in EXPORT_FORMATS.split(","):
+            ts, notes = [], []
+            for i in range(repeats):
+                d = tmp / f"{name}{i}"
+                d.mkdir()
+                t0 = time.perf_counter()
+                written = write_plan(doc, [name], d, origin, Options())
+                ts.append(time.perf_counter() - t0)
+                notes = [f"{w.path.name or 'note'}: {w.note}" for w in written if w.note]
+            rows.append({"format": name, "seconds": round(median(ts), 3), "notes": "; ".join(notes)})
+            say(f"| {name} | {median(ts):.3f} | {'; '.join(notes)} |")
+        rows.append({"format": "end to end (.mtl)", "seconds": round(median(full), 3), "notes": ""})
+        rows.append({"format": "end to end (.json)", "seconds": round(median(from_json), 3), "notes": ""})
+    write_csv(out / "export.csv", rows)
+    say()
+
+
 def part_memory(say, out: Path, largest: int) -> None:
     say("## 4. Memory: peak RSS of `mtlc solve` (largest process: mtlc or a solver child)")
     rows = []
@@ -685,7 +744,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
     ap.add_argument("--parts",
-                    default="subtasks,monolithic,scaling,objectives,memory,deadlines,peers")
+                    default="subtasks,monolithic,scaling,objectives,memory,deadlines,peers,export")
     ap.add_argument("--quick", action="store_true", help="one repeat, short limits")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--peer-python", default=_default_peer_python(),
@@ -709,6 +768,7 @@ def main() -> None:
         # 30 s per MILP: at 120 s the unproven cells alone take over two hours
         "peers": lambda: part_peers(say, args.out, reps, 30.0,
                                     args.peer_python),
+        "export": lambda: part_export(say, args.out, reps),
     }
     unknown = set(args.parts.split(",")) - set(runs)
     if unknown:
