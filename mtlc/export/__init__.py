@@ -217,12 +217,12 @@ def write_plan(doc: dict, formats: list[str], out: Path, origin: Origin | None,
         rings, fence_notes = mavlink.fence_rings(doc) if "qgc" in formats else ([], [])
         for f in fl:
             ms = mavlink.mission_items(f, options.tolerance, options.rate)
-            note = (f"{len(ms.items)} items, {ms.waits} loiters, path within "
+            note = (f"{_n(len(ms.items), 'item')}, {_n(ms.waits, 'loiter')}, path within "
                     f"{ms.deviation * 1000:.1f} mm of the plan")
             if "qgc" in formats:
                 plan = mavlink.qgc_plan(ms, origin, rings, options.firmware)
                 put(f"{file_stem(f.name)}.plan", mavlink.dumps_plan(plan),
-                    note + (f"; {len(rings)} geofence polygons" if rings else ""))
+                    note + (f"; {_n(len(rings), 'geofence polygon')}" if rings else ""))
             if "wpl" in formats:
                 put(f"{file_stem(f.name)}.waypoints", mavlink.wpl_text(ms, origin), note)
         for n in fence_notes:
@@ -239,23 +239,28 @@ def write_plan(doc: dict, formats: list[str], out: Path, origin: Origin | None,
                                  f"{options.fit_tolerance:g} m of the plan (best "
                                  f"{fit.deviation:.3g} m)", hint="raise --fit-tolerance")
             texts = crazyswarm.csv_files(fit)
+            deviation = crazyswarm.file_deviation(texts, f, options.rate)
             names = ([f"{file_stem(f.name)}.crazyswarm.csv"] if len(texts) == 1 else
                      [f"{file_stem(f.name)}.crazyswarm.{i}.csv" for i in range(1, len(texts) + 1)])
             for i, (name, text) in enumerate(zip(names, texts)):
-                note = (f"{len(fit.pieces)} pieces in {len(texts)} file{'s' * (len(texts) > 1)}, within "
-                        f"{fit.deviation * 1000:.2f} mm of the plan") if i == 0 else ""
+                note = (f"{_n(len(fit.pieces), 'piece')} in {_n(len(texts), 'file')}, within "
+                        f"{deviation * 1000:.2f} mm of the plan") if i == 0 else ""
                 put(name, text, note)
     if "rosbag" in formats:
         from mtlc.export.rosbag import write_bag
         rel = f"{file_stem(doc['mission'])}_bag"
         n = write_bag(out / rel, fl)
-        written.append(Written(Path(rel), f"{n} messages on {2 * len(fl)} topics"))
+        written.append(Written(Path(rel), f"{_n(n, 'message')} on {_n(2 * len(fl), 'topic')}"))
     if "geojson" in formats:
         from mtlc.export.geojson import feature_collection
         fc = feature_collection(doc, fl, origin)
         put(f"{file_stem(doc['mission'])}.geojson", json.dumps(fc, allow_nan=False) + "\n",
-            f"{len(fl)} paths, {len(fc['features']) - len(fl)} regions")
+            f"{_n(len(fl), 'path')}, {_n(len(fc['features']) - len(fl), 'region')}")
     return written
+
+
+def _n(k: int, noun: str) -> str:
+    return f"{k} {noun}{'' if k == 1 else 's'}"
 
 
 class Staging:

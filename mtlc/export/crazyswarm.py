@@ -101,6 +101,23 @@ def fit_flight(flight: Flight, tolerance: float, rate: float) -> Fit:
     return Fit(pieces, worst)
 
 
+def file_deviation(texts: list[str], flight: Flight, rate: float) -> float:
+    """Read the CSV texts back (numpy's reader, as Crazyswarm2's ``loadcsv`` does) and return
+    the largest distance of the plan's samples from the trajectory they describe: the number
+    to report is the file's, after its decimal rounding, not the fit's."""
+    import io
+
+    rows = np.vstack([np.loadtxt(io.StringIO(t), delimiter=",", skiprows=1, ndmin=2)
+                      for t in texts])
+    S = flight.sample(rate)
+    starts = np.concatenate([[0.0], np.cumsum(rows[:, 0])])
+    piece = np.clip(np.searchsorted(starts, S.t, side="right") - 1, 0, len(rows) - 1)
+    tau = S.t - starts[piece]
+    got = np.stack([sum(rows[piece, 1 + 8 * a + c] * tau ** c for c in range(DEGREE + 1))
+                    for a in range(3)], axis=1)
+    return float(np.max(np.linalg.norm(got - S.p, axis=1)))
+
+
 def csv_files(fit: Fit) -> list[str]:
     """The CSV texts, at most :data:`MAX_PIECES` pieces each."""
     out = []

@@ -2,7 +2,7 @@
 
 Per vehicle one ``nav_msgs/msg/Path`` on ``/<vehicle>/plan`` and one
 ``trajectory_msgs/msg/MultiDOFJointTrajectory`` (positions, velocities, accelerations) on
-``/<vehicle>/trajectory``, both at the plan's steps, in the ``map`` frame (ENU: REP 103's
+``/<vehicle>/trajectory`` (a prime spelled ``p``), both at the plan's steps, in the ``map`` frame (ENU: REP 103's
 convention and the mission's own). Stamps are the plan's clock: the mission starts at time 0,
 which is also when both messages are recorded.
 """
@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from mtlc.export import file_stem
 from mtlc.export.flight import Flight
 
 FRAME = "map"
@@ -54,8 +55,26 @@ def write_bag(path: Path, flights: list[Flight]) -> int:
                 for t, p, v, a in zip(S.t, S.p, S.v, S.a)]
             traj = T["trajectory_msgs/msg/MultiDOFJointTrajectory"](
                 header=Header(stamp=stamp0, frame_id=FRAME), joint_names=[f.name], points=points)
-            for topic, msg in ((f"/{f.name}/plan", path_msg), (f"/{f.name}/trajectory", traj)):
+            ns = file_stem(f.name)  # a ROS name has no primes
+            for topic, msg in ((f"/{ns}/plan", path_msg), (f"/{ns}/trajectory", traj)):
                 conn = writer.add_connection(topic, msg.__msgtype__, typestore=store)
                 writer.write(conn, 0, store.serialize_cdr(msg, msg.__msgtype__))
                 count += 1
+    _read_back(path, store, count, flights)
     return count
+
+
+def _read_back(path: Path, store, count: int, flights: list[Flight]) -> None:
+    """Open the bag with rosbags' reader and deserialize every message: what a player sees."""
+    from rosbags.rosbag2 import Reader
+
+    from mtlc.errors import InternalError
+
+    with Reader(path) as reader:
+        got = {c.topic: len(store.deserialize_cdr(raw, c.msgtype).poses)
+               for c, _, raw in reader.messages() if c.msgtype == "nav_msgs/msg/Path"}
+        n = reader.message_count
+    want = {f"/{file_stem(f.name)}/plan": f.steps + 1 for f in flights}
+    if n != count or got != want:
+        raise InternalError(f"the bag written to {path} reads back as {n} messages, {got}",
+                            hint="this is a bug in mtlc's bag writer; please report it")
