@@ -38,8 +38,17 @@ def test_wheel_installs_and_runs_outside_the_source_tree(tmp_path):
     where = subprocess.run([str(py), "-c", "import mtlc, mtlc.grammars; print(mtlc.__file__)"],
                            cwd=work, env=env, check=True, capture_output=True, text=True)
     assert where.stdout.startswith(str(env_dir)), where.stdout
+    # every module of the source tree is in the wheel (a subpackage missing from pyproject's
+    # `packages` would only fail when a user reaches it)
+    modules = sorted(".".join(p.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__")
+                     for p in (ROOT / "mtlc").rglob("*.py"))
+    imported = subprocess.run([str(py), "-c", "import importlib, sys\n"
+                               "for m in sys.argv[1:]: importlib.import_module(m)", *modules],
+                              cwd=work, env=env, capture_output=True, text=True)
+    assert imported.returncode == 0, imported.stderr
     mtlc = str(env_dir / "bin" / "mtlc")
-    for args in (["check", "hop.mtl"], ["solve", "hop.mtl", "-q", "--json", "hop.json"]):
+    for args in (["check", "hop.mtl"], ["solve", "hop.mtl", "-q", "--json", "hop.json"],
+                 ["export", "hop.json", "-f", "setpoints,crazyswarm", "-o", "out"]):
         run = subprocess.run([mtlc, *args], cwd=work, env=env, capture_output=True, text=True)
         assert run.returncode == 0, run.stdout + run.stderr
-    assert (work / "hop.json").exists()
+    assert (work / "hop.json").exists() and (work / "out" / "q.setpoints.csv").exists()
