@@ -696,7 +696,7 @@ class Checker:
             return None
         self.check_mode_sequence(vd, model["automaton"], on_ground)
         return Vehicle(vd.name, model["kind"], model["modes"], model["automaton"], x0, on_ground,
-                       tuple(tasks), vd.name_span)
+                       tuple(tasks), vd.name_span, physics=model.get("params"))
 
     def initial_state(self, vd, ps, model):
         any_mode = next(iter(model["modes"].values()))

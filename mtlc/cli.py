@@ -73,6 +73,11 @@ Objective = Annotated[Optional[str], typer.Option(
     "--objective", help="`effort` (the paper's sum |u|, default) or `robustness` (max clearance).")]
 Clearance = Annotated[Optional[float], typer.Option(
     "--clearance", help="Metres: minimize effort keeping every region and obstacle this far.")]
+Wind = Annotated[Optional[str], typer.Option("--wind", help="VX,VY,VZ m/s of steady wind (simulation).")]
+Gust = Annotated[float, typer.Option("--gust", help="m/s, standard deviation of the gusts.")]
+MassError = Annotated[float, typer.Option("--mass-error", help="Percent: the flown mass off the planned.")]
+Noise = Annotated[float, typer.Option("--noise", help="m, standard deviation of the measured position.")]
+Seed = Annotated[int, typer.Option("--seed", help="Seed of the gusts and the noise.")]
 
 
 def _options(encoding, solver, time_limit, gap, threads, objective=None, clearance=None) -> dict:
@@ -98,6 +103,60 @@ def _options(encoding, solver, time_limit, gap, threads, objective=None, clearan
     return out
 
 
+def _disturbances(wind, gust, mass_error, noise, seed):
+    from mtlc.errors import UsageError
+    from mtlc.simulate import Disturbances
+
+    w = (0.0, 0.0, 0.0)
+    if wind is not None:
+        try:
+            w = tuple(float(x) for x in wind.split(","))
+        except ValueError:
+            w = ()
+        if len(w) != 3:
+            raise UsageError(f"--wind `{wind}` is not VX,VY,VZ", hint="e.g. --wind 2,0,0 (m/s)")
+    if gust < 0 or noise < 0:
+        raise UsageError("--gust and --noise must not be negative")
+    if mass_error <= -100:
+        raise UsageError("--mass-error must be above -100 %")
+    return Disturbances(w, gust, mass_error, noise, seed)
+
+
+@app.command()
+def simulate(result: Annotated[Path, typer.Argument(help="A result written by `mtlc solve --json`.",
+                                                    show_default=False)],
+             json_path: Annotated[Optional[Path], typer.Option(
+                 "--json", help="Write the result with its `simulation` section.")] = None,
+             plot_path: Annotated[Optional[Path], typer.Option(
+                 "--plot", help="Draw the flown path beside the plan (.png/.svg/.pdf).")] = None,
+             wind: Wind = None, gust: Gust = 0.0, mass_error: MassError = 0.0, noise: Noise = 0.0,
+             seed: Seed = 0):
+    """Fly a saved plan on the nonlinear quadrotor under SE(3) tracking control; judge the
+    flown path with the monitor (docs/simulation.md). Exit 0 when it ran, even if the flown
+    path fails: the table says where."""
+    from mtlc.report import print_simulation, read_result
+    from mtlc.simulate import simulate as fly
+
+    dist = _run(_disturbances, wind, gust, mass_error, noise, seed)
+    doc = _run(read_result, result)
+    if doc.get("status") != "solved" or "dynamics" not in doc["vehicles"][0]:
+        _fail(_usage(f"{result} has no plan to fly (status {doc.get('status')}, or written by "
+                     "an older mtlc)", "solve the mission again with `mtlc solve --json`"))
+    doc["simulation"] = _run(fly, doc, dist)
+    print_simulation(doc["simulation"], out)
+    _outputs(doc, json_path, plot_path)
+
+
+def _outputs(doc: dict, json_path, plot_path) -> None:
+    if json_path is not None:
+        _run(_write_json, json_path, doc)
+        out.print(f"wrote {json_path}")
+    if plot_path is not None:
+        from mtlc.plot import plot as draw
+        _run(draw, doc, plot_path)
+        out.print(f"wrote {plot_path}")
+
+
 @app.command()
 def solve(mission: MissionArg,
           json_path: Annotated[Optional[Path], typer.Option("--json", help="Write the result as JSON.")] = None,
@@ -108,7 +167,11 @@ def solve(mission: MissionArg,
           monolithic: Annotated[bool, typer.Option(
               "--monolithic", help="Solve the whole mission as one MILP (the baseline; "
                                    "--time-limit is then for the whole solve).")] = False,
-          quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress display.")] = False):
+          quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress display.")] = False,
+          fly: Annotated[bool, typer.Option(
+              "--simulate", help="Then fly the plan on the nonlinear model (as `mtlc simulate`).")] = False,
+          wind: Wind = None, gust: Gust = 0.0, mass_error: MassError = 0.0, noise: Noise = 0.0,
+          seed: Seed = 0):
     """Plan the whole mission, verify it with the independent monitor, report and draw it.
 
     Exit 0 when every sub-task is solved and verified, 1 for spec errors, 2 for usage errors,
@@ -119,6 +182,7 @@ def solve(mission: MissionArg,
     from mtlc.verify import require_verified, verify_plan
 
     opts = _run(_options, encoding, solver, time_limit, gap, threads, objective, clearance)
+    dist = _run(_disturbances, wind, gust, mass_error, noise, seed) if fly else None
     m = _run(load, mission)
     if plot_path is not None and plot_path.suffix.lower() not in (".png", ".svg", ".pdf"):
         _fail(_usage(f"cannot draw to `{plot_path.name}`", "use a .png, .svg or .pdf file name"))
@@ -130,14 +194,14 @@ def solve(mission: MissionArg,
         _fail(e)
     checks = _run(verify_plan, plan)
     print_plan(plan, checks, out)
-    if json_path is not None:
-        _run(_write_json, json_path, plan_to_json(plan, checks))
-        out.print(f"wrote {json_path}")
+    doc = plan_to_json(plan, checks)
     _run(require_verified, plan, checks)
-    if plot_path is not None:
-        from mtlc.plot import plot as draw
-        _run(draw, plan_to_json(plan, checks), plot_path)
-        out.print(f"wrote {plot_path}")
+    if fly:
+        from mtlc.report import print_simulation
+        from mtlc.simulate import simulate as run_simulation
+        doc["simulation"] = _run(run_simulation, doc, dist)
+        print_simulation(doc["simulation"], out)
+    _outputs(doc, json_path, plot_path)
 
 
 def _usage(message, hint=None):

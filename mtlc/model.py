@@ -57,6 +57,15 @@ class Formula:
             d["interval"] = [self.lo, self.hi]
         return d
 
+    @staticmethod
+    def from_json(d: dict) -> "Formula":
+        """The inverse of :meth:`to_json` (a result file's ``tree``)."""
+        op = Op(d["op"])
+        if op is Op.IN:
+            return Formula(op, region=d["region"], vehicle=d.get("vehicle"))
+        lo, hi = d.get("interval", [0, None])
+        return Formula(op, tuple(Formula.from_json(a) for a in d.get("args", [])), lo=lo, hi=hi)
+
     def walk(self):
         yield self
         for a in self.args:
@@ -150,6 +159,7 @@ class Vehicle:
     on_ground: bool
     tasks: tuple[SubTask, ...]
     span: Span | None = None
+    physics: "object" = None  # mtlc.dynamics.QuadrotorParams of a quadrotor: what a simulation flies
 
     @property
     def position(self) -> tuple[int, ...]:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from rich.console import Console
 from rich.table import Table
 
@@ -103,6 +105,49 @@ def print_plan(plan, checks, console: Console) -> None:
         console.print(f"  {mark} {c.name}" + (f"  [dim]{c.detail}[/]" if c.detail else ""))
 
 
+def print_simulation(sim: dict, console: Console) -> None:
+    """The flown plan, per vehicle: tracking error, tilt, saturation and the monitor's verdict
+    on the flown path per sub-task, and whether the plan's margin covers the error."""
+    d = sim["disturbances"]
+    parts = [f"wind ({', '.join(f'{w:g}' for w in d['wind'])}) m/s" if any(d["wind"]) else "",
+             f"gusts {d['gust']:g} m/s" if d["gust"] else "",
+             f"mass {d['mass_error']:+g} %" if d["mass_error"] else "",
+             f"position noise {d['noise']:g} m" if d["noise"] else ""]
+    what = ", ".join(p for p in parts if p) or "no disturbance"
+    console.print(f"[bold]simulation[/]: Newton–Euler plant, SE(3) tracking, RK4 at "
+                  f"{sim['rate_hz']:g} Hz; {what} (seed {d['seed']})")
+    for v in sim["vehicles"]:
+        g = v["gains"]
+        t = Table(title=f"{v['name']} flown (loops {g['position_rad_s']:.2f} / "
+                        f"{g['attitude_rad_s']:.1f} rad/s)", title_justify="left")
+        for col in ("sub-task", "mode", "max err m", "inf m", "rms m", "tilt °", "at limit s",
+                    "flown", "rho m", "plan rho m", "covered"):
+            t.add_column(col, justify="left" if col in ("sub-task", "mode", "flown", "covered")
+                         else "right", no_wrap=True)
+        for st in v["subtasks"]:
+            t.add_row(st["name"], st["mode"], f"{st['max_error']:.4f}", f"{st['max_error_inf']:.4f}",
+                      f"{st['rms_error']:.4f}", f"{st['max_tilt_deg']:.1f}",
+                      f"{st['saturated_seconds']:.2f}",
+                      "[green]holds[/]" if st["verified"] else "[red]fails[/]",
+                      _fmt_rho(st["robustness"]), _fmt_rho(st["planned_robustness"]),
+                      "[green]yes[/]" if st["covered"] else "[yellow]no[/]")
+        t.add_row("total", "", f"{v['max_error']:.4f}", f"{v['max_error_inf']:.4f}",
+                  f"{v['rms_error']:.4f}", f"{v['max_tilt_deg']:.1f}",
+                  f"{v['saturated_seconds']:.2f}", "", "", "", "", style="bold")
+        console.print(t)
+    for sep in sim["separation"]:
+        a, b = sep["pair"]
+        mark = "[green]✓[/]" if sep["ok"] else "[red]✗[/]"
+        console.print(f"  {mark} flown {a}-{b}: closest {sep['min']:.4g} m (inf-norm) at "
+                      f"t = {sep['t']:.2f} s, required {sep['required']:g} m")
+    if sim["exact"]:
+        console.print(f"  {', '.join(sim['exact'])}: no nonlinear model; the plan is exact for "
+                      f"{'it' if len(sim['exact']) == 1 else 'them'}")
+    subs = [st for v in sim["vehicles"] for st in v["subtasks"]]
+    console.print(f"flown path: {sum(st['verified'] for st in subs)}/{len(subs)} sub-tasks hold, "
+                  f"{sum(st['covered'] for st in subs)}/{len(subs)} covered by their plan's margin")
+
+
 def _status_cell(sp) -> str:
     _bound, gap = cost_gap(sp)
     if gap is None:
@@ -161,6 +206,7 @@ def plan_to_json(plan, checks=None, status: str = "solved", error: str | None = 
                                 "position_index": list(v.position),
                                 "dynamics": {name: _dynamics_json(spec.dynamics)
                                              for name, spec in v.modes.items()},
+                                "physics": _physics_json(v),
                                 "subtasks": subtasks, "trajectory": _trajectory(m, vp, T)})
     return out
 
@@ -182,6 +228,18 @@ def read_result(path) -> dict:
     if not isinstance(doc, dict) or not isinstance(doc.get("vehicles"), list) or "regions" not in doc:
         raise UsageError(what)
     return doc
+
+
+def _physics_json(v) -> dict | None:
+    """A quadrotor's Newton-Euler parameters (SI) and its modes' tilt limits; None for the
+    linear vehicles, which have no nonlinear plant."""
+    P = v.physics
+    if P is None:
+        return None
+    return {"mass": P.mass, "inertia": np.asarray(P.inertia).tolist(), "gravity": P.gravity,
+            "drag": np.asarray(P.drag).tolist(), "max_thrust": _finite(P.max_thrust),
+            "min_thrust": P.min_thrust, "max_torque": [_finite(t) for t in P.max_torque],
+            "max_tilt": max(spec.limits["max_tilt"] for spec in v.modes.values())}
 
 
 def _dynamics_json(model) -> dict:

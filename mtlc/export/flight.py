@@ -31,6 +31,8 @@ class Samples:
     a: np.ndarray
     mode: list[str | None]
     subtask: list[str | None]
+    x: np.ndarray  # (k, n) the whole state
+    u: list  # the input held from each sample on (None where the plan holds none)
 
 
 @dataclass
@@ -95,25 +97,29 @@ class Flight:
     def state_at(self, k: int, s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(position, velocity, acceleration) ``s`` seconds after step ``k`` (``0 <= s < dt``;
         at the last step ``s`` is 0)."""
+        return self._at(k, s)[:3]
+
+    def _at(self, k: int, s: float):
+        """:meth:`state_at` and the whole state there."""
         row = self.rows[k]
         x, u = self._X[k], self._U[k]
         if u is None:  # the last step, or parked: the derivative from the left, zero when parked
             if row["subtask"] is None or k == 0:
-                return self._pos3(x), np.zeros(3), np.zeros(3)
+                return self._pos3(x), np.zeros(3), np.zeros(3), x
             u, mode = self._U[k - 1], self.rows[k - 1]["mode"]
         else:
             mode = row["mode"]
         if self.dynamics[mode]["time"] == "discrete":
             if self._U[k] is None:
-                return self._pos3(x), self._pos3((x - self._X[k - 1]) / self.dt), np.zeros(3)
+                return self._pos3(x), self._pos3((x - self._X[k - 1]) / self.dt), np.zeros(3), x
             v = (self._X[k + 1] - x) / self.dt
-            return self._pos3(x + v * s), self._pos3(v), np.zeros(3)
+            return self._pos3(x + v * s), self._pos3(v), np.zeros(3), x + v * s
         if self._U[k] is not None and s > 0:
             Phi, Gam = self._flow(mode, s)
             x = Phi @ x + Gam @ np.r_[u, 1.0]
         d = self._model[mode]
         xdot = d["A"] @ x + d["B"] @ u + d["c"]
-        return self._pos3(x), self._pos3(xdot), self._pos3(d["A"] @ xdot)
+        return self._pos3(x), self._pos3(xdot), self._pos3(d["A"] @ xdot), x
 
     def sample(self, rate: float | None = None) -> Samples:
         """The flight every ``1 / rate`` seconds from 0 to its end (both included); without a
@@ -134,13 +140,32 @@ class Flight:
                 times.append((k, max(t - k * self.dt, 0.0) if k < self.steps else 0.0))
             if times[-1][0] < self.steps or times[-1][1] > 0:
                 times.append((self.steps, 0.0))
-        P, V, Acc, modes, tasks = [], [], [], [], []
-        for k, s in times:
-            p, v, a = self.state_at(k, s)
-            P.append(p); V.append(v); Acc.append(a)
-            modes.append(self.rows[k]["mode"]); tasks.append(self.rows[k]["subtask"])
+        ks = np.array([k for k, _ in times])
+        n, d = len(times), len(self.position_index)
+        X = self._X[ks].copy()
+        P, V, Acc = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
+        # steps that hold an input under a continuous model: one flow per (mode, offset)
+        groups: dict = {}
+        for i, (k, s) in enumerate(times):
+            mode = self.rows[k]["mode"]
+            if self._U[k] is not None and self.dynamics[mode]["time"] == "continuous":
+                groups.setdefault((mode, round(s, 12)), []).append(i)
+            else:
+                P[i], V[i], Acc[i], X[i] = self._at(k, s)
+        for (mode, s), idx in groups.items():
+            idx = np.array(idx)
+            U = np.array([self._U[k] for k in ks[idx]])
+            if s > 0:
+                Phi, Gam = self._flow(mode, s)
+                X[idx] = X[idx] @ Phi.T + np.c_[U, np.ones(len(idx))] @ Gam.T
+            m = self._model[mode]
+            xdot = X[idx] @ m["A"].T + U @ m["B"].T + m["c"]
+            P[idx, :d] = X[idx][:, self.position_index]
+            V[idx, :d] = xdot[:, self.position_index]
+            Acc[idx, :d] = (xdot @ m["A"].T)[:, self.position_index]
         t = np.array([k * self.dt + s for k, s in times])
-        return Samples(t, np.array(P), np.array(V), np.array(Acc), modes, tasks)
+        return Samples(t, P, V, Acc, [self.rows[k]["mode"] for k in ks],
+                       [self.rows[k]["subtask"] for k in ks], X, [self._U[k] for k in ks])
 
     def waits(self, tolerance: float) -> list[tuple[int, int]]:
         """Runs of steps ``(k0, k1)`` at least :data:`MIN_WAIT_SECONDS` long over which the
