@@ -84,6 +84,9 @@ class AtomEncoder:
         self._face_labels: dict = {}  # (step, face) -> its shared label
         self._labels: dict = {}  # (region, group, step) -> (its cells, {cell index: label})
         self._inside: list = []  # (polytope, step, indicator): K = 1 -> p(step) inside it
+        # Safe between samples (docs/encoding.md, "Between samples"): per axis, how far the
+        # path inside a step can leave the chord between its samples; None: samples only.
+        self.chord: np.ndarray | None = None
         # Margins (docs/encoding.md, "Robustness"): positive atoms must hold `m_in` inside
         # their faces, negative ones `m_out` outside. Plain satisfaction: pos 0, neg epsilon.
         self.plain()
@@ -296,7 +299,7 @@ class FreeSpace(AtomEncoder):
         self._done.add((name, t))
         region = self.regions[name]
         rows = [self._rows(P, t) for P in region.pieces]
-        if all(np.any(hmin > self.m_out_hi + DECIDE_TOL) for _, hmin in rows):
+        if self.chord is None and all(np.any(hmin > self.m_out_hi + DECIDE_TOL) for _, hmin in rows):
             return  # cannot come within the margin of any piece at this step
         for g, cells in enumerate(self.memo.outside_cells(region, self.bounds, self.m_out_lo)):
             self._label(name, g, cells, t)
@@ -315,8 +318,10 @@ class FreeSpace(AtomEncoder):
         if not options:
             self.impossible(f"cannot leave {name} at step {t}")
             return
-        if any(len(active) == 0 for *_, active, _ in options):
+        if self.chord is None and any(len(active) == 0 for *_, active, _ in options):
             return  # a cell holds over the whole reachable box
+        # Between samples, a step's label is also the cell its segment to the next sample
+        # stays in, so every cell that can hold is a choice, even one that holds anyway.
         # A group whose cells are single faces (one convex piece: "beyond this face") shares
         # its labels with every other such group that has the face, as pillars in a row
         # share a face plane; then a label means "beyond the face" and a group needs one
@@ -344,7 +349,11 @@ class FreeSpace(AtomEncoder):
         self._labels[(name, g, t)] = (cells, labels)
         for k in (t - 1, t):  # the steps k -> k + 1 this step is part of
             a, b = self._labels.get((name, g, k)), self._labels.get((name, g, k + 1))
-            if a is None or b is None or not 0 <= k < len(self.steps) or self.steps[k] is None:
+            if a is None or b is None:
+                continue
+            if self.chord is not None:
+                self._segment(cells, a[1], k)
+            if not 0 <= k < len(self.steps) or self.steps[k] is None:
                 continue
             for i, yi in a[1].items():
                 for j, yj in b[1].items():
@@ -354,6 +363,23 @@ class FreeSpace(AtomEncoder):
                         self.impossible(f"cannot get around {name} from step {k} to {k + 1}")
                     else:
                         self._add(yi + yj <= 1)
+
+    def _segment(self, cells, labels: dict, k: int) -> None:
+        """The straight segment p(k) -> p(k + 1) in the cell labelled at step k: both ends in
+        it (convex: so is the segment), each by the margin plus how far the path between the
+        samples can leave the chord towards the face (``chord`` per axis, weighted by the
+        face's normal)."""
+        for j, y in labels.items():
+            C = cells[j]
+            extra = np.abs(C.A) @ self.chord
+            for step in (k, k + 1):
+                hmax, _ = self._rows(C, step)
+                for i in range(len(C.b)):
+                    M = float(hmax[i]) + self.m_out_hi + float(extra[i])
+                    if M <= DECIDE_TOL:
+                        continue  # holds over the whole reachable box
+                    row = self._lin(C.A[i], step) - float(C.b[i]) + self.m_out + float(extra[i])
+                    self._add(row <= 0 if _is_const(y) else row <= M * (1 - y))
 
     def finish(self) -> None:
         """Conflicts at one step between being inside a polytope (required, or an

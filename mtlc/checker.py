@@ -42,7 +42,8 @@ UNITS = {
 SETTINGS = {"horizon": "duration", "solver": {"cbc", "highs", "race"}, "time_limit": "seconds",
             "gap": "number", "threads": "number", "big_m": "length", "epsilon": "length",
             "encoding": {"fast", "paper"}, "min_separation": "length", "weights": "vector",
-            "objective": {"effort", "robustness"}, "clearance": "length"}
+            "objective": {"effort", "robustness"}, "clearance": "length",
+            "segments": {"safe", "samples"}}
 QUAD_PARAMS = {"automaton": {"standard"}, "mass": "mass", "inertia": "inertia", "gravity": "accel",
                "drag": "number", "max_thrust": "force", "min_thrust": "force",
                "max_torque": "torque"}
@@ -287,7 +288,7 @@ class Checker:
                 k = self.steps(q.value, q.unit, q.span, "the horizon")
                 if k is not None:
                     kw["horizon"] = k
-        for key in ("solver", "encoding", "objective"):
+        for key in ("solver", "encoding", "objective", "segments"):
             if key in ps:
                 kw[key] = ps[key].value.name
         for key, dim in (("time_limit", "seconds"), ("gap", "number"), ("big_m", "length"),

@@ -73,6 +73,8 @@ Objective = Annotated[Optional[str], typer.Option(
     "--objective", help="`effort` (the paper's sum |u|, default) or `robustness` (max clearance).")]
 Clearance = Annotated[Optional[float], typer.Option(
     "--clearance", help="Metres: minimize effort keeping every region and obstacle this far.")]
+Segments = Annotated[Optional[str], typer.Option(
+    "--segments", help="`safe` (default: clear of obstacles between samples too) or `samples`.")]
 Wind = Annotated[Optional[str], typer.Option("--wind", help="VX,VY,VZ m/s of steady wind (simulation).")]
 Gust = Annotated[float, typer.Option("--gust", help="m/s, standard deviation of the gusts.")]
 MassError = Annotated[float, typer.Option("--mass-error", help="Percent: the flown mass off the planned.")]
@@ -80,9 +82,12 @@ Noise = Annotated[float, typer.Option("--noise", help="m, standard deviation of 
 Seed = Annotated[int, typer.Option("--seed", help="Seed of the gusts and the noise.")]
 
 
-def _options(encoding, solver, time_limit, gap, threads, objective=None, clearance=None) -> dict:
+def _options(encoding, solver, time_limit, gap, threads, objective=None, clearance=None,
+             segments=None) -> dict:
     from mtlc.errors import UsageError
 
+    if segments is not None and segments not in ("safe", "samples"):
+        raise UsageError(f"unknown --segments `{segments}`", hint="use `safe` or `samples`")
     if objective is not None and objective not in ("effort", "robustness"):
         raise UsageError(f"unknown objective `{objective}`", hint="use `effort` or `robustness`")
     if clearance is not None and clearance <= 0:
@@ -100,6 +105,8 @@ def _options(encoding, solver, time_limit, gap, threads, objective=None, clearan
     out = dict(encoding=encoding, solver=solver, time_limit=time_limit, gap=gap, threads=threads)
     if objective is not None or clearance is not None:
         out.update(objective=objective, clearance=clearance)
+    if segments is not None:
+        out.update(segments=segments)
     return out
 
 
@@ -163,7 +170,7 @@ def solve(mission: MissionArg,
           plot_path: Annotated[Optional[Path], typer.Option("--plot", help="Draw the plan (.png/.svg/.pdf).")] = None,
           encoding: Encoding = None, solver: SolverOpt = None, time_limit: TimeLimit = None,
           gap: Gap = None, threads: Threads = None, objective: Objective = None,
-          clearance: Clearance = None,
+          clearance: Clearance = None, segments: Segments = None,
           monolithic: Annotated[bool, typer.Option(
               "--monolithic", help="Solve the whole mission as one MILP (the baseline; "
                                    "--time-limit is then for the whole solve).")] = False,
@@ -181,7 +188,8 @@ def solve(mission: MissionArg,
     from mtlc.report import plan_to_json, print_plan
     from mtlc.verify import require_verified, verify_plan
 
-    opts = _run(_options, encoding, solver, time_limit, gap, threads, objective, clearance)
+    opts = _run(_options, encoding, solver, time_limit, gap, threads, objective, clearance,
+                segments)
     dist = _run(_disturbances, wind, gust, mass_error, noise, seed) if fly else None
     m = _run(load, mission)
     if plot_path is not None and plot_path.suffix.lower() not in (".png", ".svg", ".pdf"):
@@ -275,7 +283,7 @@ def export(source: Annotated[Path, typer.Argument(
            mps: Annotated[bool, typer.Option("--mps", help="Same as adding `mps` to --format.")] = False,
            encoding: Encoding = None, solver: SolverOpt = None, time_limit: TimeLimit = None,
            gap: Gap = None, threads: Threads = None, objective: Objective = None,
-           clearance: Clearance = None,
+           clearance: Clearance = None, segments: Segments = None,
            monolithic: Annotated[bool, typer.Option(
                "--monolithic", help="lp/mps: the whole mission's one MILP instead (no solve).")] = False):
     """Write the mission's MILPs (lp, mps: one `<vehicle>_<subtask>` file per sub-task) or its
@@ -287,7 +295,8 @@ def export(source: Annotated[Path, typer.Argument(
     from mtlc.export import Options, export_files, parse_formats
 
     names = _run(parse_formats, formats + (",mps" if mps else ""))
-    opts = _run(_options, encoding, solver, time_limit, gap, threads, objective, clearance)
+    opts = _run(_options, encoding, solver, time_limit, gap, threads, objective, clearance,
+                segments)
     options = Options(rate=rate, tolerance=tolerance, fit_tolerance=fit_tolerance, firmware=firmware)
     written = _run(export_files, source, names, output, origin=origin, options=options,
                    solve_options=opts, monolithic=monolithic)

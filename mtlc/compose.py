@@ -107,10 +107,11 @@ class Composer:
     def __init__(self, mission: Mission, *, encoding: str | None = None, solver=None,
                  time_limit: float | None = None, gap: float | None = None,
                  threads: int | None = None, progress=None, on_build=None,
-                 objective: str | None = None, clearance: float | None = None, config=None):
-        if objective is not None or clearance is not None:
-            changes = {k: v for k, v in (("objective", objective), ("clearance", clearance))
-                       if v is not None}
+                 objective: str | None = None, clearance: float | None = None, config=None,
+                 segments: str | None = None):
+        if objective is not None or clearance is not None or segments is not None:
+            changes = {k: v for k, v in (("objective", objective), ("clearance", clearance),
+                                         ("segments", segments)) if v is not None}
             mission = dataclasses.replace(
                 mission, settings=dataclasses.replace(mission.settings, **changes))
         s = mission.settings

@@ -28,6 +28,7 @@ class Memo:
         self._depth: dict = {}
         self._box: dict = {}
         self._step: dict = {}
+        self._chord: dict = {}
 
     def outside_cells(self, region: Region, bounds: Polytope, margin: float):
         key = (_key(*region.pieces), _key(bounds), margin)
@@ -62,6 +63,18 @@ class Memo:
             self._box[key] = geometry.bounding_box(region, bounds)
         lo, hi = self._box[key]
         return lo.copy(), hi.copy()
+
+    def chord(self, mode, dt: float) -> np.ndarray:
+        """:func:`mtlc.milp.chord_deviation` per mode (zeros where it has no bound)."""
+        from mtlc.milp import chord_deviation
+
+        model = mode.dynamics
+        key = (model.Ad.tobytes(), mode.du_lo.tobytes(), mode.du_hi.tobytes(), dt,
+               tuple((G.tobytes(), h.tobytes()) for G, h in mode.phases))
+        if key not in self._chord:
+            d = chord_deviation(mode, dt)
+            self._chord[key] = np.zeros(len(model.position)) if d is None else d
+        return self._chord[key].copy()
 
     def max_step(self, model, mode) -> np.ndarray:
         key = (model.Ad.tobytes(), model.Bd.tobytes(), model.cd.tobytes(),

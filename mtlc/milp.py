@@ -238,3 +238,36 @@ def and_all(parts: list[Formula]) -> Formula:
 def obstacle_formulas(mission: Mission) -> list[Formula]:
     """`always not in O` for each obstacle O of the mission."""
     return [F(Op.ALWAYS, F(Op.NOT, F(Op.IN, region=o))) for o in mission.obstacles]
+
+
+def chord_deviation(mode, dt: float) -> np.ndarray | None:
+    """Per axis, how far a step's path under the mode's continuous model can leave the
+    straight chord between its two samples: dt^2 / 8 times the largest |p''| the mode's
+    limits allow (the error bound of linear interpolation). ``p'' = C A (A x + B du + c)``
+    is linear in the state and the input, so each bound is a linear program over the mode's
+    phases and input box. A discrete-time model moves on the chord (zeros); None when a
+    bound is unbounded (no limits to read one from)."""
+    from scipy.optimize import linprog
+
+    model = mode.dynamics
+    if model.A is None:
+        return np.zeros(len(model.position))
+    A, B, c = model.A, model.B, model.c
+    n, m = B.shape
+    rows = (A @ A)[list(model.position)], (A @ B)[list(model.position)], (A @ c)[list(model.position)]
+    out = np.zeros(len(model.position))
+    for phase in mode.phases:
+        G, h = phase
+        A_ub = np.c_[G, np.zeros((len(h), m))] if len(h) else None
+        bounds = [(None, None)] * n + list(zip(mode.du_lo, mode.du_hi))
+        bounds = [(lo if lo is None or np.isfinite(lo) else None, hi if hi is None or np.isfinite(hi) else None)
+                  for lo, hi in bounds]
+        for i in range(len(model.position)):
+            obj = np.r_[rows[0][i], rows[1][i]]
+            for sign in (1.0, -1.0):
+                r = linprog(-sign * obj, A_ub=A_ub, b_ub=h if len(h) else None, bounds=bounds,
+                            method="highs")
+                if r.status != 0:
+                    return None
+                out[i] = max(out[i], sign * (-r.fun) + sign * rows[2][i])
+    return out * dt * dt / 8

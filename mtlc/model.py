@@ -99,6 +99,9 @@ class Settings:
     weights: tuple[float, ...] | None = None
     objective: str = "effort"  # effort | robustness (docs/encoding.md, "Robustness")
     clearance: float | None = None  # metres: effort subject to robustness >= clearance
+    # between samples: `safe` (the path between consecutive samples avoids every obstacle,
+    # docs/encoding.md) or `samples` (only the samples do: the paper's semantics)
+    segments: str = "safe"
 
 
 @dataclass(frozen=True)

@@ -13,6 +13,7 @@ so the optimum is a lower bound on the composed plan's cost: the reference for i
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 
@@ -183,9 +184,12 @@ def _encode(prob, mission: Mission, track: _Track, cls, clearance, memo: Memo) -
     kw = dict(memo=memo, big_m=s.big_m, epsilon=s.epsilon, workspace=ws)
     genc = [cls(prob, track.pos[vi], track.box[vi], mission.regions, {}, prefix=f"g{vi}_",
                 steps=track.step[vi], **kw) for vi in range(len(mission.vehicles))]
-    if clearance is not None:
-        for e in genc:
+    safe = s.segments == "safe" and bool(mission.obstacles)
+    for v, e in zip(mission.vehicles, genc):
+        if clearance is not None:
             e.set_margin(float(clearance), float(clearance))
+        if safe:  # a track runs through every mode of its vehicle: the largest deviation
+            e.chord = np.max([memo.chord(v.modes[t.mode], mission.dt) for t in v.tasks], axis=0)
     names = [v.name for v in mission.vehicles]
     for w in track.windows:
         task = mission.vehicles[w.vehicle].tasks[w.index]
@@ -197,6 +201,8 @@ def _encode(prob, mission: Mission, track: _Track, cls, clearance, memo: Memo) -
                   steps=track.step[w.vehicle][window], **kw)
         if clearance is not None:
             enc.set_margin(float(clearance), float(clearance))
+        if safe:
+            enc.chord = memo.chord(mission.vehicles[w.vehicle].modes[task.mode], mission.dt)
         enc.require(task.formula, 0)
         if task.end is not None:
             enc.require(task.end, task.horizon)
@@ -260,13 +266,17 @@ def _separate(prob, pa, box_a, pb, box_b, d: float, name: str, enc: FormulaEncod
 def plan_monolithic(mission: Mission, *, encoding: str | None = None, solver: str | None = None,
                     time_limit: float | None = None, gap: float | None = None,
                     threads: int | None = None, objective: str | None = None,
-                    clearance: float | None = None, progress=None) -> Plan:
+                    clearance: float | None = None, progress=None,
+                    segments: str | None = None) -> Plan:
     """Build and solve the monolithic MILP, and return it as a :class:`Plan` (one sub-path
     per window) for the same report, JSON and independent checks as the composed plan.
 
     ``time_limit`` is the whole solve's limit; by default the per-sub-task limit times the
     number of sub-tasks, the budget the composed plan has."""
     t0 = time.perf_counter()
+    if segments is not None:
+        mission = dataclasses.replace(mission, settings=dataclasses.replace(
+            mission.settings, segments=segments))
     s = mission.settings
     supported(mission, encoding, objective, clearance)
     tasks = sum(len(v.tasks) for v in mission.vehicles)

@@ -222,6 +222,8 @@ class SubtaskProblem:
                   workspace=(mission.workspace_lo, mission.workspace_hi),
                   steps=[None] + [step] * (N - 1))
         enc.cell_hints = hints
+        if s.segments == "safe" and mission.obstacles:
+            enc.chord = self.memo.chord(self.vehicle.modes[self.task.mode], mission.dt)
         return enc
 
     def _margin(self, prob, enc: FormulaEncoder, margin: Margin):

@@ -83,7 +83,7 @@ def print_plan(plan, checks, console: Console) -> None:
                   "-" if mono else str(sum(s.constraints for s in vp.subpaths)), "",
                   *(("",) if raced else ()), f"{cost:.4g}", "-" if mono else f"{solve:.2f}", "", "", style="bold")
         console.print(t)
-    ok = all(c.ok for c in checks)
+    ok = all(c.ok for c in checks if c.required)
     if mono:
         r = mono.result
         bound = "" if r.bound is None or r.status.value == "optimal" else f", best bound {r.bound:.4g}"
@@ -96,12 +96,12 @@ def print_plan(plan, checks, console: Console) -> None:
                   + (f"; [yellow]{stopped} of {sum(len(vp.subpaths) for vp in plan.vehicles)} "
                      "sub-tasks stopped at the time limit, not proven optimal[/]"
                      if stopped else ""))
-    failed = [c for c in checks if not c.ok]
+    failed = [c for c in checks if not c.ok and c.required]
     global_checks = [c for c in checks if "/" not in c.name]
     console.print(f"independent monitor: {sum(c.ok for c in checks)}/{len(checks)} checks pass"
                   + ("" if ok else " — [red]FAILED: " + "; ".join(c.name for c in failed) + "[/]"))
     for c in global_checks:
-        mark = "[green]✓[/]" if c.ok else "[red]✗[/]"
+        mark = "[green]✓[/]" if c.ok else "[red]✗[/]" if c.required else "[yellow]⚠[/]"
         console.print(f"  {mark} {c.name}" + (f"  [dim]{c.detail}[/]" if c.detail else ""))
 
 
@@ -176,7 +176,8 @@ def plan_to_json(plan, checks=None, status: str = "solved", error: str | None = 
         "wall_seconds": plan.wall_seconds,
         "unproven": None if plan.monolithic else unproven(plan),
         "monolithic": _monolithic_json(plan.monolithic),
-        "checks": [{"name": c.name, "ok": c.ok, "detail": c.detail} for c in (checks or [])],
+        "checks": [{"name": c.name, "ok": c.ok, "detail": c.detail, "required": c.required}
+                   for c in (checks or [])],
         "vehicles": [],
     }
     for rank, vp in enumerate(plan.vehicles, 1):

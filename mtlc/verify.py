@@ -24,6 +24,7 @@ class Check:
     name: str
     ok: bool
     detail: str = ""
+    required: bool = True  # False: reported, but the plan was not made to pass it
 
 
 def mission_positions(plan) -> dict:
@@ -65,6 +66,13 @@ def verify_plan(plan) -> list[Check]:
             worst = max(tr.margin(o, q) for q in p)
             checks.append(Check(f"{v.name}: never in obstacle {o}", ok,
                                 f"closest approach {-worst:.4g} m"))
+        if m.obstacles:
+            depth, where = between_samples(m, vp)
+            safe = m.settings.segments == "safe" and plan.encoding == "fast"
+            checks.append(Check(f"{v.name}: clear of obstacles between samples", depth <= monitor.TOL,
+                                (f"deepest {depth:.4g} m into {where}" if depth > monitor.TOL
+                                 else f"closest {-depth:.4g} m")
+                                + ("" if safe else " (planned at the samples only)"), required=safe))
     names = list(traj)
     traces = {n: monitor.Trace(p, regions) for n, p in traj.items()}
     d = m.settings.min_separation
@@ -82,6 +90,67 @@ def verify_plan(plan) -> list[Check]:
                 checks.append(Check(f"{a}-{b}: never together in {e}", not both,
                                     f"both at steps {both[:5]}" if both else ""))
     return checks
+
+
+SUBSTEPS = 16  # samples of the plan's own motion inside each step, beyond the straight chord
+
+
+def segment_penetration(A: np.ndarray, b: np.ndarray, p: np.ndarray, q: np.ndarray) -> float:
+    """How deep the straight segment p-q goes into the convex piece {A x <= b}: the largest
+    over the segment of min_i (b_i - a_i . x) (negative: it stays outside by that much).
+    The function is concave and piecewise linear in the segment's parameter, so its maximum
+    is at an end or where two rows cross."""
+    ap, aq = b - A @ p, b - A @ q  # margins of each row at both ends
+    cands = [0.0, 1.0]
+    d = aq - ap
+    for i in range(len(b)):
+        for j in range(i + 1, len(b)):
+            den = d[i] - d[j]
+            if abs(den) > 1e-15:
+                lam = (ap[j] - ap[i]) / den
+                if 0.0 < lam < 1.0:
+                    cands.append(lam)
+    return max(float(np.min(ap + lam * d)) for lam in cands)
+
+
+def between_samples(m, vp) -> tuple[float, str]:
+    """The deepest any obstacle is entered between two consecutive samples of a vehicle's
+    plan: on the straight chord (exactly) and on the plan's own motion (the mode's
+    continuous model, :data:`SUBSTEPS` points per step; a ``linear`` model is discrete, its
+    path between samples is the chord). Returns (depth in metres, where)."""
+    from scipy.linalg import expm
+
+    pos = list(vp.vehicle.position)
+    worst, where = -np.inf, ""
+    pieces = [(o, P) for o in m.obstacles for P in m.regions[o].pieces]
+    if not pieces:
+        return worst, where
+    for sp in vp.subpaths:
+        model = vp.vehicle.modes[sp.task.mode].dynamics
+        X = sp.states
+        inner = []
+        if model.A is not None:
+            n, k = model.B.shape
+            M = np.zeros((n + k + 1, n + k + 1))
+            M[:n, :n], M[:n, n:n + k], M[:n, -1] = model.A, model.B, model.c
+            flows = [expm(M * model_dt(sp, m) * j / SUBSTEPS) for j in range(1, SUBSTEPS)]
+            for i in range(len(sp.du)):
+                z = np.r_[X[i], sp.du[i], 1.0]
+                inner.append([(E @ z)[:n][pos] for E in flows])
+        for i in range(len(X) - 1):
+            p, q = X[i, pos], X[i + 1, pos]
+            for o, P in pieces:
+                depth = segment_penetration(P.A, P.b, p, q)
+                if inner:
+                    pts = np.array(inner[i])
+                    depth = max(depth, float(np.max(np.min(P.b - pts @ P.A.T, axis=1))))
+                if depth > worst:
+                    worst, where = depth, f"{o} between steps {sp.start_step + i} and {sp.start_step + i + 1}"
+    return worst, where
+
+
+def model_dt(sp, m) -> float:
+    return m.dt
 
 
 def _vehicle_checks(m, vp) -> list[Check]:
@@ -133,7 +202,7 @@ def _limit_violation(mode, x, du) -> float:
 
 
 def require_verified(plan, checks: list[Check]) -> None:
-    bad = [c for c in checks if not c.ok]
+    bad = [c for c in checks if not c.ok and c.required]
     if bad:
         lines = "; ".join(f"{c.name} ({c.detail})" if c.detail else c.name for c in bad)
         raise InternalError(f"the independent check rejects the plan: {lines}",

@@ -87,8 +87,7 @@ def test_waypoints_read_by_pymavlink_follow_the_plan(result, exported):
     assert np.allclose(local(home.x, home.y, home.z), start, atol=1e-3)
     assert all(w.frame == 3 for w in wps[1:])
     # the loiter holds for the hover's 2 s at least
-    loiter = next(w for w in wps if w.command == 19)
-    assert loiter.param1 >= 2.0
+    assert max(w.param1 for w in wps if w.command == 19) >= 2.0
     # the path the autopilot flies (up, the waypoints, down) stays within the tolerance
     pts = [start]
     for w in wps[1:]:

@@ -120,7 +120,7 @@ def load_result(path: Path) -> dict:
     if doc.get("status") != "solved":
         raise UsageError(f"{path} is the result of a failed solve ({doc.get('status')}): "
                          f"it has no plan to export", hint=doc.get("error") or None)
-    bad = [c["name"] for c in doc.get("checks", []) if not c.get("ok")]
+    bad = [c["name"] for c in doc.get("checks", []) if not c.get("ok") and c.get("required", True)]
     bad += [f"{v['name']}/{st['name']}" for v in doc["vehicles"] for st in v.get("subtasks", [])
             if st.get("verified") is not True]
     if bad or not doc.get("checks"):

@@ -191,10 +191,11 @@ def flights(doc: dict) -> list[Flight]:
     return [Flight.from_result(doc, v) for v in doc["vehicles"]]
 
 
-def chord_deviation(P: np.ndarray, i: int, j: int) -> float:
-    """The largest distance of points ``P[i..j]`` from the segment ``P[i]``–``P[j]``."""
-    a, b = P[i], P[j]
-    seg = b - a
+def chord_deviation(P: np.ndarray, i: int, j: int, start: np.ndarray | None = None) -> float:
+    """The largest distance of points ``P[i..j]`` from the segment from ``start`` (default
+    ``P[i]``) to ``P[j]``."""
+    a = P[i] if start is None else start
+    seg = P[j] - a
     pts = P[i:j + 1] - a
     L2 = float(seg @ seg)
     if L2 == 0.0:
@@ -203,15 +204,18 @@ def chord_deviation(P: np.ndarray, i: int, j: int) -> float:
     return float(np.max(np.linalg.norm(pts - w[:, None] * seg, axis=1)))
 
 
-def simplify(P: np.ndarray, i: int, j: int, tolerance: float) -> list[int]:
+def simplify(P: np.ndarray, i: int, j: int, tolerance: float,
+             start: np.ndarray | None = None) -> list[int]:
     """Indices ``i = k_0 < k_1 < ... = j`` of ``P`` such that every point between two
-    consecutive ones is within ``tolerance`` of their segment: greedy, each segment as long as
-    the tolerance allows."""
+    consecutive ones is within ``tolerance`` of their segment (the first segment from
+    ``start`` when given: where the vehicle is when the path begins): greedy, each segment as
+    long as the tolerance allows."""
     out = [i]
     while out[-1] < j:
         a = out[-1]
+        anchor = start if a == i else None
         b = a + 1
-        while b < j and chord_deviation(P, a, b + 1) <= tolerance:
+        while b < j and chord_deviation(P, a, b + 1, anchor) <= tolerance:
             b += 1
         out.append(b)
     return out

@@ -90,10 +90,13 @@ def mission_items(flight: Flight, tolerance: float, rate: float) -> Mission:
             cuts.append((i0, i1))
     starts = [first] + [i1 for _, i1 in cuts]
     stops = [i0 for i0, _ in cuts] + [last]
+    # where the vehicle is when each stretch begins: over the start after the take-off, at
+    # the loiter point after a loiter
+    anchors = [items[-1].position if items else None] + [P[i0] for i0, _ in cuts]
     for n, (a, b) in enumerate(zip(starts, stops)):
-        keep = simplify(P, a, b, tolerance)
+        keep = simplify(P, a, b, tolerance, anchors[n])
         for i, j in zip(keep, keep[1:]):
-            deviation = max(deviation, chord_deviation(P, i, j))
+            deviation = max(deviation, chord_deviation(P, i, j, anchors[n] if i == a else None))
         keep = keep[1:]  # the segment starts where the take-off, a loiter or the start left it
         items += [Item(NAV_WAYPOINT, (0.0, tolerance, 0.0, NAN), P[i].copy()) for i in keep]
         if n < len(cuts):

@@ -1,0 +1,100 @@
+"""Safe between samples: the straight segment between consecutive samples, and the plan's own
+motion inside each step, stay out of every obstacle (docs/encoding.md, "Between samples")."""
+
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from mtlc.checker import load
+from mtlc.cli import app
+from mtlc.geometry import Polytope
+from mtlc.milp import chord_deviation
+from mtlc.verify import segment_penetration
+
+from conftest import MISSIONS
+
+runner = CliRunner()
+SURVEY = MISSIONS.parent / "tests" / "fixtures" / "export" / "survey.mtl"
+
+
+def test_segment_penetration_is_exact():
+    box = Polytope.box([0, 0], [1, 1])
+    # through the middle: half a unit deep at the centre
+    assert segment_penetration(box.A, box.b, np.array([-1.0, 0.5]), np.array([2.0, 0.5])) \
+        == pytest.approx(0.5)
+    # cutting a corner: both ends outside, the middle (0.9, 0.9) 0.1 inside both faces
+    d = segment_penetration(box.A, box.b, np.array([0.7, 1.1]), np.array([1.1, 0.7]))
+    assert d == pytest.approx(0.1, abs=1e-12)
+    # passing by: negative, the distance it keeps
+    assert segment_penetration(box.A, box.b, np.array([-1.0, 1.5]), np.array([2.0, 1.5])) \
+        == pytest.approx(-0.5)
+    # the samples alone would never see the corner cut
+    for p in ([0.7, 1.1], [1.1, 0.7]):
+        assert np.min(box.b - box.A @ np.array(p)) < 0
+
+
+def test_chord_bound_from_the_mode_limits():
+    m = load(MISSIONS / "rescue.mtl")
+    steer = m.vehicles[0].modes["steer"]
+    d = chord_deviation(steer, m.dt)
+    # horizontal: g * 15 deg of tilt (the linear model's a = g theta); vertical: the thrust
+    # range [0, 2 m g] around m g, so |a_z| <= g; times dt^2 / 8
+    assert d[0] == pytest.approx(9.81 * np.radians(15) * 0.2 ** 2 / 8, rel=1e-6)
+    assert d[2] == pytest.approx(9.81 * 0.2 ** 2 / 8, rel=1e-6)
+    di = load(MISSIONS / "reach_avoid.mtl").vehicles[0].modes["move"]
+    assert chord_deviation(di, 0.5) == pytest.approx([0.5 * 0.25 / 8] * 2)
+
+
+def _straight_cuts(doc) -> float:
+    """The deepest any straight segment between consecutive samples goes into an obstacle,
+    from a result file alone."""
+    worst = -np.inf
+    for v in doc["vehicles"]:
+        P = np.array([r["position"] for r in v["trajectory"]])
+        for o in doc["obstacles"]:
+            for piece in doc["regions"][o]:
+                A, b = np.array(piece["A"]), np.array(piece["b"])
+                for p, q in zip(P, P[1:]):
+                    worst = max(worst, segment_penetration(A, b, p, q))
+    return worst
+
+
+@pytest.mark.parametrize("name", ["hop", "swap", "reach_avoid"])
+def test_no_segment_enters_an_obstacle(name, tmp_path):
+    path = tmp_path / "r.json"
+    res = runner.invoke(app, ["solve", str(MISSIONS / f"{name}.mtl"), "-q", "--solver", "highs",
+                              "--json", str(path)])
+    assert res.exit_code == 0, res.output
+    doc = json.loads(path.read_text())
+    assert _straight_cuts(doc) <= 1e-5
+    checks = {c["name"]: c for c in doc["checks"]}
+    for v in doc["vehicles"]:
+        if doc["obstacles"]:
+            c = checks[f"{v['name']}: clear of obstacles between samples"]
+            assert c["ok"] and c["required"]
+
+
+def test_the_rescue_no_longer_cuts_the_window(rescue_result):
+    """The plan the issue flew cut the window's edge by 22 mm between q1's samples 182 and
+    183; now every segment, and the motion inside each step, clears O."""
+    res, doc, _ = rescue_result
+    assert res.exit_code == 0, res.output
+    assert _straight_cuts(doc) < 0
+    checks = {c["name"]: c for c in doc["checks"]}
+    for v in ("q1", "q2"):
+        c = checks[f"{v}: clear of obstacles between samples"]
+        assert c["ok"] and c["required"], c
+
+
+def test_samples_only_is_reported_not_hidden(tmp_path):
+    path = tmp_path / "r.json"
+    res = runner.invoke(app, ["solve", str(SURVEY), "-q", "--segments", "samples",
+                              "--json", str(path)])
+    assert res.exit_code == 0, res.output
+    assert "planned at the samples only" in res.output and "into pillar" in res.output
+    doc = json.loads(path.read_text())
+    c = next(c for c in doc["checks"] if "between samples" in c["name"])
+    assert not c["ok"] and not c["required"]
+    assert _straight_cuts(doc) > 0.01  # the effort-optimal plan does cut the pillar's corner
