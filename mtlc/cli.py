@@ -71,8 +71,9 @@ Gap = Annotated[Optional[float], typer.Option("--gap", help="Relative MIP gap to
 Threads = Annotated[Optional[int], typer.Option("--threads", help="Solver threads (default 1).")]
 Objective = Annotated[Optional[str], typer.Option(
     "--objective", help="`effort` (the paper's sum |u|, default) or `robustness` (max clearance).")]
-Clearance = Annotated[Optional[float], typer.Option(
-    "--clearance", help="Metres: minimize effort keeping every region and obstacle this far.")]
+Clearance = Annotated[Optional[str], typer.Option(
+    "--clearance", help="Metres: minimize effort keeping every region and obstacle this far; "
+                        "`auto`: as far as the simulated flight strays (docs/simulation.md).")]
 Segments = Annotated[Optional[str], typer.Option(
     "--segments", help="`safe` (default: clear of obstacles between samples too) or `samples`.")]
 Wind = Annotated[Optional[str], typer.Option("--wind", help="VX,VY,VZ m/s of steady wind (simulation).")]
@@ -90,8 +91,14 @@ def _options(encoding, solver, time_limit, gap, threads, objective=None, clearan
         raise UsageError(f"unknown --segments `{segments}`", hint="use `safe` or `samples`")
     if objective is not None and objective not in ("effort", "robustness"):
         raise UsageError(f"unknown objective `{objective}`", hint="use `effort` or `robustness`")
-    if clearance is not None and clearance <= 0:
-        raise UsageError("--clearance must be positive (metres)")
+    if clearance is not None:
+        try:
+            clearance = float(clearance)
+        except ValueError:
+            raise UsageError(f"--clearance `{clearance}` is not a number of metres",
+                             hint="e.g. --clearance 0.1, or --clearance auto (on `solve`)") from None
+        if not clearance > 0:
+            raise UsageError("--clearance must be positive (metres)")
     if encoding is not None and encoding not in ("fast", "paper"):
         raise UsageError(f"unknown encoding `{encoding}`", hint="use `fast` or `paper`")
     if solver is not None and solver not in ("cbc", "highs", "race"):
@@ -188,12 +195,18 @@ def solve(mission: MissionArg,
     from mtlc.report import plan_to_json, print_plan
     from mtlc.verify import require_verified, verify_plan
 
-    opts = _run(_options, encoding, solver, time_limit, gap, threads, objective, clearance,
-                segments)
-    dist = _run(_disturbances, wind, gust, mass_error, noise, seed) if fly else None
+    auto = clearance == "auto"
+    opts = _run(_options, encoding, solver, time_limit, gap, threads, objective,
+                None if auto else clearance, segments)
+    dist = _run(_disturbances, wind, gust, mass_error, noise, seed) if fly or auto else None
+    if auto and (monolithic or objective):
+        _fail(_usage("--clearance auto plans each sub-task's clearance itself",
+                     "drop --monolithic and --objective"))
     m = _run(load, mission)
     if plot_path is not None and plot_path.suffix.lower() not in (".png", ".svg", ".pdf"):
         _fail(_usage(f"cannot draw to `{plot_path.name}`", "use a .png, .svg or .pdf file name"))
+    if auto:
+        return _auto_clearance(m, dist, opts, json_path, plot_path)
     try:
         plan = _with_progress(m, opts, quiet, monolithic)
     except NoPlanError as e:
@@ -210,6 +223,27 @@ def solve(mission: MissionArg,
         doc["simulation"] = _run(run_simulation, doc, dist)
         print_simulation(doc["simulation"], out)
     _outputs(doc, json_path, plot_path)
+
+
+def _auto_clearance(m, dist, opts, json_path, plot_path) -> None:
+    from mtlc.clearance import SAFETY, auto_clearance
+    from mtlc.errors import NoPlanError
+    from mtlc.report import print_plan, print_simulation
+
+    with err.status("planning, flying and re-planning (--clearance auto)"):
+        res = _run(auto_clearance, m, dist, opts)
+    print_plan(res.plan, res.checks, out)
+    print_simulation(res.doc["simulation"], out)
+    for n, r in enumerate(res.rounds, 1):
+        asked = ", ".join(f"{v}/{t} {c:.3g}" for (v, t), c in r.clearances.items()) or "none"
+        out.print(f"clearance auto, round {n}: clearances (m) {asked}; "
+                  f"{len(r.uncovered)} sub-task(s) not covered")
+    _outputs(res.doc, json_path, plot_path)
+    if not res.covered:
+        _fail(NoPlanError(f"--clearance auto: {res.failure}", None,
+                          f"each round asks {SAFETY:g}x the flown error; lower the disturbances "
+                          "or give the mission more room", source=m.source))
+    out.print(f"clearance auto: every sub-task covered after {len(res.rounds)} round(s)")
 
 
 def _usage(message, hint=None):

@@ -166,6 +166,7 @@ def simulate(doc: dict, dist: Disturbances = Disturbances(), rate: float = RATE_
                          "saturated_seconds": float(flown[j].saturated[a:b].sum() / rate),
                          "verified": flown_v.holds, "robustness": _finite(flown_v.robustness),
                          "planned_robustness": _finite(plan_v.robustness),
+                         "covering_error": worst,  # this vehicle's and those its formula names
                          "covered": bool(plan_v.robustness >= worst)})
         out_vehicles.append({
             "name": v["name"],

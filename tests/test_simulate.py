@@ -209,3 +209,29 @@ def test_bad_disturbance_options_exit_2(hop, tmp_path):
     for args in (["--wind", "2,0"], ["--gust", "-1"], ["--mass-error", "-100"]):
         res = runner.invoke(app, ["simulate", str(path), *args])
         assert res.exit_code == 2, (args, res.output)
+
+
+def test_clearance_auto_covers_every_subtask(tmp_path):
+    path = tmp_path / "auto.json"
+    res = runner.invoke(app, ["solve", str(MISSIONS / "hop.mtl"), "-q", "--clearance", "auto",
+                              "--json", str(path)])
+    assert res.exit_code == 0, res.output
+    assert "every sub-task covered" in res.output
+    doc = json.loads(path.read_text())
+    auto = doc["clearance_auto"]
+    assert auto["covered"] and len(auto["rounds"]) >= 2
+    assert auto["rounds"][0]["clearances"] == [] and auto["rounds"][0]["uncovered"]
+    subs = doc["simulation"]["vehicles"][0]["subtasks"]
+    assert all(st["covered"] and st["verified"] for st in subs)
+    asked = {c["subtask"]: c["clearance"] for c in auto["rounds"][-1]["clearances"]}
+    for st, planned in zip(subs, doc["vehicles"][0]["subtasks"]):
+        assert planned["clearance"] == pytest.approx(asked[st["name"]])
+        assert st["planned_robustness"] >= st["covering_error"]
+
+
+def test_clearance_auto_says_which_subtask_cannot_keep_its_margin():
+    res = runner.invoke(app, ["solve", str(MISSIONS / "hop.mtl"), "-q", "--clearance", "auto",
+                              "--wind", "6,0,0"])
+    assert res.exit_code == 3, res.output
+    assert "q/up" in res.output and "can keep at most" in res.output
+    assert "Traceback" not in res.output
