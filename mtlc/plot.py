@@ -50,6 +50,11 @@ def _piece_faces(A, b, lo, hi):
     return [pts[s] for s in hull.simplices]
 
 
+def _flown(result: dict, name: str) -> dict | None:
+    sim = result.get("simulation")
+    return next((v for v in sim["vehicles"] if v["name"] == name), None) if sim else None
+
+
 def subtask_margin(st: dict) -> float | None:
     """The clearance a sub-task's plan keeps, in metres: its required clearance, or the
     robustness it achieved when it maximized robustness; None for plain effort."""
@@ -166,7 +171,19 @@ def plot(result: dict, path: str | Path) -> Path:
         t = np.array([r["t"] for r in traj])
         if three_d:
             ax2.plot(t, P[:, 2], color=colour[v["name"]], label=v["name"])
-        ax3.plot(t, speed, color=colour[v["name"]], label=v["name"])
+        flown = _flown(result, v["name"])
+        if flown is None:
+            ax3.plot(t, speed, color=colour[v["name"]], label=v["name"])
+        else:  # the flown path beside the plan, and its error against each sub-task's margin
+            F = np.array([r["position"] for r in flown["trajectory"]])
+            ax.plot(*F.T[:len(lo)], color="black", lw=0.8, ls="--", alpha=0.8)
+            ax3.plot(t, np.linalg.norm(F - P, axis=1), color=colour[v["name"]],
+                     label=f"{v['name']} flown off the plan")
+            for st in flown["subtasks"]:
+                plan_st = next(s for s in v["subtasks"] if s["name"] == st["name"])
+                if st["planned_robustness"] is not None:
+                    ax3.hlines(st["planned_robustness"], plan_st["start_step"] * dt,
+                               plan_st["end_step"] * dt, color=colour[v["name"]], ls=":", lw=1.2)
         for st in v["subtasks"]:
             for a in (ax2, ax3):
                 a.axvline(st["start_step"] * dt, color=colour[v["name"]], alpha=0.25, lw=0.8)
@@ -184,9 +201,13 @@ def plot(result: dict, path: str | Path) -> Path:
         ax.set_xlim(lo[0], hi[0]); ax.set_ylim(lo[1], hi[1]); ax.set_aspect("equal")
         ax.set_xlabel("x [m]"); ax.set_ylabel("y [m]")
         ax2.set_visible(False)
-    ax.set_title(f"{result['mission']}: trajectories by sub-task (rings: steps waiting in hover)")
+    flying = "simulation" in result
+    ax.set_title(f"{result['mission']}: trajectories by sub-task (rings: steps waiting in hover"
+                 + ("; dashed: flown on the nonlinear model)" if flying else ")"))
     ax.legend(fontsize=6, loc="upper left", ncol=2)
-    ax3.set_xlabel("mission time [s]"); ax3.set_ylabel("speed [m/s]")
+    ax3.set_xlabel("mission time [s]")
+    ax3.set_ylabel("tracking error [m] (dotted: each sub-task's planned margin)" if flying
+                   else "speed [m/s]")
     ax3.legend(fontsize=8)
     if three_d:
         ax2.legend(fontsize=8)
