@@ -8,7 +8,7 @@ the objectives side by side, and the robustness search under other deadlines.
 Writes to benchmarks/results/ (or --out): summary.md (every part measured so far, from
 part_<name>.md), subtasks.csv,
 composed_vs_monolithic.csv, scaling.csv, objectives.csv, memory.csv, deadlines.csv, peers.csv,
-export.csv, machine.txt, and the plots
+export.csv, simulate.csv, machine.txt, and the plots
 subtasks.png and scaling.png. Times are wall clock around each solver call (for CBC that
 includes writing the model and starting the process), medians over the repeats. Not part
 of the test suite: nothing here asserts a time.
@@ -715,6 +715,68 @@ def part_export(say, out: Path, repeats: int) -> None:
     say()
 
 
+def part_simulate(say, out: Path, repeats: int) -> None:
+    import json
+
+    from mtlc.clearance import auto_clearance
+    from mtlc.compose import plan_mission
+    from mtlc.simulate import Disturbances, simulate
+
+    say("## 9. The rescue flown on the nonlinear model (issue 17)")
+    say("`mtlc simulate`: Newton-Euler body on SO(3), SE(3) tracking, RK4 at 200 Hz; wall "
+        f"seconds in process, median of {repeats}; errors in metres (2-norm).")
+    say()
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "r.json"
+        _mtlc("solve", str(RESCUE), "-q", "--json", str(path))
+        doc = json.loads(path.read_text())
+        say("| disturbance | seconds | q1 max / rms error | q2 max / rms error | max tilt ° | "
+            "sub-tasks holding when flown | covered |")
+        say("|---|---:|---|---|---:|---:|---:|")
+        for name, dist in (("none", Disturbances()), ("wind 2 m/s (x)", Disturbances(wind=(2, 0, 0))),
+                           ("wind 2 m/s + gusts 0.5 m/s", Disturbances(wind=(2, 0, 0), gust=0.5)),
+                           ("mass +20 %", Disturbances(mass_error=20.0))):
+            times = []
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                sim = simulate(doc, dist)
+                times.append(time.perf_counter() - t0)
+            vs = sim["vehicles"]
+            subs = [st for v in vs for st in v["subtasks"]]
+            cells = [f"{v['max_error']:.4f} / {v['rms_error']:.4f}" for v in vs]
+            say(f"| {name} | {median(times):.2f} | {cells[0]} | {cells[1]} | "
+                f"{max(v['max_tilt_deg'] for v in vs):.1f} | "
+                f"{sum(st['verified'] for st in subs)}/{len(subs)} | "
+                f"{sum(st['covered'] for st in subs)}/{len(subs)} |")
+            rows.append({"case": name, "seconds": round(median(times), 3),
+                         **{f"{v['name']}_max_error": round(v["max_error"], 5) for v in vs},
+                         "holding": sum(st["verified"] for st in subs),
+                         "covered": sum(st["covered"] for st in subs)})
+        failing = [f"{v['name']}/{st['name']} {st['robustness']:+.4f}" for v in
+                   simulate(doc)["vehicles"] for st in v["subtasks"] if not st["verified"]]
+        say()
+        say("Effort-optimal plan, no disturbance, failing on the flown path (rho): "
+            + (", ".join(failing) or "none"))
+        m = load(RESCUE)
+        for name, dist in (("none", Disturbances()), ("wind 2 m/s", Disturbances(wind=(2, 0, 0)))):
+            t0 = time.perf_counter()
+            res = auto_clearance(m, dist, {})
+            wall = time.perf_counter() - t0
+            last = res.rounds[-1].clearances
+            span = (f"{min(last.values()):.4f}-{max(last.values()):.4f} m" if last else "-")
+            say(f"- `--clearance auto`, {name}: {len(res.rounds)} rounds, {wall:.1f} s, "
+                f"covered {res.covered}, clearances {span}"
+                + (f" ({res.failure})" if res.failure else ""))
+            rows.append({"case": f"clearance auto, {name}", "seconds": round(wall, 2),
+                         "holding": None, "covered": res.covered})
+        t0 = time.perf_counter()
+        plan_mission(m)
+        say(f"- for scale: one plan of the rescue in process: {time.perf_counter() - t0:.1f} s")
+    write_csv(out / "simulate.csv", rows)
+    say()
+
+
 def part_memory(say, out: Path, largest: int) -> None:
     say("## 4. Memory: peak RSS of `mtlc solve` (largest process: mtlc or a solver child)")
     rows = []
@@ -744,7 +806,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
     ap.add_argument("--parts",
-                    default="subtasks,monolithic,scaling,objectives,memory,deadlines,peers,export")
+                    default="subtasks,monolithic,scaling,objectives,memory,deadlines,peers,export,"
+                            "simulate")
     ap.add_argument("--quick", action="store_true", help="one repeat, short limits")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--peer-python", default=_default_peer_python(),
@@ -769,6 +832,7 @@ def main() -> None:
         "peers": lambda: part_peers(say, args.out, reps, 30.0,
                                     args.peer_python),
         "export": lambda: part_export(say, args.out, reps),
+        "simulate": lambda: part_simulate(say, args.out, reps),
     }
     unknown = set(args.parts.split(",")) - set(runs)
     if unknown:

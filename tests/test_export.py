@@ -267,10 +267,12 @@ def test_geojson_paths_and_regions(exported, result):
 
 
 def test_export_from_the_mission_file_solves_first(tmp_path):
-    res = runner.invoke(app, ["export", str(FIXTURE), "-f", "lp,wpl,setpoints", "-o", str(tmp_path)])
+    hop = Path(__file__).parents[1] / "missions" / "hop.mtl"  # no origin of its own
+    res = runner.invoke(app, ["export", str(hop), "-f", "lp,wpl,setpoints", "--origin",
+                              "47.4,8.5,400", "-o", str(tmp_path)])
     assert res.exit_code == 0, res.output
     names = sorted(p.name for p in tmp_path.iterdir())
-    assert names == ["q.setpoints.csv", "q.waypoints", "q_down.lp", "q_go.lp", "q_stay.lp", "q_up.lp"]
+    assert names == ["q.setpoints.csv", "q.waypoints", "q_go.lp", "q_up.lp"]
 
 
 # ---------------------------------------------------------------- errors: nothing written

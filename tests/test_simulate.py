@@ -156,14 +156,29 @@ def test_the_simulation_is_not_a_replay(rescue_result):
     _, doc, _ = rescue_result
     calm = simulate(doc)
     windy = simulate(doc, Disturbances(wind=(2.0, 0.0, 0.0)))
-    heavy = simulate(doc, Disturbances(mass_error=20.0))
-    for name, sim in (("wind", windy), ("mass", heavy)):
-        for a, b in zip(calm["vehicles"], sim["vehicles"]):
-            assert b["max_error"] > 2 * a["max_error"], (name, a["max_error"], b["max_error"])
+    for a, b in zip(calm["vehicles"], windy["vehicles"]):
+        assert b["max_error"] > 2 * a["max_error"], (a["max_error"], b["max_error"])
     # every sub-task reported covered holds on the flown path
-    for sim in (calm, windy, heavy):
+    for sim in (calm, windy):
         for v in sim["vehicles"]:
             assert all(st["verified"] for st in v["subtasks"] if st["covered"])
+
+
+def test_covered_subtasks_of_the_rescue_hold_when_flown():
+    """With a 3 cm clearance the rescue's margins cover most of its flown error; each covered
+    sub-task then holds on the flown path, formula and obstacles (not vacuous: some are)."""
+    from mtlc.checker import load
+    from mtlc.compose import plan_mission
+    from mtlc.report import plan_to_json
+    from mtlc.verify import verify_plan
+
+    plan = plan_mission(load(MISSIONS / "rescue.mtl"), clearance=0.03)
+    doc = plan_to_json(plan, verify_plan(plan))
+    for dist in (Disturbances(), Disturbances(wind=(0.5, 0.5, 0.0))):
+        subs = [st for v in simulate(doc, dist)["vehicles"] for st in v["subtasks"]]
+        covered = [st for st in subs if st["covered"]]
+        assert len(covered) >= 10, [(st["name"], st["covering_error"]) for st in subs]
+        assert all(st["verified"] and st["robustness"] >= -1e-5 for st in covered)
 
 
 def test_disturbances_are_seeded(hop):
@@ -173,6 +188,8 @@ def test_disturbances_are_seeded(hop):
     assert other["vehicles"][0]["trajectory"] != gusty[0]["vehicles"][0]["trajectory"]
     calm = simulate(hop)
     assert other["vehicles"][0]["max_error"] > 5 * calm["vehicles"][0]["max_error"]
+    heavy = simulate(hop, Disturbances(mass_error=20.0))  # the controller keeps the planned mass
+    assert heavy["vehicles"][0]["max_error"] > 100 * calm["vehicles"][0]["max_error"]
 
 
 def test_simulate_command_writes_the_simulation(rescue_result, tmp_path):

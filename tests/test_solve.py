@@ -48,8 +48,12 @@ def test_fast_and_paper_encodings_reach_the_same_optimum():
     """The fast encoding is exact: same optimal cost as the paper's, sub-task by sub-task.
     Judged by HiGHS: on the paper encoding of `go` (one big-M of 100), CBC 2.10 calls a
     plan 0.5 % above the optimum optimal (docs/performance.md), which is a solver matter,
-    not an encoding one; the fast encoding under CBC is checked against it as well."""
-    m = load(MISSIONS / "hop.mtl")
+    not an encoding one; the fast encoding under CBC is checked against it as well. hop's
+    `go` window cut from 8 s to 6 s: the paper encoding's MILP takes HiGHS 21 s at 8 s."""
+    text = (MISSIONS / "hop.mtl").read_text().replace("eventually [0, 8 s] always",
+                                                       "eventually [0, 6 s] always")
+    assert "[0, 6 s]" in text
+    m = check(parse(text, "hop6.mtl"), Source("hop6.mtl", text))
     fast = plan_mission(m, encoding="fast", solver="highs")
     paper = plan_mission(m, encoding="paper", solver="highs")
     cbc = plan_mission(m, encoding="fast")
