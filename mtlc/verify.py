@@ -73,6 +73,14 @@ def verify_plan(plan) -> list[Check]:
                                 (f"deepest {depth:.4g} m into {where}" if depth > monitor.TOL
                                  else f"closest {-depth:.4g} m")
                                 + ("" if safe else " (planned at the samples only)"), required=safe))
+        out, where = regions_between_samples(m, vp)
+        if out > -np.inf:
+            checks.append(Check(f"{v.name}: inside required regions between samples",
+                                out <= monitor.TOL,
+                                f"leaves {where} by {out:.4g} m (the chord of a convex region "
+                                "is kept; the motion inside a step is not planned for)"
+                                if out > monitor.TOL else f"closest {max(-out, 0.0):.4g} m inside",
+                                required=False))
     names = list(traj)
     traces = {n: monitor.Trace(p, regions) for n, p in traj.items()}
     d = m.settings.min_separation
@@ -113,44 +121,78 @@ def segment_penetration(A: np.ndarray, b: np.ndarray, p: np.ndarray, q: np.ndarr
     return max(float(np.min(ap + lam * d)) for lam in cands)
 
 
+def in_step_points(m, vp, sp) -> list[np.ndarray]:
+    """Per step of a sub-path, positions inside it: :data:`SUBSTEPS` - 1 points of the mode's
+    continuous motion, or of the chord for a discrete ``linear`` model."""
+    from scipy.linalg import expm
+
+    pos = list(vp.vehicle.position)
+    model = vp.vehicle.modes[sp.task.mode].dynamics
+    X = sp.states
+    fractions = [j / SUBSTEPS for j in range(1, SUBSTEPS)]
+    if model.A is None:
+        return [np.array([(1 - f) * X[i, pos] + f * X[i + 1, pos] for f in fractions])
+                for i in range(len(X) - 1)]
+    n, k = model.B.shape
+    M = np.zeros((n + k + 1, n + k + 1))
+    M[:n, :n], M[:n, n:n + k], M[:n, -1] = model.A, model.B, model.c
+    flows = [expm(M * m.dt * f) for f in fractions]
+    return [np.array([(E @ np.r_[X[i], sp.du[i], 1.0])[:n][pos] for E in flows])
+            for i in range(len(sp.du))]
+
+
 def between_samples(m, vp) -> tuple[float, str]:
     """The deepest any obstacle is entered between two consecutive samples of a vehicle's
     plan: on the straight chord (exactly) and on the plan's own motion (the mode's
     continuous model, :data:`SUBSTEPS` points per step; a ``linear`` model is discrete, its
     path between samples is the chord). Returns (depth in metres, where)."""
-    from scipy.linalg import expm
-
     pos = list(vp.vehicle.position)
     worst, where = -np.inf, ""
     pieces = [(o, P) for o in m.obstacles for P in m.regions[o].pieces]
     if not pieces:
         return worst, where
     for sp in vp.subpaths:
-        model = vp.vehicle.modes[sp.task.mode].dynamics
         X = sp.states
-        inner = []
-        if model.A is not None:
-            n, k = model.B.shape
-            M = np.zeros((n + k + 1, n + k + 1))
-            M[:n, :n], M[:n, n:n + k], M[:n, -1] = model.A, model.B, model.c
-            flows = [expm(M * model_dt(sp, m) * j / SUBSTEPS) for j in range(1, SUBSTEPS)]
-            for i in range(len(sp.du)):
-                z = np.r_[X[i], sp.du[i], 1.0]
-                inner.append([(E @ z)[:n][pos] for E in flows])
+        inner = in_step_points(m, vp, sp)
         for i in range(len(X) - 1):
             p, q = X[i, pos], X[i + 1, pos]
             for o, P in pieces:
-                depth = segment_penetration(P.A, P.b, p, q)
-                if inner:
-                    pts = np.array(inner[i])
-                    depth = max(depth, float(np.max(np.min(P.b - pts @ P.A.T, axis=1))))
+                depth = max(segment_penetration(P.A, P.b, p, q),
+                            float(np.max(np.min(P.b - inner[i] @ P.A.T, axis=1))))
                 if depth > worst:
                     worst, where = depth, f"{o} between steps {sp.start_step + i} and {sp.start_step + i + 1}"
     return worst, where
 
 
-def model_dt(sp, m) -> float:
-    return m.dt
+def _always_in(f) -> list[tuple[str, int, int | None]]:
+    """The sub-task's top-level ``always [a, b] in R`` requirements as (R, a, b)."""
+    if f.op is Op.AND:
+        return [r for a in f.args for r in _always_in(a)]
+    if f.op is Op.ALWAYS and f.args[0].op is Op.IN and f.args[0].vehicle is None:
+        return [(f.args[0].region, f.lo, f.hi)]
+    return []
+
+
+def regions_between_samples(m, vp) -> tuple[float, str]:
+    """How far the plan leaves a region it must always be in between two samples where it is
+    in it (each sub-task's top-level ``always ... in R``): on the mode's motion inside the
+    step. The encoding keeps the chord of a convex piece, not this: a reported warning."""
+    worst, where = -np.inf, ""
+    regions = monitor.regions_of(m)
+    for sp in vp.subpaths:
+        needs = _always_in(sp.task.formula)
+        if not needs:
+            continue
+        tr = monitor.Trace(sp.states[:, list(vp.vehicle.position)], regions)
+        inner = in_step_points(m, vp, sp)
+        for name, a, b in needs:
+            hi = sp.task.horizon if b is None else min(b, sp.task.horizon)
+            for i in range(a, hi):
+                out = -min(tr.margin(name, q) for q in inner[i])
+                if out > worst:
+                    worst, where = out, (f"{name} between steps {sp.start_step + i} and "
+                                         f"{sp.start_step + i + 1} ({sp.task.name})")
+    return worst, where
 
 
 def _vehicle_checks(m, vp) -> list[Check]:

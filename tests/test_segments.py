@@ -88,6 +88,8 @@ def test_the_rescue_no_longer_cuts_the_window(rescue_result):
     for v in ("q1", "q2"):
         c = checks[f"{v}: clear of obstacles between samples"]
         assert c["ok"] and c["required"], c
+        inside = checks[f"{v}: inside required regions between samples"]
+        assert inside["ok"] and not inside["required"], inside
 
 
 def test_samples_only_is_reported_not_hidden(tmp_path):
