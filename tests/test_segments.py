@@ -63,11 +63,10 @@ def _straight_cuts(doc) -> float:
 
 @pytest.mark.parametrize("name", ["hop", "swap", "reach_avoid", "narrow_passage"])
 def test_no_segment_enters_an_obstacle(name, tmp_path):
-    """Every mission in missions/ (the rescue below, stlpy's six in test_stlpy.py). Any plan
-    mtlc returns must pass, so narrow_passage's need not be optimal: 2 s of HiGHS."""
+    """Every mission in missions/ (the rescue below, stlpy's six in test_stlpy.py)."""
     path = tmp_path / "r.json"
     res = runner.invoke(app, ["solve", str(MISSIONS / f"{name}.mtl"), "-q", "--solver", "highs",
-                              "--time-limit", "2", "--json", str(path)])
+                              "--json", str(path)])
     assert res.exit_code == 0, res.output
     doc = json.loads(path.read_text())
     assert _straight_cuts(doc) <= 1e-5
