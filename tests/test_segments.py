@@ -61,9 +61,11 @@ def _straight_cuts(doc) -> float:
     return worst
 
 
-@pytest.mark.parametrize("name", ["hop", "swap", "reach_avoid", "narrow_passage"])
+@pytest.mark.parametrize("name", ["hop", "swap", "reach_avoid"])
 def test_no_segment_enters_an_obstacle(name, tmp_path):
-    """Every mission in missions/ (the rescue below, stlpy's six in test_stlpy.py)."""
+    """Every mission in missions/: these, the rescue below, narrow_passage in
+    test_solve.py's robustness test and stlpy's six in test_stlpy.py (both assert every
+    monitor check, the between-samples one included)."""
     path = tmp_path / "r.json"
     res = runner.invoke(app, ["solve", str(MISSIONS / f"{name}.mtl"), "-q", "--solver", "highs",
                               "--json", str(path)])
