@@ -64,6 +64,47 @@ class MonolithicInfo:
     constraints: int
     variables: int
     build_seconds: float
+    start_objective: float | None = None  # the composed plan's cost, the MIP start's
+    start_seconds: float = 0.0  # composing and completing the start
+
+
+FIX_TOL = 1e-7  # metres or newtons: how loosely the composed plan's values are pinned
+
+
+def start_from(milp: MonolithicMILP, mission: Mission, composed: Plan, solver) -> float | None:
+    """Put the composed plan into ``milp``'s variables as a MIP start: its states and inputs
+    pinned, the solver fills in the rest (which binaries and slacks that plan takes), then
+    the bounds are put back and every variable holds the start. Returns the start's cost,
+    or None when it could not be completed (then nothing is started from)."""
+    by = {(vp.vehicle.name, i): sp for vp in composed.vehicles for i, sp in enumerate(vp.subpaths)}
+    saved: dict = {}  # variable name -> (variable, its bounds): a hand-off state is two
+    #                   windows' variable, pinned once
+
+    def pin(var, value: float):
+        if var.name not in saved:
+            saved[var.name] = (var, var.lowBound, var.upBound)
+        var.lowBound, var.upBound = value - FIX_TOL, value + FIX_TOL
+
+    for w in milp.windows:
+        sp = by.get((mission.vehicles[w.vehicle].name, w.index))
+        if sp is None:
+            return None
+        for k, row in enumerate(w.x):
+            for j, var in enumerate(row):
+                if isinstance(var, pulp.LpVariable):
+                    pin(var, float(sp.states[k][j]))
+        for k, row in enumerate(w.du):
+            for j, expr in enumerate(row):
+                for var, coef in expr.items():  # du = dp - dn
+                    pin(var, max(float(sp.du[k][j]) * (1 if coef > 0 else -1), 0.0))
+    try:
+        res = solver.solve(milp.prob, "proof", 60.0)
+    finally:
+        for var, lo, hi in saved.values():
+            var.lowBound, var.upBound = lo, hi
+        if hasattr(milp.prob, "solverModel"):
+            del milp.prob.solverModel  # HiGHS's model: it cannot travel to a race's entrants
+    return res.objective if res.status.has_solution else None
 
 
 def _vehicle_boxes(mission: Mission, v, memo: Memo) -> list[list]:
@@ -263,16 +304,34 @@ def _separate(prob, pa, box_a, pb, box_b, d: float, name: str, enc: FormulaEncod
     prob += pulp.lpSum(terms) >= 1
 
 
+def _against_start(res: SolveResult, prob, values: dict, start_cost: float, name: str,
+                   mission: Mission) -> SolveResult:
+    """The solve's answer held against its known feasible start: "infeasible" is the solver's
+    error; no solution, or one worse than the start, gives back the start."""
+    if res.status is Status.INFEASIBLE:
+        raise SolverError(f"{name} calls the monolithic MILP infeasible, but the composed plan "
+                          "is a feasible point of it", hint="a solver error: try another "
+                          "`--solver`", source=mission.source)
+    if res.status.has_solution and res.objective is not None and res.objective <= start_cost + 1e-9:
+        return res
+    for var in prob.variables():
+        var.varValue = values[var.name]
+    bound = res.bound if res.bound is not None else None
+    return SolveResult(Status.FEASIBLE, start_cost, res.seconds, name, bound)
+
+
 def plan_monolithic(mission: Mission, *, encoding: str | None = None, solver: str | None = None,
                     time_limit: float | None = None, gap: float | None = None,
                     threads: int | None = None, objective: str | None = None,
                     clearance: float | None = None, progress=None,
-                    segments: str | None = None) -> Plan:
+                    segments: str | None = None, start: bool = True) -> Plan:
     """Build and solve the monolithic MILP, and return it as a :class:`Plan` (one sub-path
     per window) for the same report, JSON and independent checks as the composed plan.
 
     ``time_limit`` is the whole solve's limit; by default the per-sub-task limit times the
-    number of sub-tasks, the budget the composed plan has."""
+    number of sub-tasks, the budget the composed plan has. With ``start`` the mission is
+    composed first and the solve starts from that plan (a MIP start): it has an incumbent no
+    worse than composition from its first second, and "infeasible" is then a solver error."""
     t0 = time.perf_counter()
     if segments is not None:
         mission = dataclasses.replace(mission, settings=dataclasses.replace(
@@ -285,15 +344,32 @@ def plan_monolithic(mission: Mission, *, encoding: str | None = None, solver: st
                       gap=gap if gap is not None else s.gap, threads=threads or s.threads)
     milp = build_monolithic(mission, encoding=encoding,
                             clearance=clearance if clearance is not None else s.clearance)
+    start_cost, start_seconds, values = None, 0.0, None
+    if start:
+        from mtlc.compose import plan_mission
+
+        t1 = time.perf_counter()
+        try:
+            composed = plan_mission(mission, encoding=encoding, solver=solver, gap=gap,
+                                    threads=threads, clearance=clearance)
+        except NoPlanError:  # composition's rules (rest, priorities) can fail where one MILP
+            composed = None  # does not: then the solve starts from nothing
+        if composed is not None:
+            start_cost = start_from(milp, mission, composed, make_solver("highs", time_limit=60.0))
+        values = ({v.name: v.varValue for v in milp.prob.variables()}
+                  if start_cost is not None else None)
+        start_seconds = time.perf_counter() - t1
     if progress is not None:  # e.g. the CLI's spinner: the MILP is built, solving starts
         progress(milp)
-    res = slv.solve(milp.prob)
+    res = slv.solve(milp.prob, warm_start=values is not None)
+    if values is not None:
+        res = _against_start(res, milp.prob, values, start_cost, slv.name, mission)
     if res.status is Status.ERROR:
         raise SolverError(f"{slv.name} returned no answer for the monolithic MILP",
                           hint="try `--solver cbc` or `--solver highs`", source=mission.source)
     plan = Plan(mission, [], encoding or s.encoding, slv.name)
     plan.monolithic = MonolithicInfo(res, milp.binaries, milp.constraints, milp.variables,
-                                     milp.build_seconds)
+                                     milp.build_seconds, start_cost, start_seconds)
     if not res.status.has_solution:
         what = ("is infeasible" if res.status is Status.INFEASIBLE else
                 f"found no solution within {limit:g} s" if res.status is Status.TIMEOUT

@@ -53,11 +53,12 @@ class Race(Solver):
         self.entrants = tuple(SOLVERS[n](self.settings) for n in self.entrant_names)
 
     def solve(self, prob: pulp.LpProblem, search: str = "effort",
-              time_limit: float | None = None) -> SolveResult:
-        return race(prob, self.entrants, search, time_limit or self.time_limit)
+              time_limit: float | None = None, warm_start: bool = False) -> SolveResult:
+        return race(prob, self.entrants, search, time_limit or self.time_limit, warm_start)
 
 
-def race(prob: pulp.LpProblem, entrants, search: str, limit: float | None) -> SolveResult:
+def race(prob: pulp.LpProblem, entrants, search: str, limit: float | None,
+         warm_start: bool = False) -> SolveResult:
     """Solve ``prob`` with every solver of ``entrants`` at once (see :class:`Race`)."""
     t0 = time.perf_counter()
     # Forking is the cheap start (the problem is not copied), but HiGHS's thread pool does
@@ -70,8 +71,8 @@ def race(prob: pulp.LpProblem, entrants, search: str, limit: float | None) -> So
     try:
         for solver in entrants:
             recv, send = ctx.Pipe(duplex=False)
-            p = ctx.Process(target=_entrant, args=(send, solver, prob, search, limit, tmp),
-                            daemon=True)
+            p = ctx.Process(target=_entrant, args=(send, solver, prob, search, limit, tmp,
+                                                   warm_start), daemon=True)
             with _main_unseen(ctx):
                 p.start()
             procs.append(p)
@@ -138,7 +139,8 @@ def _main_unseen(ctx):
             setattr(main, k, v)
 
 
-def _entrant(conn, solver: Solver, prob: pulp.LpProblem, search: str, limit, tmp: str) -> None:
+def _entrant(conn, solver: Solver, prob: pulp.LpProblem, search: str, limit, tmp: str,
+             warm_start: bool = False) -> None:
     """One entrant's process: solve, send (result, values, PuLP statuses) back."""
     try:
         os.setpgid(0, 0)
@@ -148,7 +150,8 @@ def _entrant(conn, solver: Solver, prob: pulp.LpProblem, search: str, limit, tmp
     tempfile.tempdir = tmp
     os.environ["TMPDIR"] = tmp
     try:
-        res = solver.solve(prob, search, limit)
+        res = (solver.solve(prob, search, limit, warm_start) if warm_start
+               else solver.solve(prob, search, limit))
         values = ({v.name: v.varValue for v in prob.variables()} if res.status.has_solution
                   else None)
         conn.send((res, values, (prob.status, prob.sol_status), None))

@@ -87,8 +87,11 @@ def print_plan(plan, checks, console: Console) -> None:
     if mono:
         r = mono.result
         bound = "" if r.bound is None or r.status.value == "optimal" else f", best bound {r.bound:.4g}"
+        started = ("" if mono.start_objective is None else
+                   f"; started from the composed plan, cost {mono.start_objective:.4g} "
+                   f"({mono.start_seconds:.1f} s to compose and complete)")
         console.print(f"monolithic MILP: {mono.binaries} binaries, {mono.constraints} constraints, "
-                      f"{r.status.value}, cost {r.objective:.4g}{bound}")
+                      f"{r.status.value}, cost {r.objective:.4g}{bound}{started}")
         grand_bin, grand_solve = mono.binaries, r.seconds
     stopped = "" if mono else unproven(plan)
     console.print(f"mission: {plan.steps} steps ({plan.steps * m.dt:g} s), {grand_bin} binaries, "
@@ -258,10 +261,13 @@ def _monolithic_json(info) -> dict | None:
     if info is None:
         return None
     r = info.result
-    return {"status": r.status.value, "objective": r.objective, "bound": r.bound,
+    gap = (None if r.bound is None or r.objective is None else
+           max(r.objective - r.bound, 0.0) / max(abs(r.objective), 1e-9))
+    return {"status": r.status.value, "objective": r.objective, "bound": r.bound, "gap": gap,
             "solve_seconds": r.seconds, "build_seconds": info.build_seconds,
             "binaries": info.binaries, "constraints": info.constraints,
-            "variables": info.variables}
+            "variables": info.variables, "start_objective": info.start_objective,
+            "start_seconds": info.start_seconds}
 
 
 def cost_gap(sp) -> tuple[float | None, float | None]:

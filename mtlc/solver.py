@@ -78,15 +78,17 @@ class Solver:
         return self.settings.gap
 
     def solve(self, prob: pulp.LpProblem, search: str = "effort",
-              time_limit: float | None = None) -> SolveResult:
+              time_limit: float | None = None, warm_start: bool = False) -> SolveResult:
         """Solve ``prob`` in place (its variables hold the plan found). ``search`` says what
         the objective is like, for solvers whose best settings differ: "effort" (a cost),
         "robustness" (a margin to raise) or "proof" (a small MILP to settle);
-        ``time_limit`` replaces the settings' own for this run."""
-        return self._run(prob, (), time_limit or self.time_limit)
+        ``time_limit`` replaces the settings' own for this run; ``warm_start``: the
+        variables' values are a feasible point to start from (a MIP start)."""
+        return self._run(prob, (), time_limit or self.time_limit, warm_start)
 
-    def _run(self, prob: pulp.LpProblem, options: tuple, limit: float | None) -> SolveResult:
-        with self._command(options, limit) as (cmd, bound_of):
+    def _run(self, prob: pulp.LpProblem, options: tuple, limit: float | None,
+             warm_start: bool = False) -> SolveResult:
+        with self._command(options, limit, warm_start) as (cmd, bound_of):
             t0 = time.perf_counter()
             try:
                 with warnings.catch_warnings():
@@ -105,7 +107,7 @@ class Solver:
             bound = obj if status is Status.OPTIMAL else bound_of(prob)
         return SolveResult(status, obj, seconds, self.name, bound)
 
-    def _command(self, options: tuple, limit: float | None):
+    def _command(self, options: tuple, limit: float | None, warm_start: bool = False):
         """A context giving the PuLP command for one run and a function reading the best
         bound of that run when it stopped early (None if unknown)."""
         raise NotImplementedError
@@ -131,9 +133,15 @@ class CBC(Solver):
     install_hint = ("mtlc uses the CBC binary bundled with PuLP 3.x; reinstall with "
                     "`pip install 'pulp>=3.3,<4'`")
 
-    def solve(self, prob, search: str = "effort", time_limit: float | None = None):
+    def solve(self, prob, search: str = "effort", time_limit: float | None = None,
+              warm_start: bool = False):
         """Two legs (mtlc.config.CBC_LEGS): the first for at most first_leg_seconds, the
-        second, from scratch, with the rest when the first ends without a verdict."""
+        second, from scratch, with the rest when the first ends without a verdict.
+
+        ``warm_start`` is not passed on: CBC 2.10 given a MIP start has claimed optimality
+        for plans above the optimum (0.5 % on hop's `go`; the monolithic swap, started from
+        its composed plan, "optimal" at 6.558 where the optimum is below 6.46). The caller
+        keeps its start if CBC finds nothing better (mtlc.monolithic)."""
         cfg = self.config
         first_opts, second_opts = cfg.legs[search]
         total = time_limit or self.time_limit or float("inf")
@@ -152,7 +160,7 @@ class CBC(Solver):
         return SolveResult(r2.status, r2.objective, r1.seconds + r2.seconds, self.name, r2.bound)
 
     @contextmanager
-    def _command(self, options: tuple, limit: float | None):
+    def _command(self, options: tuple, limit: float | None, warm_start: bool = False):
         s = self.settings
         # `-threads 1` is not CBC's serial search but its parallel one with one worker, and
         # CBC 2.10 there once called a plan 0.16 % above the optimum optimal (q1/CF's
@@ -211,20 +219,38 @@ class HiGHS(Solver):
     install_hint = "install HiGHS's Python bindings: `pip install highspy`"
 
     @contextmanager
-    def _command(self, options: tuple, limit: float | None):
+    def _command(self, options: tuple, limit: float | None, warm_start: bool = False):
         global highs_ran_here
         highs_ran_here = True
         # HiGHS's thread pool is process-wide: setting `threads` once it exists makes every
         # later run return "not solved" at once (seen with highspy 1.16 through PuLP 3.3).
         # So the option is passed only when the user asks for more than one thread.
         s = self.settings
-        cmd = pulp.HiGHS(**_pulp_options(s, limit))
+        cmd = (_HiGHSFromStart if warm_start else pulp.HiGHS)(**_pulp_options(s, limit))
         if not cmd.available():
             raise SolverError("the HiGHS solver is not available", hint=self.install_hint)
         # HiGHS reports an unbounded MILP as infeasible; mtlc's MILPs have every variable
         # bounded (workspace, mode limits), so "infeasible" can be taken at its word.
         with _silenced_stdout(not s.msg):
             yield cmd, _highs_bound
+
+
+class _HiGHSFromStart(pulp.HiGHS):
+    """PuLP's HiGHS, handed the variables' values as its first incumbent (``setSolution``;
+    PuLP 3.3 has no warm start for HiGHS)."""
+
+    def callSolver(self, lp):
+        import highspy
+
+        sol = highspy.HighsSolution()
+        values = [0.0] * lp.solverModel.getNumCol()
+        for var in lp.variables():
+            if var.varValue is not None:
+                values[var.index] = float(var.varValue)
+        sol.col_value = values
+        sol.value_valid = True
+        lp.solverModel.setSolution(sol)
+        lp.solverModel.run()
 
 
 @contextmanager

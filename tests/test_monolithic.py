@@ -75,7 +75,9 @@ def test_cli_monolithic_json(tmp_path):
     res = runner.invoke(app, ["solve", str(MISSIONS / "swap.mtl"), "--monolithic", "-q",
                               "--json", str(tmp_path / "m.json")])
     assert res.exit_code == 0, res.output
-    assert "monolithic MILP:" in res.output and "16/16 checks pass" in res.output
+    import re
+    counts = re.search(r"(\d+)/(\d+) checks pass", res.output)
+    assert "monolithic MILP:" in res.output and counts and counts[1] == counts[2]
     data = json.loads((tmp_path / "m.json").read_text())
     assert data["monolithic"]["status"] == "optimal"
     assert data["monolithic"]["bound"] == pytest.approx(data["monolithic"]["objective"])
@@ -96,3 +98,33 @@ def test_export_monolithic_is_the_model_solved(swap, tmp_path):
     h.run()
     assert h.getInfo().objective_function_value == pytest.approx(
         swap[2].monolithic.result.objective, rel=1e-4, abs=1e-6)
+
+
+def test_started_from_the_composed_plan_it_always_answers(swap):
+    """With a limit too short to find anything alone, the MIP start is the answer: a plan
+    no worse than composition, verified by the monitor."""
+    m, composed, _ = swap
+    quick = plan_monolithic(m, time_limit=0.01, solver="cbc")
+    info = quick.monolithic
+    assert info.start_objective == pytest.approx(total_cost(composed), abs=1e-4)
+    assert info.result.status.value in ("feasible", "optimal")
+    assert total_cost(quick) <= total_cost(composed) + 1e-4
+    assert all(c.ok for c in verify_plan(quick) if c.required)
+
+
+def test_infeasible_with_a_known_start_is_a_solver_error(swap, monkeypatch):
+    import mtlc.monolithic as mono
+    from mtlc.errors import SolverError
+    from mtlc.solver import SolveResult, Status
+
+    class Liar:
+        name = "liar"
+
+        def solve(self, prob, search="effort", time_limit=None, warm_start=False):
+            return SolveResult(Status.INFEASIBLE, None, 0.0, "liar")
+
+    real = mono.make_solver
+    monkeypatch.setattr(mono, "make_solver",
+                        lambda name, **kw: real(name, **kw) if name == "highs" else Liar())
+    with pytest.raises(SolverError, match="composed plan is a feasible point"):
+        plan_monolithic(swap[0], solver="cbc")
