@@ -210,21 +210,23 @@ def run_composed(m):
     return plan, solve
 
 
-def run_monolithic(m, limit):
+def run_monolithic(m, limit, solver=None):
     try:
-        plan = plan_monolithic(m, time_limit=limit)
+        plan = plan_monolithic(m, time_limit=limit, solver=solver)
         info = plan.monolithic
         return dict(status=info.result.status.value, objective=info.result.objective,
                     bound=info.result.bound, seconds=info.result.seconds,
                     wall=plan.wall_seconds, binaries=info.binaries,
-                    constraints=info.constraints)
+                    constraints=info.constraints, start=info.start_objective,
+                    start_seconds=info.start_seconds)
     except NoPlanError as e:
         info = e.partial.monolithic if e.partial is not None else None
         r = info.result if info else None
         return dict(status=r.status.value if r else "error", objective=None,
                     bound=r.bound if r else None, seconds=r.seconds if r else None,
                     wall=None, binaries=info.binaries if info else None,
-                    constraints=info.constraints if info else None)
+                    constraints=info.constraints if info else None, start=None,
+                    start_seconds=None)
 
 
 def _status_kib(pid: int, field: str) -> int:
@@ -265,7 +267,8 @@ def end_to_end(path: Path, extra=()) -> tuple[float, int, int]:
 
 
 def part_monolithic(say, out: Path, repeats: int, limit: float) -> None:
-    say("## 2. Composed vs monolithic (rescue, CBC, fast encoding)")
+    say("## 2. Composed vs monolithic (rescue, composed with CBC, fast encoding; the "
+        "monolithic MILP solved by HiGHS from the composed plan as its MIP start)")
     m = load(RESCUE)
     walls, solves, plans = [], [], []
     for _ in range(repeats):
@@ -275,13 +278,14 @@ def part_monolithic(say, out: Path, repeats: int, limit: float) -> None:
         plans.append(plan)
     e2e = [end_to_end(RESCUE)[0] for _ in range(repeats)]
     c_cost = cost(plans[0])
-    mono = run_monolithic(m, limit)
+    mono = run_monolithic(m, limit, solver="highs")
     row = {"composed_wall_s": round(median(walls), 3), "composed_solver_s": round(median(solves), 3),
            "composed_end_to_end_s": round(median(e2e), 3), "composed_cost": round(c_cost, 6),
            "composed_binaries": sum(sp.binaries for vp in plans[0].vehicles for sp in vp.subpaths),
            "monolithic_status": mono["status"], "monolithic_s": mono["seconds"],
            "monolithic_limit_s": limit, "monolithic_cost": mono["objective"],
-           "monolithic_bound": mono["bound"], "monolithic_binaries": mono["binaries"]}
+           "monolithic_bound": mono["bound"], "monolithic_binaries": mono["binaries"],
+           "monolithic_start_cost": mono["start"], "monolithic_start_s": mono["start_seconds"]}
     write_csv(out / "composed_vs_monolithic.csv", [row])
     say(f"composed: {median(walls):.2f} s planning wall (median of {repeats}), solver "
         f"{median(solves):.2f} s, `mtlc solve` end to end {median(e2e):.2f} s "
@@ -291,6 +295,9 @@ def part_monolithic(say, out: Path, repeats: int, limit: float) -> None:
         say(f"monolithic: {mono['status']}")
         return
     stopped = mono["status"] != "optimal"
+    if mono["start"] is not None:
+        say(f"MIP start: the composed plan completed into the monolithic MILP, cost "
+            f"{mono['start']:.4f} ({mono['start_seconds']:.1f} s to compose and complete)")
     say(f"monolithic: {mono['status']}{' at the time limit' if stopped else ''} after "
         f"{mono['seconds']:.1f} s (limit {limit:g} s), {mono['binaries']} binaries in one MILP"
         + (f", cost {mono['objective']:.4f}" if mono["objective"] is not None else "")

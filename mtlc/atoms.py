@@ -85,8 +85,9 @@ class AtomEncoder:
         self._labels: dict = {}  # (region, group, step) -> (its cells, {cell index: label})
         self._inside: list = []  # (polytope, step, indicator): K = 1 -> p(step) inside it
         # Safe between samples (docs/encoding.md, "Between samples"): per axis, how far the
-        # path inside a step can leave the chord between its samples; None: samples only.
-        self.chord: np.ndarray | None = None
+        # path inside a step can leave the chord between its samples (one array, or a list
+        # of them per step when the steps have different modes); None: samples only.
+        self.chord: np.ndarray | list | None = None
         # Margins (docs/encoding.md, "Robustness"): positive atoms must hold `m_in` inside
         # their faces, negative ones `m_out` outside. Plain satisfaction: pos 0, neg epsilon.
         self.plain()
@@ -369,9 +370,10 @@ class FreeSpace(AtomEncoder):
         it (convex: so is the segment), each by the margin plus how far the path between the
         samples can leave the chord towards the face (``chord`` per axis, weighted by the
         face's normal)."""
+        chord = self.chord[k] if isinstance(self.chord, list) else self.chord
         for j, y in labels.items():
             C = cells[j]
-            extra = np.abs(C.A) @ self.chord
+            extra = np.abs(C.A) @ chord
             for step in (k, k + 1):
                 hmax, _ = self._rows(C, step)
                 for i in range(len(C.b)):

@@ -68,7 +68,7 @@ class MonolithicInfo:
     start_seconds: float = 0.0  # composing and completing the start
 
 
-FIX_TOL = 1e-7  # metres or newtons: how loosely the composed plan's values are pinned
+FIX_TOL = 1e-5  # how loosely the composed plan is pinned: its solver kept rows to ~1e-6
 
 
 def start_from(milp: MonolithicMILP, mission: Mission, composed: Plan, solver) -> float | None:
@@ -229,8 +229,9 @@ def _encode(prob, mission: Mission, track: _Track, cls, clearance, memo: Memo) -
     for v, e in zip(mission.vehicles, genc):
         if clearance is not None:
             e.set_margin(float(clearance), float(clearance))
-        if safe:  # a track runs through every mode of its vehicle: the largest deviation
-            e.chord = np.max([memo.chord(v.modes[t.mode], mission.dt) for t in v.tasks], axis=0)
+        if safe:  # a track runs through every mode of its vehicle: each step its own
+            e.chord = [memo.chord(v.modes[t.mode], mission.dt) for t in v.tasks
+                       for _ in range(t.horizon)]
     names = [v.name for v in mission.vehicles]
     for w in track.windows:
         task = mission.vehicles[w.vehicle].tasks[w.index]
@@ -350,8 +351,9 @@ def plan_monolithic(mission: Mission, *, encoding: str | None = None, solver: st
 
         t1 = time.perf_counter()
         try:
-            composed = plan_mission(mission, encoding=encoding, solver=solver, gap=gap,
-                                    threads=threads, clearance=clearance)
+            # composed with the mission's own solver: --solver is the one MILP's choice
+            composed = plan_mission(mission, encoding=encoding, gap=gap, threads=threads,
+                                    clearance=clearance)
         except NoPlanError:  # composition's rules (rest, priorities) can fail where one MILP
             composed = None  # does not: then the solve starts from nothing
         if composed is not None:
