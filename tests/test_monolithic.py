@@ -106,7 +106,8 @@ def test_started_from_the_composed_plan_it_always_answers(swap):
     m, composed, _ = swap
     quick = plan_monolithic(m, time_limit=0.01, solver="cbc")
     info = quick.monolithic
-    assert info.start_objective == pytest.approx(total_cost(composed), abs=1e-4)
+    # the composed plan, pinned to 1e-5 per variable (the completion may shave that off)
+    assert total_cost(composed) - 0.01 <= info.start_objective <= total_cost(composed) + 1e-6
     assert info.result.status.value in ("feasible", "optimal")
     assert total_cost(quick) <= total_cost(composed) + 1e-4
     assert all(c.ok for c in verify_plan(quick) if c.required)
