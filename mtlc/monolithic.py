@@ -81,6 +81,8 @@ def start_from(milp: MonolithicMILP, mission: Mission, composed: Plan, solver) -
     #                   windows' variable, pinned once
 
     def pin(var, value: float):
+        if var.lowBound is not None and var.lowBound == var.upBound:
+            return  # fixed already (a vehicle's start)
         if var.name not in saved:
             saved[var.name] = (var, var.lowBound, var.upBound)
         var.lowBound, var.upBound = value - FIX_TOL, value + FIX_TOL
