@@ -9,11 +9,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from enum import Enum
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from mtlc.errors import Source, Span
 from mtlc.geometry import Polytope
+
+if TYPE_CHECKING:
+    from mtlc.dynamics import QuadrotorParams
+    from mtlc.geo import Origin
 
 
 class Op(str, Enum):
@@ -162,7 +167,7 @@ class Vehicle:
     on_ground: bool
     tasks: tuple[SubTask, ...]
     span: Span | None = None
-    physics: "object" = None  # mtlc.dynamics.QuadrotorParams of a quadrotor: what a simulation flies
+    physics: QuadrotorParams | None = None  # a quadrotor's: what a simulation flies
 
     @property
     def position(self) -> tuple[int, ...]:
@@ -181,7 +186,7 @@ class Mission:
     vehicles: tuple[Vehicle, ...]  # in priority order, highest first
     settings: Settings
     source: Source | None = None
-    origin: "Origin | None" = None  # mtlc.geo.Origin: the local frame's geodetic origin, if declared
+    origin: Origin | None = None  # the local frame's geodetic origin, if declared
 
     @property
     def dim(self) -> int:
