@@ -15,11 +15,10 @@ from __future__ import annotations
 
 import contextlib
 import importlib.util
-import json
 import os
 import shutil
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from mtlc.errors import UsageError
@@ -35,18 +34,23 @@ class Format:
     airborne: bool = False  # a flight stack's mission: needs a 3-D plan
     extra: str | None = None  # the pip extra whose package the writer imports
     module: str | None = None
+    writer: str | None = None  # "module:function" taking a Job (plan formats), imported late
 
 
 FORMATS = {f.name: f for f in (
     Format("lp", "each sub-task's MILP, CPLEX LP format", milp=True),
     Format("mps", "each sub-task's MILP, MPS format", milp=True),
-    Format("qgc", "QGroundControl .plan per vehicle", geodetic=True, airborne=True),
-    Format("wpl", "MAVLink QGC WPL 110 waypoints per vehicle", geodetic=True, airborne=True),
-    Format("setpoints", "dense ENU and NED setpoints CSV per vehicle"),
-    Format("crazyswarm", "Crazyswarm2 polynomial trajectory CSV per vehicle", airborne=True),
+    Format("qgc", "QGroundControl .plan per vehicle", geodetic=True, airborne=True,
+           writer="mavlink:write_qgc"),
+    Format("wpl", "MAVLink QGC WPL 110 waypoints per vehicle", geodetic=True, airborne=True,
+           writer="mavlink:write_wpl"),
+    Format("setpoints", "dense ENU and NED setpoints CSV per vehicle", writer="setpoints:write"),
+    Format("crazyswarm", "Crazyswarm2 polynomial trajectory CSV per vehicle", airborne=True,
+           writer="crazyswarm:write"),
     Format("rosbag", "ROS 2 bag: nav_msgs/Path and MultiDOFJointTrajectory per vehicle",
-           extra="ros", module="rosbags"),
-    Format("geojson", "GeoJSON map of the paths and regions", geodetic=True),
+           extra="ros", module="rosbags", writer="rosbag:write"),
+    Format("geojson", "GeoJSON map of the paths and regions", geodetic=True,
+           writer="geojson:write"),
 )}
 
 
@@ -200,66 +204,48 @@ def _write_milps(m, formats, out: Path, solve_options: dict, monolithic: bool):
     return written, plan
 
 
+@dataclass
+class Job:
+    """What every plan format's writer gets: the result document, its flights, where to
+    write, the origin and the options; and what the writers share (a vehicle's mission
+    items serve both qgc and wpl)."""
+
+    doc: dict
+    flights: list
+    out: Path
+    origin: Origin | None
+    options: Options
+    written: list = field(default_factory=list)
+    _shared: dict = field(default_factory=dict)
+
+    def put(self, rel: str, text: str, note: str = "") -> None:
+        (self.out / rel).write_text(text)
+        self.written.append(Written(Path(rel), note))
+
+    def note(self, text: str) -> None:
+        self.written.append(Written(Path(""), text))
+
+    def shared(self, key, make):
+        """``make()`` once per job for ``key``."""
+        if key not in self._shared:
+            self._shared[key] = make()
+        return self._shared[key]
+
+
 def write_plan(doc: dict, formats: list[str], out: Path, origin: Origin | None,
                options: Options) -> list[Written]:
-    """Write the plan formats among ``formats`` for result document ``doc`` into ``out``."""
-    from mtlc.export import crazyswarm, mavlink, setpoints
-    from mtlc.export.flight import flights as make_flights
+    """Write the plan formats among ``formats`` for result document ``doc`` into ``out``,
+    each by its writer (``Format.writer``)."""
+    from mtlc.export.flight import flights
 
-    fl = make_flights(doc)
-    written = []
-
-    def put(rel: str, text: str, note: str = ""):
-        (out / rel).write_text(text)
-        written.append(Written(Path(rel), note))
-
-    if "qgc" in formats or "wpl" in formats:
-        rings, fence_notes = mavlink.fence_rings(doc) if "qgc" in formats else ([], [])
-        for f in fl:
-            ms = mavlink.mission_items(f, options.tolerance, options.rate)
-            note = (f"{_n(len(ms.items), 'item')}, {_n(ms.waits, 'loiter')}, path within "
-                    f"{ms.deviation * 1000:.1f} mm of the plan")
-            if "qgc" in formats:
-                plan = mavlink.qgc_plan(ms, origin, rings, options.firmware)
-                put(f"{file_stem(f.name)}.plan", mavlink.dumps_plan(plan),
-                    note + (f"; {_n(len(rings), 'geofence polygon')}" if rings else ""))
-            if "wpl" in formats:
-                put(f"{file_stem(f.name)}.waypoints", mavlink.wpl_text(ms, origin), note)
-        for n in fence_notes:
-            written.append(Written(Path(""), n))
-    if "setpoints" in formats:
-        for f in fl:
-            text, rows = setpoints.setpoints_csv(f, options.rate)
-            put(f"{file_stem(f.name)}.setpoints.csv", text, f"{rows} rows at {options.rate:g} Hz")
-    if "crazyswarm" in formats:
-        for f in fl:
-            fit = crazyswarm.fit_flight(f, options.fit_tolerance, options.rate)
-            if fit.deviation > options.fit_tolerance:
-                raise UsageError(f"{f.name}: no degree-7 pieces keep within "
-                                 f"{options.fit_tolerance:g} m of the plan (best "
-                                 f"{fit.deviation:.3g} m)", hint="raise --fit-tolerance")
-            texts = crazyswarm.csv_files(fit)
-            deviation = crazyswarm.file_deviation(texts, f, options.rate)
-            names = ([f"{file_stem(f.name)}.crazyswarm.csv"] if len(texts) == 1 else
-                     [f"{file_stem(f.name)}.crazyswarm.{i}.csv" for i in range(1, len(texts) + 1)])
-            for i, (name, text) in enumerate(zip(names, texts)):
-                note = (f"{_n(len(fit.pieces), 'piece')} in {_n(len(texts), 'file')}, within "
-                        f"{deviation * 1000:.2f} mm of the plan") if i == 0 else ""
-                put(name, text, note)
-    if "rosbag" in formats:
-        from mtlc.export.rosbag import write_bag
-        rel = f"{file_stem(doc['mission'])}_bag"
-        n = write_bag(out / rel, fl)
-        written.append(Written(Path(rel), f"{_n(n, 'message')} on {_n(2 * len(fl), 'topic')}"))
-    if "geojson" in formats:
-        from mtlc.export.geojson import feature_collection
-        fc = feature_collection(doc, fl, origin)
-        put(f"{file_stem(doc['mission'])}.geojson", json.dumps(fc, allow_nan=False) + "\n",
-            f"{_n(len(fl), 'path')}, {_n(len(fc['features']) - len(fl), 'region')}")
-    return written
+    job = Job(doc, flights(doc), out, origin, options)
+    for name in formats:
+        module, function = FORMATS[name].writer.split(":")
+        getattr(importlib.import_module(f"mtlc.export.{module}"), function)(job)
+    return job.written
 
 
-def _n(k: int, noun: str) -> str:
+def plural(k: int, noun: str) -> str:
     return f"{k} {noun}{'' if k == 1 else 's'}"
 
 

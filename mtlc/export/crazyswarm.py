@@ -128,3 +128,24 @@ def csv_files(fit: Fit) -> list[str]:
             rows.append(",".join(f"{v:.12g}" for v in vals))
         out.append("\n".join(rows) + "\n")
     return out
+
+
+def write(job) -> None:
+    from mtlc.errors import UsageError
+    from mtlc.export import file_stem, plural
+
+    tol, rate = job.options.fit_tolerance, job.options.rate
+    for f in job.flights:
+        fit = fit_flight(f, tol, rate)
+        if fit.deviation > tol:
+            raise UsageError(f"{f.name}: no degree-7 pieces keep within {tol:g} m of the plan "
+                             f"(best {fit.deviation:.3g} m)", hint="raise --fit-tolerance")
+        texts = csv_files(fit)
+        deviation = file_deviation(texts, f, rate)
+        stem = file_stem(f.name)
+        names = ([f"{stem}.crazyswarm.csv"] if len(texts) == 1 else
+                 [f"{stem}.crazyswarm.{i}.csv" for i in range(1, len(texts) + 1)])
+        for i, (name, text) in enumerate(zip(names, texts)):
+            job.put(name, text, "" if i else
+                    f"{plural(len(fit.pieces), 'piece')} in {plural(len(texts), 'file')}, "
+                    f"within {deviation * 1000:.2f} mm of the plan")

@@ -47,3 +47,14 @@ def feature_collection(doc: dict, flights: list[Flight], origin: Origin) -> dict
                                         "name": name, "exclusive": name in doc["exclusive"],
                                         "altitudes": altitudes}})
     return {"type": "FeatureCollection", "name": doc["mission"], "features": features}
+
+
+def write(job) -> None:
+    import json
+
+    from mtlc.export import file_stem, plural
+
+    fc = feature_collection(job.doc, job.flights, job.origin)
+    n = len(job.flights)
+    job.put(f"{file_stem(job.doc['mission'])}.geojson", json.dumps(fc, allow_nan=False) + "\n",
+            f"{plural(n, 'path')}, {plural(len(fc['features']) - n, 'region')}")

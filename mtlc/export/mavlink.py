@@ -185,3 +185,36 @@ def fence_rings(doc: dict) -> tuple[list[np.ndarray], list[str]]:
 
 def dumps_plan(plan: dict) -> str:
     return json.dumps(plan, indent=4, allow_nan=False) + "\n"
+
+
+def _mission(job, flight) -> Mission:
+    return job.shared(("mission", flight.name), lambda: mission_items(
+        flight, job.options.tolerance, job.options.rate))
+
+
+def _note(ms: Mission) -> str:
+    from mtlc.export import plural
+
+    return (f"{plural(len(ms.items), 'item')}, {plural(ms.waits, 'loiter')}, path within "
+            f"{ms.deviation * 1000:.1f} mm of the plan")
+
+
+def write_qgc(job) -> None:
+    from mtlc.export import file_stem, plural
+
+    rings, notes = fence_rings(job.doc)
+    for f in job.flights:
+        ms = _mission(job, f)
+        plan = qgc_plan(ms, job.origin, rings, job.options.firmware)
+        job.put(f"{file_stem(f.name)}.plan", dumps_plan(plan),
+                _note(ms) + (f"; {plural(len(rings), 'geofence polygon')}" if rings else ""))
+    for n in notes:
+        job.note(n)
+
+
+def write_wpl(job) -> None:
+    from mtlc.export import file_stem
+
+    for f in job.flights:
+        ms = _mission(job, f)
+        job.put(f"{file_stem(f.name)}.waypoints", wpl_text(ms, job.origin), _note(ms))

@@ -78,3 +78,12 @@ def _read_back(path: Path, store, count: int, flights: list[Flight]) -> None:
     if n != count or got != want:
         raise InternalError(f"the bag written to {path} reads back as {n} messages, {got}",
                             hint="this is a bug in mtlc's bag writer; please report it")
+
+
+def write(job) -> None:
+    from mtlc.export import Written, plural
+
+    rel = f"{file_stem(job.doc['mission'])}_bag"
+    n = write_bag(job.out / rel, job.flights)
+    job.written.append(Written(Path(rel), f"{plural(n, 'message')} on "
+                                          f"{plural(2 * len(job.flights), 'topic')}"))

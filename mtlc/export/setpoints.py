@@ -33,3 +33,11 @@ def setpoints_csv(flight: Flight, rate: float) -> tuple[str, int]:
     lines += [",".join(f"{x:.6f}" if i == 0 else f"{x:.9g}" for i, x in enumerate(row))
               for row in table]
     return "\n".join(lines) + "\n", len(table)
+
+
+def write(job) -> None:
+    from mtlc.export import file_stem
+
+    for f in job.flights:
+        text, rows = setpoints_csv(f, job.options.rate)
+        job.put(f"{file_stem(f.name)}.setpoints.csv", text, f"{rows} rows at {job.options.rate:g} Hz")
