@@ -142,8 +142,12 @@ def test_ctrl_c_leaves_no_solver_behind(tmp_path):
     mission = tmp_path / "long_race.mtl"
     shutil.copy(MISSIONS / "stlpy" / "random_multitarget.mtl", mission)
     exe = Path(sys.executable).parent / "mtlc"
+    # its own temporary directory: what this run's entrants and CBC name, and nothing else's
+    # (another mtlc racing on the machine must not count)
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
     p = subprocess.Popen([str(exe), "solve", str(mission), "--solver", "race", "-q",
-                          "--objective", "effort"],
+                          "--objective", "effort"], env={**os.environ, "TMPDIR": str(tmp)},
                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 20
     while time.monotonic() < deadline and not _running(str(mission), p.pid):
@@ -153,7 +157,8 @@ def test_ctrl_c_leaves_no_solver_behind(tmp_path):
     p.send_signal(signal.SIGINT)
     p.wait(timeout=20)
     time.sleep(0.3)
-    assert not _running(str(mission), p.pid) and not _running("mtlc-race-", p.pid)
+    assert not _running(str(mission), p.pid) and not _running(str(tmp), p.pid)
+    assert not list(tmp.glob("mtlc-race-*"))  # the race's files are gone too
 
 
 def _running(needle: str, parent: int) -> list[int]:
