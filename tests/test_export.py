@@ -131,6 +131,16 @@ def test_qgc_plan_schema_and_the_same_items(exported, result):
     assert plan["rallyPoints"] == {"version": 2, "points": []}
 
 
+def test_ardupilot_firmware(result, tmp_path):
+    res = runner.invoke(app, ["export", str(result[0]), "-f", "qgc", "--firmware", "ardupilot",
+                              "-o", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    assert json.loads((tmp_path / "q.plan").read_text())["mission"]["firmwareType"] == 3
+    res = runner.invoke(app, ["export", str(result[0]), "-f", "qgc", "--firmware", "inav",
+                              "-o", str(tmp_path / "x")])
+    assert res.exit_code == 2 and "unknown firmware" in res.output
+
+
 def test_setpoints_are_the_plan_at_its_steps(exported, result):
     doc = result[1]
     rows = (exported / "q.setpoints.csv").read_text().splitlines()
