@@ -126,12 +126,13 @@ def mission_text(s: Scenario) -> str:
         f"# stlpy 0.3.0's {s.title} benchmark (Kurtz & Lin), written by benchmarks/stlpy_missions.py",
         f"# from stlpy's own scenario object{f' ({s.comment})' if s.comment else ''}: T = {s.T},",
         "# stlpy's DoubleIntegrator(2) (p+ = p + v, v+ = v + u, step 1) with the example's bounds,",
-        "# maximal robustness.",
+        "# maximal robustness, judged at the samples as stlpy does (`segments samples`: its",
+        "# optima cut obstacle corners between samples; mtlc's default would not).",
         f"mission {s.name}",
         "",
         f"workspace [0, {_num(s.position_hi[0])}] x [0, {_num(s.position_hi[1])}]",
         "timestep 1 s",
-        "settings { objective robustness }",
+        "settings { objective robustness  segments samples }",
         "",
     ]
     width = max(len(n) for n in s.regions)

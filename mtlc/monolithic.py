@@ -227,7 +227,7 @@ def _encode(prob, mission: Mission, track: _Track, cls, clearance, memo: Memo) -
     kw = dict(memo=memo, big_m=s.big_m, epsilon=s.epsilon, workspace=ws)
     genc = [cls(prob, track.pos[vi], track.box[vi], mission.regions, {}, prefix=f"g{vi}_",
                 steps=track.step[vi], **kw) for vi in range(len(mission.vehicles))]
-    safe = s.segments == "safe" and bool(mission.obstacles)
+    safe = s.segments == "safe"
     for v, e in zip(mission.vehicles, genc):
         if clearance is not None:
             e.set_margin(float(clearance), float(clearance))

@@ -222,7 +222,7 @@ class SubtaskProblem:
                   workspace=(mission.workspace_lo, mission.workspace_hi),
                   steps=[None] + [step] * (N - 1))
         enc.cell_hints = hints
-        if s.segments == "safe" and mission.obstacles:
+        if s.segments == "safe":  # for obstacles and every `not in` the formula asks for
             enc.chord = self.memo.chord(self.vehicle.modes[self.task.mode], mission.dt)
         return enc
 

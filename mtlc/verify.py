@@ -66,14 +66,15 @@ def verify_plan(plan) -> list[Check]:
             worst = max(tr.margin(o, q) for q in p)
             checks.append(Check(f"{v.name}: never in obstacle {o}", ok,
                                 f"closest approach {-worst:.4g} m"))
-        if m.obstacles:
-            depth, where = between_samples(m, vp)
+        inner = {id(sp): in_step_points(m, vp, sp) for sp in vp.subpaths}
+        depth, where = between_samples(m, vp, inner)
+        if depth > -np.inf:
             safe = m.settings.segments == "safe" and plan.encoding == "fast"
             checks.append(Check(f"{v.name}: clear of obstacles between samples", depth <= monitor.TOL,
                                 (f"deepest {depth:.4g} m into {where}" if depth > monitor.TOL
                                  else f"closest {-depth:.4g} m")
                                 + ("" if safe else " (planned at the samples only)"), required=safe))
-        out, where = regions_between_samples(m, vp)
+        out, where = regions_between_samples(m, vp, inner)
         if out > -np.inf:
             checks.append(Check(f"{v.name}: inside required regions between samples",
                                 out <= monitor.TOL,
@@ -141,54 +142,60 @@ def in_step_points(m, vp, sp) -> list[np.ndarray]:
             for i in range(len(sp.du))]
 
 
-def between_samples(m, vp) -> tuple[float, str]:
-    """The deepest any obstacle is entered between two consecutive samples of a vehicle's
-    plan: on the straight chord (exactly) and on the plan's own motion (the mode's
-    continuous model, :data:`SUBSTEPS` points per step; a ``linear`` model is discrete, its
-    path between samples is the chord). Returns (depth in metres, where)."""
+def between_samples(m, vp, inner: dict) -> tuple[float, str]:
+    """The deepest a vehicle's plan goes, between two consecutive samples, into a region it
+    must stay out of there: a declared obstacle (every step), or a sub-task's top-level
+    ``always ... not in R`` (its steps). On the straight chord exactly, and on the plan's own
+    motion (``inner``: :func:`in_step_points` per sub-path). Returns (depth in metres, where)."""
     pos = list(vp.vehicle.position)
     worst, where = -np.inf, ""
-    pieces = [(o, P) for o in m.obstacles for P in m.regions[o].pieces]
-    if not pieces:
-        return worst, where
     for sp in vp.subpaths:
         X = sp.states
-        inner = in_step_points(m, vp, sp)
-        for i in range(len(X) - 1):
-            p, q = X[i, pos], X[i + 1, pos]
-            for o, P in pieces:
-                depth = max(segment_penetration(P.A, P.b, p, q),
-                            float(np.max(np.min(P.b - inner[i] @ P.A.T, axis=1))))
-                if depth > worst:
-                    worst, where = depth, f"{o} between steps {sp.start_step + i} and {sp.start_step + i + 1}"
+        avoid = [(o, 0, sp.task.horizon) for o in m.obstacles]
+        avoid += [(r, a, sp.task.horizon if b is None else min(b, sp.task.horizon))
+                  for r, a, b, inside in _always(sp.task.formula) if not inside]
+        for name, a, b in avoid:
+            for i in range(a, b):
+                p, q = X[i, pos], X[i + 1, pos]
+                for P in m.regions[name].pieces:
+                    depth = max(segment_penetration(P.A, P.b, p, q),
+                                float(np.max(np.min(P.b - inner[id(sp)][i] @ P.A.T, axis=1))))
+                    if depth > worst:
+                        worst, where = depth, (f"{name} between steps {sp.start_step + i} and "
+                                               f"{sp.start_step + i + 1}")
     return worst, where
 
 
-def _always_in(f) -> list[tuple[str, int, int | None]]:
-    """The sub-task's top-level ``always [a, b] in R`` requirements as (R, a, b)."""
+def _always(f) -> list[tuple[str, int, int | None, bool]]:
+    """A sub-task's top-level ``always [a, b] in R`` (inside True) and ``always [a, b] not
+    in R`` (False) requirements on its own vehicle, as (R, a, b, inside)."""
     if f.op is Op.AND:
-        return [r for a in f.args for r in _always_in(a)]
-    if f.op is Op.ALWAYS and f.args[0].op is Op.IN and f.args[0].vehicle is None:
-        return [(f.args[0].region, f.lo, f.hi)]
+        return [r for a in f.args for r in _always(a)]
+    if f.op is not Op.ALWAYS:
+        return []
+    g, inside = f.args[0], True
+    if g.op is Op.NOT:
+        g, inside = g.args[0], False
+    if g.op is Op.IN and g.vehicle is None:
+        return [(g.region, f.lo, f.hi, inside)]
     return []
 
 
-def regions_between_samples(m, vp) -> tuple[float, str]:
+def regions_between_samples(m, vp, inner: dict) -> tuple[float, str]:
     """How far the plan leaves a region it must always be in between two samples where it is
     in it (each sub-task's top-level ``always ... in R``): on the mode's motion inside the
     step. The encoding keeps the chord of a convex piece, not this: a reported warning."""
     worst, where = -np.inf, ""
     regions = monitor.regions_of(m)
     for sp in vp.subpaths:
-        needs = _always_in(sp.task.formula)
+        needs = [(r, a, b) for r, a, b, inside in _always(sp.task.formula) if inside]
         if not needs:
             continue
         tr = monitor.Trace(sp.states[:, list(vp.vehicle.position)], regions)
-        inner = in_step_points(m, vp, sp)
         for name, a, b in needs:
             hi = sp.task.horizon if b is None else min(b, sp.task.horizon)
             for i in range(a, hi):
-                out = -min(tr.margin(name, q) for q in inner[i])
+                out = -min(tr.margin(name, q) for q in inner[id(sp)][i])
                 if out > worst:
                     worst, where = out, (f"{name} between steps {sp.start_step + i} and "
                                          f"{sp.start_step + i + 1} ({sp.task.name})")

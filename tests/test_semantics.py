@@ -10,9 +10,12 @@ from mtlc.errors import MtlcError, NoPlanError, Source
 from mtlc.parser import parse
 from mtlc.verify import verify_plan
 
+# stlpy's reach-avoid scenario, judged at the samples as stlpy does: its plans cross the
+# obstacle's corner between samples (docs/encoding.md, "Between samples")
 PLANE = """
 workspace [0, 10] x [0, 10]
 timestep 1 s
+settings { segments samples }
 region obstacle = box [3, 5] x [4, 6]
 region goal     = box [7, 8] x [8, 9]
 region home     = box [0, 2] x [0, 3]
@@ -35,8 +38,8 @@ def mission(text: str):
 
 def solved(text: str, **kw):
     plan = plan_mission(mission(text), **kw)
-    checks = verify_plan(plan)
-    assert all(c.ok for c in checks), [c for c in checks if not c.ok]
+    checks = verify_plan(plan)  # what mtlc requires of a plan (samples-only: the warning aside)
+    assert all(c.ok for c in checks if c.required), [c for c in checks if not c.ok]
     return plan
 
 
