@@ -259,9 +259,9 @@ def chord_deviation(mode, dt: float) -> np.ndarray | None:
     for phase in mode.phases:
         G, h = phase
         A_ub = np.c_[G, np.zeros((len(h), m))] if len(h) else None
-        bounds = [(None, None)] * n + list(zip(mode.du_lo, mode.du_hi))
-        bounds = [(lo if lo is None or np.isfinite(lo) else None, hi if hi is None or np.isfinite(hi) else None)
-                  for lo, hi in bounds]
+        finite = lambda v: float(v) if np.isfinite(v) else None  # noqa: E731
+        bounds = [(None, None)] * n + [(finite(lo), finite(hi))
+                                       for lo, hi in zip(mode.du_lo, mode.du_hi)]
         for i in range(len(model.position)):
             obj = np.r_[rows[0][i], rows[1][i]]
             for sign in (1.0, -1.0):

@@ -319,8 +319,7 @@ def _against_start(res: SolveResult, prob, values: dict, start_cost: float, name
         return res
     for var in prob.variables():
         var.varValue = values[var.name]
-    bound = res.bound if res.bound is not None else None
-    return SolveResult(Status.FEASIBLE, start_cost, res.seconds, name, bound)
+    return SolveResult(Status.FEASIBLE, start_cost, res.seconds, name, res.bound)
 
 
 def plan_monolithic(mission: Mission, *, encoding: str | None = None, solver: str | None = None,

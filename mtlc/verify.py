@@ -125,7 +125,7 @@ def segment_penetration(A: np.ndarray, b: np.ndarray, p: np.ndarray, q: np.ndarr
 def in_step_points(m, vp, sp) -> list[np.ndarray]:
     """Per step of a sub-path, positions inside it: :data:`SUBSTEPS` - 1 points of the mode's
     continuous motion, or of the chord for a discrete ``linear`` model."""
-    from scipy.linalg import expm
+    from mtlc.dynamics import zoh
 
     pos = list(vp.vehicle.position)
     model = vp.vehicle.modes[sp.task.mode].dynamics
@@ -134,11 +134,8 @@ def in_step_points(m, vp, sp) -> list[np.ndarray]:
     if model.A is None:
         return [np.array([(1 - f) * X[i, pos] + f * X[i + 1, pos] for f in fractions])
                 for i in range(len(X) - 1)]
-    n, k = model.B.shape
-    M = np.zeros((n + k + 1, n + k + 1))
-    M[:n, :n], M[:n, n:n + k], M[:n, -1] = model.A, model.B, model.c
-    flows = [expm(M * m.dt * f) for f in fractions]
-    return [np.array([(E @ np.r_[X[i], sp.du[i], 1.0])[:n][pos] for E in flows])
+    flows = [zoh(model.A, model.B, model.c, m.dt * f) for f in fractions]
+    return [np.array([(Ad @ X[i] + Bd @ sp.du[i] + cd)[pos] for Ad, Bd, cd in flows])
             for i in range(len(sp.du))]
 
 

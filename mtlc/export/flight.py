@@ -13,7 +13,8 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.linalg import expm
+
+from mtlc.dynamics import zoh
 
 # A plan waits where it stays this long within the tolerance of one point: the autopilot
 # then gets a timed loiter instead of waypoints on the spot.
@@ -67,10 +68,6 @@ class Flight:
     def duration(self) -> float:
         return self.steps * self.dt
 
-    @property
-    def start(self) -> np.ndarray:
-        return self._pos3(np.asarray(self.rows[0]["state"], float))
-
     def last_active_step(self) -> int:
         """The step the vehicle's last sub-task ends at (later rows: parked at rest)."""
         active = [r["step"] for r in self.rows if r["subtask"] is not None]
@@ -86,12 +83,8 @@ class Flight:
         key = (mode, round(s, 12))
         if key not in self._cache:
             d = self._model[mode]
-            A, B, c = d["A"], d["B"], d["c"]
-            n, m = B.shape
-            M = np.zeros((n + m + 1, n + m + 1))
-            M[:n, :n], M[:n, n:n + m], M[:n, -1] = A, B, c
-            E = expm(M * s)
-            self._cache[key] = (E[:n, :n], E[:n, n:])
+            Phi, Gu, g = zoh(d["A"], d["B"], d["c"], s)
+            self._cache[key] = (Phi, np.c_[Gu, g])
         return self._cache[key]
 
     def state_at(self, k: int, s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
