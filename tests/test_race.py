@@ -42,10 +42,16 @@ class Sleeper(Solver):
 
 
 class Late(CBC):
-    """CBC, after the other entrant has surely started."""
+    """CBC, once the other entrant has marked that it runs (however slow its start)."""
+
+    def __init__(self, mark):
+        super().__init__()
+        self.mark = mark
 
     def solve(self, prob, search="effort", time_limit=None):
-        time.sleep(1.0)
+        deadline = time.monotonic() + 20
+        while not self.mark.exists() and time.monotonic() < deadline:
+            time.sleep(0.05)
         return super().solve(prob, search, time_limit)
 
 
@@ -89,9 +95,9 @@ def test_an_infeasible_milp_is_infeasible_in_the_race():
 def test_the_loser_is_stopped(tmp_path):
     mark = tmp_path / "pid"
     t0 = time.perf_counter()
-    r = race(knapsack(), (Late(), Sleeper(mark)), "effort", 30)
+    r = race(knapsack(), (Late(mark), Sleeper(mark)), "effort", 40)
     assert r.status is Status.OPTIMAL and r.solver == "cbc"
-    assert time.perf_counter() - t0 < 20
+    assert time.perf_counter() - t0 < 30
     assert mark.exists() and not _alive(int(mark.read_text()))
     assert not list(tmp_path.glob("mtlc-race-*"))
 
