@@ -70,6 +70,9 @@ class Polytope:
         d = P.dim
         if len(P.b) == 0:
             return np.inf, np.zeros(d)
+        box = _axis_box(P.A, P.b)
+        if box is not None:  # the LP's answer, as interval arithmetic
+            return _box_chebyshev(*box)
         c = np.zeros(d + 1); c[-1] = -1.0
         A_ub = np.hstack([P.A, np.ones((len(P.b), 1))])
         res = linprog(c, A_ub=A_ub, b_ub=P.b, bounds=[(None, None)] * d + [(None, 1e6)],
@@ -81,6 +84,15 @@ class Polytope:
     def without_redundant(self) -> "Polytope":
         """Drop halfspaces implied by the others (fewer binaries when encoded)."""
         keep = list(range(len(self.b)))
+        if _axis_box(self.A, self.b) is not None and _nonempty(self.A, self.b, None):
+            # a row of a box is implied only by a row of the same axis and sign at least as
+            # tight: the loop below without its LPs, dropping the same rows in the same order
+            side = [(int(np.argmax(a != 0.0)), bool(a[np.argmax(a != 0.0)] > 0)) for a in self.A]
+            for i in range(len(self.b)):
+                if any(j != i and side[j] == side[i] and self.b[j] <= self.b[i] + 1e-9
+                       for j in keep):
+                    keep.remove(i)
+            return Polytope(self.A[keep], self.b[keep])
         for i in range(len(self.b)):
             others = [j for j in keep if j != i]
             if not others:
@@ -218,10 +230,20 @@ def _axis_box(A, b) -> tuple[np.ndarray, np.ndarray] | None:
     return lo, hi
 
 
-def _nonempty(A, b, bounds: Polytope) -> bool:
+def _box_chebyshev(lo, hi) -> tuple[float, np.ndarray]:
+    """The largest ball in the box [lo, hi] (radius negative when empty, at most 1e6 as the
+    LP's bound), centred where the LP would be free to put it."""
+    r = float(min(np.min((hi - lo) / 2), 1e6))
+    centre = np.where(np.isfinite(lo) & np.isfinite(hi), (lo + hi) / 2,
+                      np.where(np.isfinite(lo), lo + r, np.where(np.isfinite(hi), hi - r, 0.0)))
+    return r, centre
+
+
+def _nonempty(A, b, bounds: Polytope | None) -> bool:
     if len(b) == 0:
         return True
-    A = np.vstack([A, bounds.A]); b = np.concatenate([b, bounds.b])
+    if bounds is not None:
+        A = np.vstack([A, bounds.A]); b = np.concatenate([b, bounds.b])
     box = _axis_box(A, b)
     if box is not None:
         return bool(np.all(box[0] <= box[1] + TOL))

@@ -192,3 +192,27 @@ def test_the_box_shortcuts_agree_with_the_lps(p, q, margin, step):
     lo_lp, hi_lp = P_lp.bounding_box(WS2)
     np.testing.assert_allclose(lo, lo_lp, atol=1e-7)
     np.testing.assert_allclose(hi, hi_lp, atol=1e-7)
+
+
+_face = st.tuples(st.integers(0, 1), st.sampled_from([1.0, -1.0]), _coord)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.lists(_face, min_size=1, max_size=8))
+def test_a_box_is_simplified_as_the_lps_simplify_it(faces):
+    """Chebyshev radius and redundant rows of a box (repeated and looser faces included) by
+    interval arithmetic, and by the LPs on the same set with one far slanted face added
+    (redundant: a loose outer box comes first)."""
+    outer = [(axis, sign, 50.0) for axis in (0, 1) for sign in (1.0, -1.0)]
+    A = np.array([np.eye(2)[axis] * sign for axis, sign, _ in outer + faces])
+    b = np.array([sign * v if abs(v) < 50 else v for _, sign, v in outer + faces])
+    P = Polytope(A, b)
+    slant = np.array([[1.0, 1.0]]) / np.sqrt(2)
+    P_lp = Polytope(np.vstack([A, slant]), np.concatenate([b, [100.0]]))
+    r, _ = P.chebyshev(WS2)
+    r_lp, _ = P_lp.chebyshev(WS2)
+    assert r == pytest.approx(r_lp, abs=1e-7)
+    if r > 1e-7:
+        kept, kept_lp = P.without_redundant(), P_lp.without_redundant()
+        np.testing.assert_array_equal(kept.A, kept_lp.A)
+        np.testing.assert_allclose(kept.b, kept_lp.b, atol=1e-12)
