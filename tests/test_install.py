@@ -22,15 +22,15 @@ def test_wheel_installs_and_runs_outside_the_source_tree(tmp_path):
                     str(ROOT)], check=True, capture_output=True)
     (wheel,) = wheels.glob("mtlc-*.whl")
     env_dir = tmp_path / "venv"
-    venv.create(env_dir, with_pip=True)
+    venv.create(env_dir, with_pip=False)  # this pip installs into it (--python)
     py = env_dir / "bin" / "python"
     # mtlc itself from the wheel; its dependencies from this interpreter's site-packages
     # (a path line in a .pth file: the editable install's finder there is not loaded)
     site = subprocess.run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
                           check=True, capture_output=True, text=True).stdout.strip()
     Path(site, "deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
-    subprocess.run([str(py), "-m", "pip", "install", "-q", "--no-deps", "--no-index", str(wheel)],
-                   check=True, capture_output=True)
+    subprocess.run([sys.executable, "-m", "pip", "--python", str(py), "install", "-q",
+                    "--no-deps", "--no-index", str(wheel)], check=True, capture_output=True)
     work = tmp_path / "elsewhere"
     work.mkdir()
     shutil.copy(MISSIONS / "hop.mtl", work)
