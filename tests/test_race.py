@@ -1,5 +1,6 @@
 """`--solver race`: CBC and HiGHS on one MILP at once, the first proven answer wins."""
 
+import multiprocessing
 import os
 import time
 
@@ -102,11 +103,16 @@ def test_the_loser_is_stopped(tmp_path):
     assert not list(tmp_path.glob("mtlc-race-*"))
 
 
-def test_a_time_limit_stops_every_entrant(tmp_path):
+def test_a_time_limit_stops_every_entrant(tmp_path, monkeypatch):
+    import mtlc.race
+
+    monkeypatch.setattr(mtlc.race, "GRACE_SECONDS", 0.5)  # the sleeper never reports anyway
     mark = tmp_path / "pid"
     r = race(knapsack(), (Sleeper(mark),), "effort", 0.5)
     assert r.status is Status.TIMEOUT
-    assert not _alive(int(mark.read_text()))
+    assert not multiprocessing.active_children()
+    # a slow machine may stop the sleeper before it marked its pid
+    assert not mark.exists() or not _alive(int(mark.read_text()))
 
 
 def test_one_entrant_failing_still_gives_the_others_answer():
