@@ -34,6 +34,52 @@ def _is_const(v) -> bool:
     return isinstance(v, int)
 
 
+class StepMotion:
+    """A window's motion inside its steps: state variables ``x[k]``, input expressions
+    ``du[k]`` (held over step k) and the mode's model, so a face's polynomial along step k
+    can be written as rows on them."""
+
+    def __init__(self, x, du, model, dt: float, memo: Memo):
+        self.x, self.du, self.model, self.dt, self.memo = x, du, model, dt, memo
+
+    def rows(self, a, k: int) -> list[tuple[pulp.LpAffineExpression, float]] | None:
+        """The interior Bernstein coefficients of ``a . p`` over step k, each an expression
+        with its largest value over the variables' bounds (inf where unbounded); None when
+        the model's motion is not a polynomial."""
+        if k >= len(self.du):
+            return []
+        ws = self.memo.control_points(self.model, self.dt, a)
+        if ws is None:
+            return None
+        z = [(v, v.lowBound, v.upBound) for v in self.x[k]]
+        for e in self.du[k]:
+            z.append((e, *_expr_bounds(e)))
+        out = []
+        for w in ws:
+            coeffs: dict = {}
+            hi = float(w[-1])
+            for (v, lo, up), c in zip(z, w[:-1]):
+                if c == 0:
+                    continue
+                for var, cv in (v.items() if isinstance(v, pulp.LpAffineExpression) else ((v, 1.0),)):
+                    coeffs[var] = coeffs.get(var, 0.0) + c * cv
+                end = up if c > 0 else lo
+                hi += c * end if end is not None else np.inf
+            expr = pulp.LpAffineExpression({v: c for v, c in coeffs.items() if c != 0},
+                                           constant=float(w[-1]))
+            out.append((expr, hi))
+        return out
+
+
+def _expr_bounds(e: pulp.LpAffineExpression) -> tuple[float | None, float | None]:
+    lo = hi = e.constant
+    for v, c in e.items():
+        a, b = (v.lowBound, v.upBound) if c > 0 else (v.upBound, v.lowBound)
+        lo = None if lo is None or a is None else lo + c * a
+        hi = None if hi is None or b is None else hi + c * b
+    return lo, hi
+
+
 @dataclass
 class Counts:
     binaries: int = 0
@@ -88,6 +134,10 @@ class AtomEncoder:
         # path inside a step can leave the chord between its samples (one array, or a list
         # of them per step when the steps have different modes); None: samples only.
         self.chord: np.ndarray | list | None = None
+        # The motion inside each step (StepMotion), for regions required at both its ends:
+        # None where only the samples are planned.
+        self.motion: StepMotion | None = None
+        self._held: set = set()  # (polytope, step) required inside at that step
         # Margins (docs/encoding.md, "Robustness"): positive atoms must hold `m_in` inside
         # their faces, negative ones `m_out` outside. Plain satisfaction: pos 0, neg epsilon.
         self.plain()
@@ -121,7 +171,7 @@ class AtomEncoder:
     def _forget(self) -> None:
         """Drop what was encoded at the old margins, so nothing is reused at the new ones."""
         for cache in (self._memo, self._faces, self._done, self._face_labels, self._labels,
-                      self._inside, self.required):
+                      self._inside, self.required, self._held):
             cache.clear()
 
 
@@ -231,6 +281,23 @@ class AtomEncoder:
         for i in np.nonzero(hmax + self.m_in_hi > DECIDE_TOL)[0]:
             self._add(self._lin(P.A[i], t) - float(P.b[i]) + self.m_in <= 0)
         self._inside.append((P, t, 1))
+        if self.motion is not None:  # required at both ends of a step: inside all along it
+            key = (P.A.tobytes(), P.b.tobytes())
+            self._held.add((key, t))
+            for k in (t - 1, t):
+                if (key, k) in self._held and (key, k + 1) in self._held and k >= 0:
+                    self._hold_between(P, k)
+
+    def _hold_between(self, P: Polytope, k: int) -> None:
+        """The motion from step k to k + 1 inside the convex P, by the margin: every
+        interior Bernstein coefficient of each face's polynomial (milp.face_control_points)
+        inside that face; the samples already are. Exact for the models whose motion is a
+        polynomial; where it is not (drag), only the samples and the chord are kept."""
+        for a, b in zip(P.A, P.b):
+            rows = self.motion.rows(a, k)
+            for expr, hi in rows or ():
+                if hi - float(b) + self.m_in_hi > DECIDE_TOL:
+                    self._add(expr - float(b) + self.m_in <= 0)
 
     def forbid_polytope(self, P: Polytope, t: int, what: str = "region") -> None:
         """x(t) outside P: some halfspace violated by at least epsilon. This is the plain

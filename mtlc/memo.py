@@ -29,6 +29,7 @@ class Memo:
         self._box: dict = {}
         self._step: dict = {}
         self._chord: dict = {}
+        self._points: dict = {}
 
     def outside_cells(self, region: Region, bounds: Polytope, margin: float):
         key = (_key(*region.pieces), _key(bounds), margin)
@@ -75,6 +76,17 @@ class Memo:
             d = chord_deviation(mode, dt)
             self._chord[key] = np.zeros(len(model.position)) if d is None else d
         return self._chord[key].copy()
+
+    def control_points(self, model, dt: float, a) -> list[np.ndarray] | None:
+        """:func:`mtlc.milp.face_control_points` per model, step and face normal."""
+        from mtlc.milp import face_control_points
+
+        a = np.asarray(a, float)
+        key = (model.Ad.tobytes(), model.Bd.tobytes(), model.cd.tobytes(), dt, a.tobytes())
+        if key not in self._points:
+            self._points[key] = face_control_points(model, dt, a)
+        pts = self._points[key]
+        return None if pts is None else [w.copy() for w in pts]
 
     def max_step(self, model, mode) -> np.ndarray:
         key = (model.Ad.tobytes(), model.Bd.tobytes(), model.cd.tobytes(),

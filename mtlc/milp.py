@@ -271,3 +271,34 @@ def chord_deviation(mode, dt: float) -> np.ndarray | None:
                     return None
                 out[i] = max(out[i], sign * (-r.fun) + sign * rows[2][i])
     return out * dt * dt / 8
+
+
+def face_control_points(model, dt: float, a) -> list[np.ndarray] | None:
+    """Inside a step the plan moves by its mode's continuous model with the input held, so
+    ``a . p`` along a face's normal is ``sum_j c_j s^j`` in the step's fraction s, with
+    ``c_j = a C M^j dt^j / j!`` on z = (state at the step, input, 1), M the model's
+    augmented matrix. The polynomial stays in [min, max] of its Bernstein coefficients
+    (convex hull), and the first and last of those are the samples: the interior ones, each
+    a row on z, are returned. Returns [] when the path is the straight chord (a discrete
+    model, or a face the motion along which is linear), None when the series does not end
+    (M not nilpotent along ``a``: drag), and the rows are then not exact."""
+    if model.A is None:
+        return []
+    A, B, c = model.A, model.B, model.c
+    n, m = B.shape
+    M = np.zeros((n + m + 1, n + m + 1))
+    M[:n, :n], M[:n, n:n + m], M[:n, -1] = A, B, c
+    row = np.zeros(n + m + 1)
+    row[list(model.position)] = np.asarray(a, float)
+    coeffs, term = [], row
+    for j in range(n + m + 2):
+        coeffs.append(term)
+        term = term @ M * dt / (j + 1)
+    scale = max(float(np.max(np.abs(t))) for t in coeffs) or 1.0
+    nonzero = [j for j, t in enumerate(coeffs) if np.max(np.abs(t)) > 1e-12 * scale]
+    D = max(nonzero, default=0)
+    if D == len(coeffs) - 1:
+        return None
+    from math import comb
+
+    return [sum(comb(i, j) / comb(D, j) * coeffs[j] for j in range(i + 1)) for i in range(1, D)]

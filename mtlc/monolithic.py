@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import pulp
 
-from mtlc.atoms import DECIDE_TOL
+from mtlc.atoms import DECIDE_TOL, StepMotion
 from mtlc.compose import Plan, SubPath, VehiclePlan, step0_obligation
 from mtlc.encode import ENCODERS, FormulaEncoder, VehicleView
 from mtlc.errors import NoPlanError, SolverError, UsageError
@@ -246,7 +246,9 @@ def _encode(prob, mission: Mission, track: _Track, cls, clearance, memo: Memo) -
         if clearance is not None:
             enc.set_margin(float(clearance), float(clearance))
         if safe:
-            enc.chord = memo.chord(mission.vehicles[w.vehicle].modes[task.mode], mission.dt)
+            mode = mission.vehicles[w.vehicle].modes[task.mode]
+            enc.chord = memo.chord(mode, mission.dt)
+            enc.motion = StepMotion(w.x, w.du, mode.dynamics, mission.dt, memo)
         enc.require(task.formula, 0)
         if task.end is not None:
             enc.require(task.end, task.horizon)

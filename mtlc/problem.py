@@ -19,6 +19,7 @@ import numpy as np
 import pulp
 
 from mtlc.bound import robustness_top
+from mtlc.atoms import StepMotion
 from mtlc.encode import ENCODERS, FormulaEncoder
 from mtlc.geometry import Polytope, Region
 from mtlc.memo import Memo
@@ -157,6 +158,8 @@ class SubtaskProblem:
         if not give_up:
             add_motion(prob, mode, x, du, N)
         enc = self._encoder(prob, x, boxes, step, margin)
+        if mission.settings.segments == "safe":  # required regions along every step too
+            enc.motion = StepMotion(x, du, model, mission.dt, self.memo)
         h = self.handoff
         add_end_rows(prob, x[N], h.linear)
         if h.formula is not None:  # first, so the formula can reuse what it forces

@@ -74,14 +74,22 @@ def verify_plan(plan) -> list[Check]:
                                 (f"deepest {depth:.4g} m into {where}" if depth > monitor.TOL
                                  else f"closest {-depth:.4g} m")
                                 + ("" if safe else " (planned at the samples only)"), required=safe))
-        out, where = regions_between_samples(m, vp, inner)
-        if out > -np.inf:
-            checks.append(Check(f"{v.name}: inside required regions between samples",
+        safe = m.settings.segments == "safe" and plan.encoding == "fast"
+        for planned in (True, False):
+            out, where = regions_between_samples(m, vp, inner, planned if safe else None)
+            if out == -np.inf:
+                continue
+            name = f"{v.name}: inside required regions between samples"
+            note = ("" if planned and safe else " (planned at the samples only)" if not safe
+                    else " (not planned for: a region that is not one convex piece, or motion "
+                         "that is not a polynomial)")
+            checks.append(Check(name if planned or not safe else name + ", unplanned",
                                 out <= monitor.TOL,
-                                f"leaves {where} by {out:.4g} m (the chord of a convex region "
-                                "is kept; the motion inside a step is not planned for)"
-                                if out > monitor.TOL else f"closest {max(-out, 0.0):.4g} m inside",
-                                required=False))
+                                (f"leaves {where} by {out:.4g} m" if out > monitor.TOL
+                                 else f"closest {max(-out, 0.0):.4g} m inside") + note,
+                                required=planned and safe))
+            if not safe:
+                break
     names = list(traj)
     traces = {n: monitor.Trace(p, regions) for n, p in traj.items()}
     d = m.settings.min_separation
@@ -178,14 +186,19 @@ def _always(f) -> list[tuple[str, int, int | None, bool]]:
     return []
 
 
-def regions_between_samples(m, vp, inner: dict) -> tuple[float, str]:
+def regions_between_samples(m, vp, inner: dict, planned: bool | None = None) -> tuple[float, str]:
     """How far the plan leaves a region it must always be in between two samples where it is
     in it (each sub-task's top-level ``always ... in R``): on the mode's motion inside the
-    step. The encoding keeps the chord of a convex piece, not this: a reported warning."""
+    step. ``planned``: only the requirements the encoding keeps along each step (True: a
+    region written as one convex polytope under a mode whose motion is a polynomial,
+    docs/encoding.md "Between samples"), only the others (False), or all (None)."""
     worst, where = -np.inf, ""
     regions = monitor.regions_of(m)
     for sp in vp.subpaths:
         needs = [(r, a, b) for r, a, b, inside in _always(sp.task.formula) if inside]
+        if planned is not None:
+            model = vp.vehicle.modes[sp.task.mode].dynamics
+            needs = [n for n in needs if _keeps_between(m.regions[n[0]], model, m.dt) == planned]
         if not needs:
             continue
         tr = monitor.Trace(sp.states[:, list(vp.vehicle.position)], regions)
@@ -197,6 +210,16 @@ def regions_between_samples(m, vp, inner: dict) -> tuple[float, str]:
                     worst, where = out, (f"{name} between steps {sp.start_step + i} and "
                                          f"{sp.start_step + i + 1} ({sp.task.name})")
     return worst, where
+
+
+def _keeps_between(region, model, dt: float) -> bool:
+    """Whether the encoding keeps the motion inside ``region`` along a step where it is
+    required at both samples (mtlc.atoms.AtomEncoder._hold_between)."""
+    from mtlc.milp import face_control_points
+
+    if region.expr is None or region.expr[0] != "poly" or len(region.pieces) != 1:
+        return False
+    return all(face_control_points(model, dt, a) is not None for a in region.pieces[0].A)
 
 
 def _vehicle_checks(m, vp) -> list[Check]:

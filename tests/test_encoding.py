@@ -248,7 +248,8 @@ def test_random_formulas_milp_robustness_equals_monitor(f, positions):
     if expected < 1e-3 - 1e-9:
         assert got is None
     else:
-        assert got == pytest.approx(min(expected, 2.0), abs=1e-6)
+        # HiGHS keeps rows to within 1e-6, so rho may pass the exact value by that
+        assert got == pytest.approx(min(expected, 2.0), abs=1e-5)
 
 
 @settings(max_examples=300, deadline=None)
@@ -277,7 +278,7 @@ def test_random_formulas_with_another_vehicle_milp_robustness_equals_monitor(f, 
     if expected < 1e-3 - 1e-9:
         assert got is None
     else:
-        assert got == pytest.approx(min(expected, 2.0), abs=1e-6)
+        assert got == pytest.approx(min(expected, 2.0), abs=1e-5)
 
 
 def test_robustness_bound_of_the_rescue_sub_tasks():

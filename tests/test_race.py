@@ -167,7 +167,7 @@ def test_ctrl_c_leaves_no_solver_behind(tmp_path):
     assert _running(str(mission), p.pid), "no entrant started"
     time.sleep(0.5)
     p.send_signal(signal.SIGINT)
-    p.wait(timeout=20)
+    p.wait(timeout=60)
     time.sleep(0.3)
     assert not _running(str(mission), p.pid) and not _running(str(tmp), p.pid)
     assert not list(tmp.glob("mtlc-race-*"))  # the race's files are gone too

@@ -17,6 +17,7 @@ from conftest import MISSIONS
 
 runner = CliRunner()
 SURVEY = MISSIONS.parent / "tests" / "fixtures" / "export" / "survey.mtl"
+LANE = MISSIONS.parent / "tests" / "fixtures" / "segments" / "lane.mtl"
 
 
 def test_segment_penetration_is_exact():
@@ -90,7 +91,7 @@ def test_the_rescue_no_longer_cuts_the_window(rescue_result):
         c = checks[f"{v}: clear of obstacles between samples"]
         assert c["ok"] and c["required"], c
         inside = checks[f"{v}: inside required regions between samples"]
-        assert inside["ok"] and not inside["required"], inside
+        assert inside["ok"] and inside["required"], inside
 
 
 def test_samples_only_is_reported_not_hidden(tmp_path):
@@ -103,3 +104,55 @@ def test_samples_only_is_reported_not_hidden(tmp_path):
     c = next(c for c in doc["checks"] if "between samples" in c["name"])
     assert not c["ok"] and not c["required"]
     assert _straight_cuts(doc) > 0.01  # the effort-optimal plan does cut the pillar's corner
+
+
+def test_the_control_points_bound_the_motion_inside_a_step():
+    """Each face's polynomial along a step, from its Bernstein coefficients, is the mode's
+    own ZOH motion (to rounding), and so stays within them."""
+    from math import comb
+
+    from mtlc.dynamics import zoh
+    from mtlc.milp import face_control_points
+
+    m = load(MISSIONS / "rescue.mtl")
+    rng = np.random.default_rng(1)
+    for name in ("steer", "takeoff"):
+        model = m.vehicles[0].modes[name].dynamics
+        for a in (np.array([1.0, 0, 0]), np.array([0, 0, 1.0]), np.array([0.6, -0.8, 0])):
+            ws = face_control_points(model, m.dt, a)
+            assert ws is not None
+            for _ in range(5):
+                x = model.x_trim + rng.normal(0, 0.2, model.n)
+                du = rng.normal(0, 0.3, model.m)
+                z = np.r_[x, du, 1.0]
+                p0 = a @ x[list(model.position)]
+                p1 = a @ model.step(x, du)[list(model.position)]
+                beta = [p0] + [w @ z for w in ws] + [p1]
+                D = len(beta) - 1
+                for s in np.linspace(0, 1, 11):
+                    Ad, Bd, cd = zoh(model.A, model.B, model.c, m.dt * s)
+                    exact = a @ (Ad @ x + Bd @ du + cd)[list(model.position)]
+                    poly = sum(comb(D, i) * s ** i * (1 - s) ** (D - i) * b
+                               for i, b in enumerate(beta))
+                    assert poly == pytest.approx(exact, abs=1e-9)
+                    assert min(beta) - 1e-9 <= exact <= max(beta) + 1e-9
+    assert face_control_points(load(MISSIONS / "stlpy" / "reach_avoid.mtl")
+                               .vehicles[0].modes["move"].dynamics, 1.0, [1.0, 0]) == []
+
+
+def test_a_required_region_holds_between_samples(tmp_path):
+    """The lane's side is touched at a checkpoint: planned at the samples only, the motion
+    bulges out of the lane between two of them; planned safe, it stays inside (checked, and
+    required)."""
+    runs = {}
+    for segments in ("samples", "safe"):
+        path = tmp_path / f"{segments}.json"
+        res = runner.invoke(app, ["solve", str(LANE), "-q", "--segments", segments,
+                                  "--json", str(path)])
+        assert res.exit_code == 0, res.output
+        doc = json.loads(path.read_text())
+        runs[segments] = next(c for c in doc["checks"]
+                              if c["name"] == "q: inside required regions between samples")
+    assert not runs["samples"]["ok"] and not runs["samples"]["required"]
+    assert "leaves lane" in runs["samples"]["detail"]
+    assert runs["safe"]["ok"] and runs["safe"]["required"]
