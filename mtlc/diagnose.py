@@ -135,6 +135,9 @@ def _hint(problem: SubtaskProblem, solver: Solver, part: Formula) -> str | None:
     instead: a region (an obstacle, or one the formula forbids) without which the
     sub-task has a plan."""
     mission, v, task = problem.mission, problem.vehicle, problem.task
+    waiting = _waiting_hint(problem, part)
+    if waiting is not None:
+        return waiting
     hint, met = _deadline_hint(mission, v, task, part, problem.x0)
     if not met:
         return hint
@@ -146,6 +149,31 @@ def _hint(problem: SubtaskProblem, solver: Solver, part: Formula) -> str | None:
                     f"time enters {name}")
     return (f"{hint}: the distance is not what fails; the mode's other limits or the rest "
             "of the formula rule it out")
+
+
+def _waiting_hint(problem: SubtaskProblem, part: Formula) -> str | None:
+    """For `... until B` where B reads other vehicles only (a wait for them): when B holds
+    at no step of the window on their plans, nothing this vehicle does can meet it, and
+    the hint says so."""
+    if part.op is not Op.UNTIL:
+        return None
+    right = part.args[1]
+    atoms = [n for n in right.walk() if n.op is Op.IN]
+    if not atoms or any(n.vehicle is None for n in atoms):
+        return None
+    mission, task = problem.mission, problem.task
+    N = task.horizon
+    tr = monitor.Trace(np.zeros((N + 1, len(mission.workspace_lo))), monitor.regions_of(mission),
+                       problem.others)
+    hi = N if part.hi is None else min(part.hi, N)
+    if any(monitor.holds(right, tr, k) for k in range(part.lo, hi + 1)):
+        return None
+    who = ", ".join(sorted({n.vehicle for n in atoms}))
+    dt, t0 = mission.dt, problem.start * mission.dt
+    return (f"on {who}'s plan, `{_part_text(right, mission)}` holds at no step of this "
+            f"sub-task's window ({t0 + part.lo * dt:g}–{t0 + hi * dt:g} s of the mission), so "
+            f"the wait cannot end in it: lengthen its `horizon`, or give {who} an earlier "
+            "deadline")
 
 
 def _who(res: SolveResult, confirmed: SolveResult | None) -> str:

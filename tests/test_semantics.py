@@ -190,6 +190,19 @@ def test_a_closed_window_is_blamed_on_the_wall_not_the_deadline():
     assert "takes at least" not in hint
 
 
+def test_a_wait_too_short_for_the_other_vehicle_is_blamed_on_its_plan():
+    """q2 hovers at D until q1 has left C; with a 1 s horizon q1 is still in C when the
+    wait must end: the hint reads q1's plan, not q2's own motion."""
+    from conftest import MISSIONS
+    text = (MISSIONS / "rescue.mtl").read_text().replace("horizon 8 s", "horizon 1 s")
+    with pytest.raises(NoPlanError) as e:
+        plan_mission(mission(text))
+    msg, hint = str(e.value), e.value.diagnostics[0].hint
+    assert "q2/D" in msg and "until not q1 in C" in msg
+    assert "on q1's plan, `not q1 in C` holds at no step" in hint
+    assert "10–11 s of the mission" in hint
+
+
 def test_a_short_deadline_is_still_blamed_on_the_distance():
     text = PLANE + DI + ("vehicle r : di { start (1, 2)  task reach : move { "
                          "eventually [0, 3 s] in goal } }")
