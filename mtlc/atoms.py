@@ -34,6 +34,15 @@ def _is_const(v) -> bool:
     return isinstance(v, int)
 
 
+def is_union_of_pieces(expr) -> bool:
+    """Whether a region's set expression is convex polytopes joined by `|` only."""
+    if expr is None:
+        return False
+    if expr[0] == "poly":
+        return True
+    return expr[0] == "or" and is_union_of_pieces(expr[1]) and is_union_of_pieces(expr[2])
+
+
 class StepMotion:
     """A window's motion inside its steps: state variables ``x[k]``, input expressions
     ``du[k]`` (held over step k) and the mode's model, so a face's polynomial along step k
@@ -45,7 +54,7 @@ class StepMotion:
     def rows(self, a, k: int) -> list[tuple[pulp.LpAffineExpression, float]] | None:
         """The interior Bernstein coefficients of ``a . p`` over step k, each an expression
         with its largest value over the variables' bounds (inf where unbounded); None when
-        the model's motion is not a polynomial."""
+        the model's in-step series is too long (milp.face_control_points)."""
         if k >= len(self.du):
             return []
         ws = self.memo.control_points(self.model, self.dt, a)
@@ -288,11 +297,49 @@ class AtomEncoder:
                 if (key, k) in self._held and (key, k + 1) in self._held and k >= 0:
                     self._hold_between(P, k)
 
+    def require_union(self, name: str, t: int) -> None:
+        """Region ``name``, a union of convex pieces, is required at step t (its samples are
+        encoded by the caller). Where it is required at both ends of a step, the motion
+        along the step stays in one piece: a binary per piece and step, one of which holds,
+        each keeping both samples and the interior Bernstein coefficients in its piece (a
+        chord between two pieces could cut the corner between them)."""
+        region = self.regions[name]
+        if self.motion is None or not is_union_of_pieces(region.expr):
+            return
+        self._held.add((name, t))
+        for k in (t - 1, t):
+            if k >= 0 and (name, k) in self._held and (name, k + 1) in self._held:
+                self._hold_union_between(region.pieces, k)
+
+    def _hold_union_between(self, pieces, k: int) -> None:
+        choices = []
+        for P in pieces:
+            rows = [self.motion.rows(a, k) for a in P.A]
+            if any(r is None or any(not np.isfinite(hi) for _, hi in r) for r in rows):
+                return  # not plannable here: the samples alone (the monitor warns)
+            terms = []
+            for step in (k, k + 1):
+                hmax, _ = self._rows(P, step)
+                terms += [(self._lin(P.A[i], step), float(P.b[i]), float(hmax[i]))
+                          for i in range(len(P.b))]
+            terms += [(expr, float(P.b[i]), hi - float(P.b[i])) for i, r in enumerate(rows)
+                      for expr, hi in r]
+            choices.append(terms)
+        labels = []
+        for terms in choices:
+            y = self._var(True)
+            labels.append(y)
+            for expr, b, hmax in terms:  # y = 1 -> expr <= b - margin
+                M = hmax + self.m_in_hi
+                if M > DECIDE_TOL:
+                    self._add(expr - b + self.m_in <= M * (1 - y))
+        self._add(pulp.lpSum(labels) >= 1)
+
     def _hold_between(self, P: Polytope, k: int) -> None:
         """The motion from step k to k + 1 inside the convex P, by the margin: every
         interior Bernstein coefficient of each face's polynomial (milp.face_control_points)
-        inside that face; the samples already are. Exact for the models whose motion is a
-        polynomial; where it is not (drag), only the samples and the chord are kept."""
+        inside that face; the samples already are. Where the model's series is too long to
+        cut, only the samples and the chord are kept (a warning check of the monitor's)."""
         for a, b in zip(P.A, P.b):
             rows = self.motion.rows(a, k)
             for expr, hi in rows or ():

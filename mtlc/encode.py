@@ -110,10 +110,13 @@ class FormulaEncoder(FreeSpace):
                 self.require_polytope(pieces[0], t, f.region)
             else:
                 self._fix(self.indicator(f, t, POS), 1, f)
+                self.require_union(f.region, t)
         elif op is Op.IN and f.vehicle is None:
             if (f.region, t) not in self.required:
                 self.required.add((f.region, t))
                 self.require_expr(self.regions[f.region].expr, t, f.region)
+                if len(self.regions[f.region].pieces) > 1:
+                    self.require_union(f.region, t)
         elif (op is Op.EVENTUALLY and f.args[0].op is Op.IN and f.args[0].vehicle is None
               and any((f.args[0].region, k) in self.required for k in self.window(f, t))):
             return  # already met: the region is required at a step inside the window

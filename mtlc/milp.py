@@ -273,15 +273,23 @@ def chord_deviation(mode, dt: float) -> np.ndarray | None:
     return out * dt * dt / 8
 
 
+# The in-step series is cut where its terms fall below this share of its largest one, and
+# given up (the motion then not planned between samples) past this degree.
+SERIES_TOL = 1e-12
+SERIES_MAX_DEGREE = 24
+
+
 def face_control_points(model, dt: float, a) -> list[np.ndarray] | None:
     """Inside a step the plan moves by its mode's continuous model with the input held, so
     ``a . p`` along a face's normal is ``sum_j c_j s^j`` in the step's fraction s, with
     ``c_j = a C M^j dt^j / j!`` on z = (state at the step, input, 1), M the model's
     augmented matrix. The polynomial stays in [min, max] of its Bernstein coefficients
     (convex hull), and the first and last of those are the samples: the interior ones, each
-    a row on z, are returned. Returns [] when the path is the straight chord (a discrete
-    model, or a face the motion along which is linear), None when the series does not end
-    (M not nilpotent along ``a``: drag), and the rows are then not exact."""
+    a row on z, are returned. M is nilpotent for models without drag and the series ends;
+    otherwise it is cut at the least degree whose tail (bounded by the sum of its terms'
+    magnitudes) is below SERIES_TOL of the largest term. Returns [] when the path is the straight chord (a discrete
+    model, or a face along which the motion is linear); None when no degree up to
+    SERIES_MAX_DEGREE gets there (the motion is then not planned between samples)."""
     if model.A is None:
         return []
     A, B, c = model.A, model.B, model.c
@@ -290,15 +298,19 @@ def face_control_points(model, dt: float, a) -> list[np.ndarray] | None:
     M[:n, :n], M[:n, n:n + m], M[:n, -1] = A, B, c
     row = np.zeros(n + m + 1)
     row[list(model.position)] = np.asarray(a, float)
-    coeffs, term = [], row
-    for j in range(n + m + 2):
-        coeffs.append(term)
-        term = term @ M * dt / (j + 1)
-    scale = max(float(np.max(np.abs(t))) for t in coeffs) or 1.0
-    nonzero = [j for j, t in enumerate(coeffs) if np.max(np.abs(t)) > 1e-12 * scale]
-    D = max(nonzero, default=0)
-    if D == len(coeffs) - 1:
+    terms = [row]
+    for j in range(1, SERIES_MAX_DEGREE + 40):
+        terms.append(terms[-1] @ M * dt / j)
+        if not terms[-1].any():
+            break  # nilpotent: the series has ended
+    scale = max(float(np.max(np.abs(t))) for t in terms) or 1.0
+    # the tail after degree D, bounded term by term (s <= 1): sum_{j > D} |c_j|
+    tails = np.cumsum([np.abs(t) for t in terms[::-1]], axis=0)[::-1]
+    D = next((d for d in range(min(SERIES_MAX_DEGREE, len(terms) - 1) + 1)
+              if d + 1 >= len(terms) or np.max(tails[d + 1]) <= SERIES_TOL * scale), None)
+    if D is None:
         return None
+    coeffs = terms[:D + 1]
     from math import comb
 
     return [sum(comb(i, j) / comb(D, j) * coeffs[j] for j in range(i + 1)) for i in range(1, D)]

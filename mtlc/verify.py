@@ -81,8 +81,8 @@ def verify_plan(plan) -> list[Check]:
                 continue
             name = f"{v.name}: inside required regions between samples"
             note = ("" if planned and safe else " (planned at the samples only)" if not safe
-                    else " (not planned for: a region that is not one convex piece, or motion "
-                         "that is not a polynomial)")
+                    else " (not planned for: a region with a difference in it, or motion "
+                         "too stiff for a short series)")
             checks.append(Check(name if planned or not safe else name + ", unplanned",
                                 out <= monitor.TOL,
                                 (f"leaves {where} by {out:.4g} m" if out > monitor.TOL
@@ -190,7 +190,7 @@ def regions_between_samples(m, vp, inner: dict, planned: bool | None = None) -> 
     """How far the plan leaves a region it must always be in between two samples where it is
     in it (each sub-task's top-level ``always ... in R``): on the mode's motion inside the
     step. ``planned``: only the requirements the encoding keeps along each step (True: a
-    region written as one convex polytope under a mode whose motion is a polynomial,
+    region written as one convex polytope under a mode whose in-step series is short,
     docs/encoding.md "Between samples"), only the others (False), or all (None)."""
     worst, where = -np.inf, ""
     regions = monitor.regions_of(m)
@@ -217,9 +217,12 @@ def _keeps_between(region, model, dt: float) -> bool:
     required at both samples (mtlc.atoms.AtomEncoder._hold_between)."""
     from mtlc.milp import face_control_points
 
-    if region.expr is None or region.expr[0] != "poly" or len(region.pieces) != 1:
+    from mtlc.atoms import is_union_of_pieces
+
+    if not is_union_of_pieces(region.expr):
         return False
-    return all(face_control_points(model, dt, a) is not None for a in region.pieces[0].A)
+    return all(face_control_points(model, dt, a) is not None
+               for P in region.pieces for a in P.A)
 
 
 def _vehicle_checks(m, vp) -> list[Check]:

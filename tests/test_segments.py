@@ -108,16 +108,24 @@ def test_samples_only_is_reported_not_hidden(tmp_path):
 
 def test_the_control_points_bound_the_motion_inside_a_step():
     """Each face's polynomial along a step, from its Bernstein coefficients, is the mode's
-    own ZOH motion (to rounding), and so stays within them."""
+    own ZOH motion (to rounding; with drag, to the cut series' tail), and so stays within
+    them."""
     from math import comb
 
     from mtlc.dynamics import zoh
     from mtlc.milp import face_control_points
 
+    from mtlc.checker import check
+    from mtlc.errors import Source
+    from mtlc.parser import parse
+
     m = load(MISSIONS / "rescue.mtl")
+    text = (MISSIONS / "rescue.mtl").read_text().replace("max_torque 0.1 N*m",
+                                                          "max_torque 0.1 N*m  drag 0.1")
+    dragged = check(parse(text, "d.mtl"), Source("d.mtl", text))  # M not nilpotent: a cut series
     rng = np.random.default_rng(1)
-    for name in ("steer", "takeoff"):
-        model = m.vehicles[0].modes[name].dynamics
+    for model in [m.vehicles[0].modes[name].dynamics for name in ("steer", "takeoff")] + [
+            dragged.vehicles[0].modes["steer"].dynamics]:
         for a in (np.array([1.0, 0, 0]), np.array([0, 0, 1.0]), np.array([0.6, -0.8, 0])):
             ws = face_control_points(model, m.dt, a)
             assert ws is not None
@@ -140,19 +148,21 @@ def test_the_control_points_bound_the_motion_inside_a_step():
                                .vehicles[0].modes["move"].dynamics, 1.0, [1.0, 0]) == []
 
 
-def test_a_required_region_holds_between_samples(tmp_path):
-    """The lane's side is touched at a checkpoint: planned at the samples only, the motion
-    bulges out of the lane between two of them; planned safe, it stays inside (checked, and
-    required)."""
+@pytest.mark.parametrize("fixture,vehicle,region", [("lane", "q", "lane"), ("corner", "r", "ell")])
+def test_a_required_region_holds_between_samples(tmp_path, fixture, vehicle, region):
+    """lane: a quadrotor touches the lane's side at a checkpoint, and planned at the samples
+    only its motion bulges out of the lane between two of them. corner: an L-shaped corridor
+    (a union of two boxes), whose corner the samples-only chord cuts. Planned safe, both stay
+    inside (checked, and required)."""
     runs = {}
     for segments in ("samples", "safe"):
         path = tmp_path / f"{segments}.json"
-        res = runner.invoke(app, ["solve", str(LANE), "-q", "--segments", segments,
-                                  "--json", str(path)])
+        res = runner.invoke(app, ["solve", str(LANE.with_name(f"{fixture}.mtl")), "-q",
+                                  "--segments", segments, "--json", str(path)])
         assert res.exit_code == 0, res.output
         doc = json.loads(path.read_text())
-        runs[segments] = next(c for c in doc["checks"]
-                              if c["name"] == "q: inside required regions between samples")
+        runs[segments] = next(c for c in doc["checks"] if c["name"]
+                              == f"{vehicle}: inside required regions between samples")
     assert not runs["samples"]["ok"] and not runs["samples"]["required"]
-    assert "leaves lane" in runs["samples"]["detail"]
+    assert f"leaves {region}" in runs["samples"]["detail"]
     assert runs["safe"]["ok"] and runs["safe"]["required"]
