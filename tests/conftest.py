@@ -1,7 +1,16 @@
 import json
+import os
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+# Property tests draw new examples on every run, which is how they find what nobody wrote
+# down; under CI (`CI` set, as .ci/run does) they draw the same ones every time, so a
+# submission is judged on a fixed suite.
+settings.register_profile("ci", derandomize=True, database=None)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 
 ROOT = Path(__file__).resolve().parent.parent
 MISSIONS = ROOT / "missions"
