@@ -13,6 +13,8 @@ and as occupants of exclusive regions.
 from __future__ import annotations
 
 import dataclasses
+import os
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -29,7 +31,7 @@ from mtlc.milp import end_rows, ends_at_rest, step0_obligation
 from mtlc.model import F, Mission, Op, SubTask, Vehicle
 from mtlc.objectives import Clearance, Effort, Outcome, objective_for
 from mtlc.problem import Handoff, SubtaskProblem
-from mtlc.solver import SolveResult, Status, make_solver
+from mtlc.solver import CBC, SolveResult, Status, make_solver
 
 
 @dataclass
@@ -89,6 +91,13 @@ class Plan:
         return max((vp.end_step for vp in self.vehicles), default=0)
 
 
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
 def _extend(arr: np.ndarray, length: int) -> np.ndarray:
     """Positions held at their last value after a vehicle's mission ends (it is at rest)."""
     if len(arr) >= length:
@@ -108,7 +117,7 @@ class Composer:
                  time_limit: float | None = None, gap: float | None = None,
                  threads: int | None = None, progress=None, on_build=None,
                  objective: str | None = None, clearance: float | None = None, config=None,
-                 segments: str | None = None):
+                 segments: str | None = None, pipeline: bool | None = None):
         if objective is not None or clearance is not None or segments is not None:
             changes = {k: v for k, v in (("objective", objective), ("clearance", clearance),
                                          ("segments", segments)) if v is not None}
@@ -124,6 +133,11 @@ class Composer:
                 solver or s.solver, config=config,
                 time_limit=time_limit if time_limit is not None else s.time_limit,
                 gap=gap if gap is not None else s.gap, threads=threads or s.threads)
+        # Two vehicles' sub-tasks solved side by side (plan_pipelined): by default when the
+        # solver is CBC alone (one process per MILP; the race already uses both cores) and
+        # there are two cores and two vehicles
+        self.pipeline = (pipeline if pipeline is not None else
+                         type(self.solver) is CBC and len(mission.vehicles) > 1 and _cores() > 1)
         self.progress = progress or (lambda *a: None)
         self.on_build = on_build  # (vehicle, task, milp): e.g. LP export
         self.horizon_cap = max(sum(t.horizon for t in v.tasks) for v in mission.vehicles) + 1
@@ -138,6 +152,8 @@ class Composer:
                 self.memo.max_step(mode.dynamics, mode)
 
     def plan(self) -> Plan:
+        if self.pipeline:
+            return self.plan_pipelined()
         t0 = time.perf_counter()
         plan = Plan(self.mission, [], self.encoding, self.solver.name)
         for v in self.mission.vehicles:
@@ -151,6 +167,65 @@ class Composer:
                 sp = self.solve_subtask(self.problem(v, i, x, step, others), plan)
                 vp.subpaths.append(sp)
                 x, step = sp.states[-1], sp.end_step
+        plan.wall_seconds = time.perf_counter() - t0
+        return plan
+
+    def plan_pipelined(self) -> Plan:
+        """:meth:`plan`, each vehicle in a thread of its own: a sub-task starts as soon as
+        every higher-priority vehicle's plan covers its window (all of it, for a last
+        sub-task, which must stay clear of where they go after it), so it is given exactly
+        what the sequential loop gives it and the plan is the same. On a failure the
+        highest-priority vehicle's error is raised, as the sequential loop would, with the
+        plan as far as it got up to that vehicle."""
+        t0 = time.perf_counter()
+        vehicles = self.mission.vehicles
+        plan = Plan(self.mission, [VehiclePlan(v) for v in vehicles], self.encoding,
+                    self.solver.name)
+        turn = threading.Condition()
+        finished = [False] * len(vehicles)  # planned, or stopped by a failure
+        errors: list = [None] * len(vehicles)
+
+        def ready(i: int, need: int | None) -> bool:
+            return all(finished[h] or (need is not None and plan.vehicles[h].subpaths
+                                       and plan.vehicles[h].end_step >= need)
+                       for h in range(i))
+
+        def fly(i: int) -> None:
+            v, vp = vehicles[i], plan.vehicles[i]
+            try:
+                x, step = v.x0, 0
+                for j, task in enumerate(v.tasks):
+                    last = j + 1 == len(v.tasks)
+                    with turn:
+                        turn.wait_for(lambda: ready(i, None if last else step + task.horizon))
+                        if any(errors[:i]):
+                            return
+                        others = {o.vehicle.name: _extend(o.positions(), self.horizon_cap)
+                                  for o in plan.vehicles[:i]}
+                    self.progress(v, task, j)
+                    sp = self.solve_subtask(self.problem(v, j, x, step, others), plan)
+                    with turn:
+                        vp.subpaths.append(sp)
+                        turn.notify_all()
+                    x, step = sp.states[-1], sp.end_step
+            except BaseException as e:  # noqa: BLE001 - handed to the caller's thread
+                errors[i] = e
+            finally:
+                with turn:
+                    finished[i] = True
+                    turn.notify_all()
+
+        threads = [threading.Thread(target=fly, args=(i,), daemon=True,
+                                    name=f"mtlc-{v.name}") for i, v in enumerate(vehicles)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            while t.is_alive():
+                t.join(0.1)  # in slices, so Ctrl-C reaches this thread
+        first = next((i for i, e in enumerate(errors) if e is not None), None)
+        if first is not None:
+            del plan.vehicles[first + 1:]
+            raise errors[first]
         plan.wall_seconds = time.perf_counter() - t0
         return plan
 

@@ -1,0 +1,71 @@
+"""Vehicles planned side by side (Composer.plan_pipelined): the same plan as the sequential
+loop, and on failure the error the sequential loop would raise."""
+
+import numpy as np
+import pytest
+
+from mtlc.checker import check
+from mtlc.compose import Composer
+from mtlc.errors import NoPlanError, Source
+from mtlc.parser import parse
+
+from conftest import MISSIONS
+
+SWAP = (MISSIONS / "swap.mtl").read_text()
+
+
+def mission(text):
+    return check(parse(text, "swap.mtl"), Source("swap.mtl", text))
+
+
+def plans(text):
+    m = mission(text)
+    return [Composer(m, solver="cbc", pipeline=p).plan() for p in (False, True)]
+
+
+def test_the_pipelined_plan_is_the_sequential_one():
+    seq, pipe = plans(SWAP)
+    assert [vp.vehicle.name for vp in pipe.vehicles] == ["a", "b"]
+    for va, vb in zip(seq.vehicles, pipe.vehicles):
+        assert len(va.subpaths) == len(vb.subpaths)
+        for a, b in zip(va.subpaths, vb.subpaths):
+            assert np.array_equal(a.states, b.states) and np.array_equal(a.du, b.du)
+            assert a.result.objective == b.result.objective
+
+
+def test_cbc_on_two_vehicles_pipelines_by_default(monkeypatch):
+    import mtlc.compose
+
+    monkeypatch.setattr(mtlc.compose, "_cores", lambda: 2)
+    m = mission(SWAP)
+    assert Composer(m, solver="cbc").pipeline
+    assert not Composer(m, solver="highs").pipeline
+    assert not Composer(m, solver="race").pipeline
+    monkeypatch.setattr(mtlc.compose, "_cores", lambda: 1)
+    assert not Composer(m, solver="cbc").pipeline
+
+
+@pytest.mark.parametrize("change,who", [
+    # the higher-priority vehicle fails first: the lower one, waiting on it, stops
+    (("eventually [0, 6 s] in right", "eventually [0, 1 s] in right"), "a/go"),
+    # the lower one fails while the higher one is fine
+    (("eventually [0, 6 s] in left", "eventually [0, 1 s] in left"), "b/go"),
+    # both fail, b's first sub-task beside a's second (either may fail first in time): the
+    # higher one's error is the one raised, as the sequential loop would
+    (("always in right  horizon 2 s", "always in right and eventually [1 s, 2 s] in left  "
+      "horizon 2 s"), "a/stay"),
+])
+def test_a_failure_is_the_one_the_sequential_loop_reports(change, who):
+    text = SWAP.replace(*change)
+    if who == "a/stay":
+        text = text.replace("in right until not a in left  horizon 3 s",
+                            "eventually [0, 0.5 s] in left  horizon 3 s")
+    assert text != SWAP
+    m = mission(text)
+    found = []
+    for p in (False, True):
+        with pytest.raises(NoPlanError) as e:
+            Composer(m, solver="cbc", pipeline=p).plan()
+        found.append(str(e.value))
+        assert who in str(e.value)
+    assert found[0] == found[1]
