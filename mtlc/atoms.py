@@ -290,8 +290,9 @@ class AtomEncoder:
         for i in np.nonzero(hmax + self.m_in_hi > DECIDE_TOL)[0]:
             self._add(self._lin(P.A[i], t) - float(P.b[i]) + self.m_in <= 0)
         self._inside.append((P, t, 1))
-        if self.motion is not None:  # required at both ends of a step: inside all along it
-            key = (P.A.tobytes(), P.b.tobytes())
+        key = (P.A.tobytes(), P.b.tobytes())
+        if self.motion is not None and (key, t) not in self._held:
+            # required at both ends of a step: inside all along it
             self._held.add((key, t))
             for k in (t - 1, t):
                 if (key, k) in self._held and (key, k + 1) in self._held and k >= 0:
@@ -304,7 +305,7 @@ class AtomEncoder:
         each keeping both samples and the interior Bernstein coefficients in its piece (a
         chord between two pieces could cut the corner between them)."""
         region = self.regions[name]
-        if self.motion is None or not is_union_of_pieces(region.expr):
+        if self.motion is None or not is_union_of_pieces(region.expr) or (name, t) in self._held:
             return
         self._held.add((name, t))
         for k in (t - 1, t):
