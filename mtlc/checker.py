@@ -407,7 +407,8 @@ class Checker:
             if isinstance(d, cls):
                 for n in d.names:
                     if n.name not in self.regions:
-                        self.error(f"`{word}` names undefined region `{n.name}`", n.span)
+                        self.error(f"`{word}` names undefined region `{n.name}`", n.span,
+                                   _suggest(n.name, self.regions))
                     elif n.name not in names:
                         names.append(n.name)
         return tuple(names)
@@ -934,10 +935,17 @@ def _source_text(text: str, span: Span | None) -> str:
     return " ".join(s.split())
 
 
-def _suggest(name: str, known) -> str | None:
+def _suggest(name: str, known, what: str = "region") -> str:
+    """A hint for an undefined name: the closest known one, or what there is."""
     import difflib
-    close = difflib.get_close_matches(name, list(known), n=1)
-    return f"did you mean `{close[0]}`?" if close else None
+    known = list(known)
+    close = difflib.get_close_matches(name, known, n=1)
+    if close:
+        return f"did you mean `{close[0]}`?"
+    if not known:
+        return f"no {what} is defined; define it first: `{what} {name} = ...`"
+    shown = ", ".join(f"`{k}`" for k in known[:8]) + (", ..." if len(known) > 8 else "")
+    return f"define it with `{what} {name} = ...`, or use one of {shown}"
 
 
 def _box_text(lo, hi) -> str:
