@@ -276,9 +276,11 @@ def _with_progress(m, opts, quiet, monolithic=False):
     with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
                   console=err, transient=True) as progress:
         bar = progress.add_task("planning", total=total)
+        started = []  # sub-tasks begun, in the order they began (vehicles may run side by side)
 
         def tick(v, task, i):
-            done = sum(len(o.tasks) for o in m.vehicles[:m.vehicles.index(v)]) + i
+            started.append(task)
+            done = len(started) - 1
             progress.update(bar, completed=done,
                             description=f"solving {v.name}/{task.name} ({task.mode}) "
                                         f"[{done + 1}/{total}]")
