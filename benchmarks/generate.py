@@ -10,6 +10,11 @@ second vehicle of every block waits at its D until the first has left its C, as 
 (5 s windows get half); ``pillars`` adds full-height 0.3 m box obstacles along the southern
 and northern edges of every block, where sub-tasks' reachable sets overlap them without
 blocking the way.
+
+``crossing(vehicles=k)`` is a fleet that must interact: one full-height wall, two windows
+in it, both exclusive, and k vehicles (k even) taking off on both sides, each crossing to a
+pad on the other side by either window and landing there, with minimum separation. Every
+crossing competes with the others for the windows and for room around them.
 """
 
 from __future__ import annotations
@@ -104,6 +109,47 @@ def rescue(vehicles: int = 2, window_steps: int = 50, pillars: int = 0) -> str:
                   f"    task L{k} : land {{ always in {H} }}", "}", ""]
     if len(names) > 1:
         lines.append("priority " + " > ".join(names))
+    return "\n".join(lines) + "\n"
+
+
+def crossing(vehicles: int = 4, deadline: float = 20.0) -> str:
+    """The text of an interacting fleet (module docstring): ``vehicles`` even, half start
+    west of the wall and land east of it, half the other way round; the crossing's
+    ``eventually`` has ``deadline`` seconds."""
+    if vehicles < 2 or vehicles % 2:
+        raise ValueError("an even number of vehicles, at least 2")
+    per_side = vehicles // 2
+    lines = [f"mission crossing_{vehicles}v", "", "workspace [0, 10] x [0, 10] x [0, 3]",
+             "timestep 5 Hz", "",
+             "settings {", "    min_separation 0.5 m", "    solver cbc", "    time_limit 60 s",
+             "}", "",
+             f"region W  = {_box((4.8, 5.2), (0, 10), (0, 3))}",
+             f"region E1 = {_box((4.5, 5.5), (2.4, 3.6), (1, 2))}",
+             f"region E2 = {_box((4.5, 5.5), (6.4, 7.6), (1, 2))}",
+             "region O  = W - (E1 | E2)", "obstacle O", "exclusive E1, E2", "",
+             "model quad = quadrotor {", "    automaton standard", "    mass 0.5 kg",
+             "    inertia (0.0023, 0.0023, 0.004) kg*m^2", "    gravity 9.81 m/s^2",
+             "    max_thrust 9.81 N", "    max_torque 0.1 N*m",
+             "    mode steer { max_speed 0.5 m/s  max_tilt 15 deg }", "}", ""]
+    names = []
+    for k in range(vehicles):
+        side, i = divmod(k, per_side)  # side 0 starts west, 1 east; interleaved priorities
+        y = 10.0 * (i + 0.5) / per_side
+        x0, x1 = (2.0, 8.0) if side == 0 else (8.0, 2.0)
+        v = f"v{k + 1}"
+        names.append(v)
+        P, G = f"P{k}", f"G{k}"
+        lines += [f"region {P} = {_box((x0 - 0.4, x0 + 0.4), (y - 0.4, y + 0.4))}",
+                  f"region {P}' = {P} at altitude [1.3, 1.7]",
+                  f"region {G} = {_box((x1 - 0.4, x1 + 0.4), (y - 0.4, y + 0.4), (1.3, 1.7))}",
+                  f"region {G}0 = {_box((x1 - 0.4, x1 + 0.4), (y - 0.4, y + 0.4))}",
+                  f"vehicle {v} : quad {{", f"    start ({x0:g}, {y:g}, 0.0)",
+                  f"    task up{k}    : takeoff {{ always in {P} and eventually [0, 5 s] in {P}' }}",
+                  f"    task cross{k} : steer   {{ eventually [0, {deadline:g} s] in {G} and "
+                  "always not in O }",
+                  f"    task down{k}  : land    {{ always in {G}0 }}", "}", ""]
+    order = [names[i // 2 + (i % 2) * per_side] for i in range(vehicles)]
+    lines.append("priority " + " > ".join(order))
     return "\n".join(lines) + "\n"
 
 

@@ -31,6 +31,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
+from generate import crossing  # noqa: E402
 from generate import rescue as generated  # noqa: E402
 from mtlc.checker import check, load  # noqa: E402
 from mtlc.compose import Composer, _extend  # noqa: E402
@@ -506,6 +507,46 @@ def part_deadlines(say, out: Path, limit: float) -> None:
     say()
 
 
+# ------------------------------------------------------------------ fleets that interact
+
+def part_fleets(say, out: Path, sizes, deadline: float, limit: float) -> None:
+    say("## Fleets that interact (benchmarks/generate.py `crossing`, CBC, one run each)")
+    say(f"k quadrotors cross one wall by two exclusive windows from both sides, each within "
+        f"{deadline:g} s, min separation 0.5 m; {limit:g} s limit per MILP; wall seconds of "
+        "each sub-task's search (builds included)")
+    say()
+    say("| vehicles | sub-task | steps | binaries | s | status | cost |")
+    say("|---:|---|---:|---:|---:|---|---:|")
+    rows = []
+    for k in sizes:
+        m = load_text(crossing(k, deadline), f"crossing_{k}.mtl")
+        t0 = time.perf_counter()
+        try:
+            plan = Composer(m, time_limit=limit).plan()
+        except MtlcError as e:
+            say(f"| {k} | - | - | - | {time.perf_counter() - t0:.1f} | {type(e).__name__}: "
+                f"{e.message} | - |")
+            continue
+        wall = time.perf_counter() - t0
+        for vp in plan.vehicles:
+            for sp in vp.subpaths:
+                if not sp.task.name.startswith("cross"):
+                    continue
+                r = sp.result
+                rows.append({"vehicles": k, "subtask": f"{vp.vehicle.name}/{sp.task.name}",
+                             "steps": sp.task.horizon, "binaries": sp.binaries,
+                             "s": round(r.seconds, 3), "status": r.status.value,
+                             "cost": r.objective})
+                say(f"| {k} | {vp.vehicle.name}/{sp.task.name} | {sp.task.horizon} | "
+                    f"{sp.binaries} | {r.seconds:.2f} | {r.status.value} | {r.objective:.4g} |")
+        proven = all(sp.result.status.value == "optimal" for vp in plan.vehicles
+                     for sp in vp.subpaths)
+        say(f"| {k} | **mission** | | | {wall:.1f} | {'all proven' if proven else 'unproven'} "
+            f"| {sum(sp.result.objective for vp in plan.vehicles for sp in vp.subpaths):.4g} |")
+    write_csv(out / "fleets.csv", rows)
+    say()
+
+
 # ------------------------------------------------------------------ 4. memory
 
 STLPY = ROOT / "missions" / "stlpy"
@@ -814,7 +855,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
     ap.add_argument("--parts",
                     default="subtasks,monolithic,scaling,objectives,memory,deadlines,peers,export,"
-                            "simulate")
+                            "simulate,fleets")
     ap.add_argument("--quick", action="store_true", help="one repeat, short limits")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--peer-python", default=_default_peer_python(),
@@ -840,6 +881,8 @@ def main() -> None:
                                     args.peer_python),
         "export": lambda: part_export(say, args.out, reps),
         "simulate": lambda: part_simulate(say, args.out, reps),
+        "fleets": lambda: part_fleets(say, args.out, [2] if quick else [2, 4], 25.0,
+                                      20.0 if quick else 60.0),
     }
     unknown = set(args.parts.split(",")) - set(runs)
     if unknown:
