@@ -317,7 +317,9 @@ class AtomEncoder:
         for P in pieces:
             rows = [self.motion.rows(a, k) for a in P.A]
             if any(r is None or any(not np.isfinite(hi) for _, hi in r) for r in rows):
-                return  # not plannable here: the samples alone (the monitor warns)
+                # no big-M for these rows: the samples alone. Not met in practice: the
+                # reachable boxes bound every state from a bounded input
+                return
             terms = []
             for step in (k, k + 1):
                 hmax, _ = self._rows(P, step)

@@ -67,14 +67,13 @@ def verify_plan(plan) -> list[Check]:
             checks.append(Check(f"{v.name}: never in obstacle {o}", ok,
                                 f"closest approach {-worst:.4g} m"))
         inner = {id(sp): in_step_points(m, vp, sp) for sp in vp.subpaths}
+        safe = m.settings.segments == "safe" and plan.encoding == "fast"
         depth, where = between_samples(m, vp, inner)
         if depth > -np.inf:
-            safe = m.settings.segments == "safe" and plan.encoding == "fast"
             checks.append(Check(f"{v.name}: clear of obstacles between samples", depth <= monitor.TOL,
                                 (f"deepest {depth:.4g} m into {where}" if depth > monitor.TOL
                                  else f"closest {-depth:.4g} m")
                                 + ("" if safe else " (planned at the samples only)"), required=safe))
-        safe = m.settings.segments == "safe" and plan.encoding == "fast"
         for planned in (True, False):
             out, where = regions_between_samples(m, vp, inner, planned if safe else None)
             if out == -np.inf:
@@ -190,7 +189,7 @@ def regions_between_samples(m, vp, inner: dict, planned: bool | None = None) -> 
     """How far the plan leaves a region it must always be in between two samples where it is
     in it (each sub-task's top-level ``always ... in R``): on the mode's motion inside the
     step. ``planned``: only the requirements the encoding keeps along each step (True: a
-    region written as one convex polytope under a mode whose in-step series is short,
+    region written as convex polytopes joined by `|`, under a mode whose in-step series is short,
     docs/encoding.md "Between samples"), only the others (False), or all (None)."""
     worst, where = -np.inf, ""
     regions = monitor.regions_of(m)
@@ -215,9 +214,8 @@ def regions_between_samples(m, vp, inner: dict, planned: bool | None = None) -> 
 def _keeps_between(region, model, dt: float) -> bool:
     """Whether the encoding keeps the motion inside ``region`` along a step where it is
     required at both samples (mtlc.atoms.AtomEncoder._hold_between)."""
-    from mtlc.milp import face_control_points
-
     from mtlc.atoms import is_union_of_pieces
+    from mtlc.milp import face_control_points
 
     if not is_union_of_pieces(region.expr):
         return False
