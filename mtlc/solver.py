@@ -136,7 +136,9 @@ class CBC(Solver):
     def solve(self, prob, search: str = "effort", time_limit: float | None = None,
               warm_start: bool = False):
         """Two legs (mtlc.config.CBC_LEGS): the first for at most first_leg_seconds, the
-        second, from scratch, with the rest when the first ends without a verdict.
+        second, from scratch, with the rest when the first ends without a verdict. The
+        better plan of the two is kept: a second leg that ends unproven with a worse plan,
+        or none, does not replace the first's.
 
         ``warm_start`` is not passed on: CBC 2.10 given a MIP start has claimed optimality
         for plans above the optimum (0.5 % on hop's `go`; the monolithic swap, started from
@@ -156,8 +158,17 @@ class CBC(Solver):
         # The second leg starts from scratch: warm-started from the first leg's incumbent,
         # CBC 2.10 (PuLP 3.3's) once claimed optimality for a solution 0.5 % above the
         # optimum (hop's `go` under the paper encoding; tests/test_solve.py caught it).
+        kept = _snapshot(prob) if r1.status.has_solution else None
         r2 = self._run(prob, second_opts, rest)
-        return SolveResult(r2.status, r2.objective, r1.seconds + r2.seconds, self.name, r2.bound)
+        seconds = r1.seconds + r2.seconds
+        if kept is not None and r2.status is not Status.OPTIMAL and (
+                not r2.status.has_solution
+                or prob.sense * (r2.objective - r1.objective) > 0):
+            _restore(prob, kept)  # the first leg's plan is the better one
+            bounds = [b for b in (r1.bound, r2.bound) if b is not None]
+            bound = (max(bounds) if prob.sense == pulp.LpMinimize else min(bounds)) if bounds else None
+            return SolveResult(r1.status, r1.objective, seconds, self.name, bound)
+        return SolveResult(r2.status, r2.objective, seconds, self.name, r2.bound)
 
     @contextmanager
     def _command(self, options: tuple, limit: float | None, warm_start: bool = False):
@@ -182,6 +193,16 @@ class CBC(Solver):
         finally:
             if log is not None and os.path.exists(log):
                 os.remove(log)
+
+
+def _snapshot(prob: pulp.LpProblem):
+    return ({v.name: v.varValue for v in prob.variables()}, prob.status, prob.sol_status)
+
+
+def _restore(prob: pulp.LpProblem, kept) -> None:
+    values, prob.status, prob.sol_status = kept
+    for v in prob.variables():
+        v.varValue = values.get(v.name)
 
 
 def _pulp_options(s: SolveSettings, limit: float | None) -> dict:

@@ -203,3 +203,25 @@ def test_the_json_names_who_answered_each_sub_task(rescue_result):
     _res, data, _out = rescue_result
     assert data["solver"] in ("race", "cbc")
     assert all(t["solver"] in ("cbc", "highs") for v in data["vehicles"] for t in v["subtasks"])
+
+
+def test_cbc_keeps_the_first_legs_plan_when_the_second_does_worse(monkeypatch):
+    """CBC's second leg starts from scratch; stopped unproven with a worse plan, or with
+    none, it must not replace the plan the first leg found."""
+    from mtlc.solver import CBC
+
+    for second in ((Status.FEASIBLE, 30.0), (Status.TIMEOUT, None)):
+        prob = knapsack()
+        runs = iter([(Status.FEASIBLE, 40.0, 1.0), (*second, 2.0)])
+
+        def fake_run(self, p, options, limit, warm_start=False):
+            status, obj, mark = next(runs)
+            for v in p.variables():
+                v.varValue = mark  # which leg set the values
+            return SolveResult(status, obj, 10.0, "cbc", 50.0 if mark == 1.0 else 45.0)
+
+        monkeypatch.setattr(CBC, "_run", fake_run)
+        r = CBC().solve(prob, "effort", 60)
+        assert r.status is Status.FEASIBLE and r.objective == 40.0 and r.seconds == 20.0
+        assert all(v.varValue == 1.0 for v in prob.variables())
+        assert r.bound == 45.0  # the knapsack maximizes: the tighter of both legs' bounds
