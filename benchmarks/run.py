@@ -507,6 +507,51 @@ def part_deadlines(say, out: Path, limit: float) -> None:
     say()
 
 
+# ------------------------------------------------------------------ loose deadlines
+
+def part_loose(say, out: Path, factors, limit: float) -> None:
+    import re
+
+    say("## Loose deadlines (the rescue with every `eventually [0, T]` times k, CBC, one run each)")
+    say(f"{limit:g} s limit per MILP; the plan's wall seconds; the slowest sub-task")
+    say()
+    say("| k | wall s | slowest sub-task | its s | binaries | all proven | cost |")
+    say("|---:|---:|---|---:|---:|---|---:|")
+    text = RESCUE.read_text()
+    rows, base = [], None
+    for k in factors:
+        changed = re.sub(r"eventually \[0, (\d+(?:\.\d+)?) s\]",
+                         lambda mo: f"eventually [0, {float(mo.group(1)) * k:g} s]", text)
+        t0 = time.perf_counter()
+        try:
+            plan = Composer(load_text(changed, "rescue.mtl"), time_limit=limit).plan()
+        except MtlcError as e:
+            say(f"| {k} | {time.perf_counter() - t0:.1f} | {type(e).__name__}: "
+                f"{e.message.splitlines()[0]} | | | | |")
+            rows.append({"k": k, "wall_s": round(time.perf_counter() - t0, 2), "slowest": "",
+                         "slowest_s": None, "binaries": None, "proven": False, "cost": None,
+                         "error": e.message.splitlines()[0]})
+            continue
+        wall = time.perf_counter() - t0
+        subs = [(vp.vehicle.name, sp) for vp in plan.vehicles for sp in vp.subpaths]
+        name, slow = max(subs, key=lambda x: x[1].result.seconds)
+        proven = all(sp.result.status.value == "optimal" for _, sp in subs)
+        total = sum(sp.result.objective for _, sp in subs)
+        base = wall if k == 1 else base
+        rows.append({"k": k, "wall_s": round(wall, 2), "slowest": f"{name}/{slow.task.name}",
+                     "slowest_s": round(slow.result.seconds, 2),
+                     "binaries": sum(sp.binaries for _, sp in subs), "proven": proven,
+                     "cost": total, "error": ""})
+        say(f"| {k} | {wall:.1f} | {name}/{slow.task.name} | {slow.result.seconds:.2f} | "
+            f"{sum(sp.binaries for _, sp in subs)} | {'yes' if proven else 'no'} | {total:.4g} |")
+    write_csv(out / "loose.csv", rows)
+    if base:
+        worst = max((r["wall_s"] for r in rows if not r["error"]), default=base)
+        say()
+        say(f"- slowest k against k = 1: {worst / base:.1f}x (issue 19's target: <= 2x at k = 3)")
+    say()
+
+
 # ------------------------------------------------------------------ fleets that interact
 
 def part_fleets(say, out: Path, sizes, deadline: float, limit: float) -> None:
@@ -855,7 +900,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
     ap.add_argument("--parts",
                     default="subtasks,monolithic,scaling,objectives,memory,deadlines,peers,export,"
-                            "simulate,fleets")
+                            "simulate,loose,fleets")
     ap.add_argument("--quick", action="store_true", help="one repeat, short limits")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--peer-python", default=_default_peer_python(),
@@ -881,6 +926,8 @@ def main() -> None:
                                     args.peer_python),
         "export": lambda: part_export(say, args.out, reps),
         "simulate": lambda: part_simulate(say, args.out, reps),
+        "loose": lambda: part_loose(say, args.out, [1, 2] if quick else [1, 2, 3],
+                                    20.0 if quick else 60.0),
         "fleets": lambda: part_fleets(say, args.out, [2] if quick else [2, 4], 25.0,
                                       20.0 if quick else 60.0),
     }
