@@ -23,14 +23,17 @@ def measure(problem, states, regions: dict):
     return monitor.evaluate(problem.task.formula, trace), monitor.robustness(spec, trace)
 
 
-def check_margin(problem, kind: str, margin, rho, measured: float, exact: bool) -> None:
-    """The MILP's rho and the monitor's robustness must agree: to 1e-6 for a robustness
-    solve proven optimal with no gap (``exact``; below, a plan may be more robust than its
-    rho says), within 1e-6 below rho for the least-effort plan; a clearance is kept."""
+def check_margin(problem, kind: str, margin, rho, measured: float, exact: bool,
+                 below: float = 0.0) -> None:
+    """The MILP's rho and the monitor's robustness must agree: to 1e-6 (the solvers' row
+    tolerance) for a robustness solve proven optimal with no gap (``exact``; below, a plan
+    may be more robust than its rho says); for the least-effort plan, which is held only to
+    rho minus ``below`` (the robustness floor), within that and 1e-6 below rho; a clearance
+    is kept."""
     if kind == "clearance":
         ok = measured >= margin - 1e-6
     else:
-        ok = measured >= rho - 1e-6 and (not exact or measured <= rho + 1e-6)
+        ok = measured >= rho - below - 1e-6 and (not exact or measured <= rho + 1e-6)
     if not ok:
         v, task = problem.vehicle, problem.task
         want = f"clearance {margin:g} m" if kind == "clearance" else f"robustness {rho:.6g} m"

@@ -344,7 +344,8 @@ class Composer:
         sp.clearance = objective.clearance if isinstance(objective, Clearance) else None
         if objective.kind != "effort":
             sp.spec_robustness = measured
-            check_margin(problem, objective.kind, sp.clearance, out.rho, measured, exact=False)
+            check_margin(problem, objective.kind, sp.clearance, out.rho, measured, exact=False,
+                         below=self.solver.config.robustness_floor)
         if not sp.verdict.holds:
             raise InternalError(
                 f"the monitor rejects the solver's plan for {v.name}/{task.name}: "
