@@ -50,6 +50,13 @@ class StepMotion:
 
     def __init__(self, x, du, model, dt: float, memo: Memo):
         self.x, self.du, self.model, self.dt, self.memo = x, du, model, dt, memo
+        self._z: dict = {}  # step -> its (variable or expression, lower, upper) on z
+
+    def _bounded(self, k: int) -> list:
+        if k not in self._z:
+            self._z[k] = ([(v, v.lowBound, v.upBound) for v in self.x[k]]
+                          + [(e, *_expr_bounds(e)) for e in self.du[k]])
+        return self._z[k]
 
     def rows(self, a, k: int) -> list[tuple[pulp.LpAffineExpression, float]] | None:
         """The interior Bernstein coefficients of ``a . p`` over step k, each an expression
@@ -60,9 +67,7 @@ class StepMotion:
         ws = self.memo.control_points(self.model, self.dt, a)
         if ws is None:
             return None
-        z = [(v, v.lowBound, v.upBound) for v in self.x[k]]
-        for e in self.du[k]:
-            z.append((e, *_expr_bounds(e)))
+        z = self._bounded(k)
         out = []
         for w in ws:
             coeffs: dict = {}

@@ -73,15 +73,22 @@ def jacobians(f, x0, u0, h: float = 1e-30):
     return A, B
 
 
-def zoh(A, B, c, dt):
-    """Exact zero-order-hold discretization of x' = A x + B u + c over ``dt``.
-
-    Uses the matrix exponential of the augmented system [[A, B, c], [0, 0, 0]] (Van Loan).
-    """
+def augmented(A, B, c) -> np.ndarray:
+    """[[A, B, c], [0, 0, 0]]: x' = A x + B u + c with u and 1 held, as z' = M z on
+    z = (x, u, 1)."""
     n, m = B.shape
     M = np.zeros((n + m + 1, n + m + 1))
     M[:n, :n], M[:n, n:n + m], M[:n, -1] = A, B, c
-    E = expm(M * dt)
+    return M
+
+
+def zoh(A, B, c, dt):
+    """Exact zero-order-hold discretization of x' = A x + B u + c over ``dt``.
+
+    Uses the matrix exponential of the :func:`augmented` system (Van Loan).
+    """
+    n, m = B.shape
+    E = expm(augmented(A, B, c) * dt)
     return E[:n, :n], E[:n, n:n + m], E[:n, -1]
 
 

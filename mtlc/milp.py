@@ -11,9 +11,12 @@ from where it must end.
 
 from __future__ import annotations
 
+from math import comb
+
 import numpy as np
 import pulp
 
+from mtlc.dynamics import augmented
 from mtlc.model import F, Formula, Mission, Op, Vehicle
 
 
@@ -287,16 +290,14 @@ def face_control_points(model, dt: float, a) -> list[np.ndarray] | None:
     (convex hull), and the first and last of those are the samples: the interior ones, each
     a row on z, are returned. M is nilpotent for models without drag and the series ends;
     otherwise it is cut at the least degree whose tail (bounded by the sum of its terms'
-    magnitudes) is below SERIES_TOL of the largest term. Returns [] when the path is the straight chord (a discrete
-    model, or a face along which the motion is linear); None when no degree up to
-    SERIES_MAX_DEGREE gets there (the motion is then not planned between samples)."""
+    magnitudes) is below SERIES_TOL of the largest term. Returns [] when the path is the
+    straight chord (a discrete model, or a face along which the motion is linear); None
+    when no degree up to SERIES_MAX_DEGREE gets there (the motion is then not planned
+    between samples)."""
     if model.A is None:
         return []
-    A, B, c = model.A, model.B, model.c
-    n, m = B.shape
-    M = np.zeros((n + m + 1, n + m + 1))
-    M[:n, :n], M[:n, n:n + m], M[:n, -1] = A, B, c
-    row = np.zeros(n + m + 1)
+    M = augmented(model.A, model.B, model.c)
+    row = np.zeros(len(M))
     row[list(model.position)] = np.asarray(a, float)
     terms = [row]
     for j in range(1, SERIES_MAX_DEGREE + 40):
@@ -311,6 +312,4 @@ def face_control_points(model, dt: float, a) -> list[np.ndarray] | None:
     if D is None:
         return None
     coeffs = terms[:D + 1]
-    from math import comb
-
     return [sum(comb(i, j) / comb(D, j) * coeffs[j] for j in range(i + 1)) for i in range(1, D)]

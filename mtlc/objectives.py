@@ -19,7 +19,7 @@ from mtlc.config import Budget
 from mtlc.errors import UsageError
 from mtlc.model import Settings, SubTask
 from mtlc.problem import PLAIN, Margin, SubtaskMILP, SubtaskProblem
-from mtlc.solver import SolveResult, Solver, Status
+from mtlc.solver import SolveResult, Solver, Status, restore, snapshot
 
 
 @dataclass
@@ -101,16 +101,6 @@ def objective_for(task: SubTask, settings: Settings, encoding: str) -> Effort:
 
 
 # ------------------------------------------------------------ plans held in the variables
-def snapshot(prob: pulp.LpProblem) -> dict:
-    """The values the problem's variables hold (a plan), to put back with :func:`restore`."""
-    return {var.name: var.varValue for var in prob.variables()}
-
-
-def restore(prob: pulp.LpProblem, values: dict) -> None:
-    for var in prob.variables():
-        var.varValue = values[var.name]
-
-
 def settle(solver: Solver, prob: pulp.LpProblem, res: SolveResult | None) -> SolveResult:
     """Re-solve ``prob`` as an LP with its integer variables fixed at their rounded values,
     and keep that plan: the one whose rho and clearance the monitor checks.

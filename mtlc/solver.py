@@ -158,13 +158,15 @@ class CBC(Solver):
         # The second leg starts from scratch: warm-started from the first leg's incumbent,
         # CBC 2.10 (PuLP 3.3's) once claimed optimality for a solution 0.5 % above the
         # optimum (hop's `go` under the paper encoding; tests/test_solve.py caught it).
-        kept = _snapshot(prob) if r1.status.has_solution else None
+        kept = ((snapshot(prob), prob.status, prob.sol_status) if r1.status.has_solution
+                else None)
         r2 = self._run(prob, second_opts, rest)
         seconds = r1.seconds + r2.seconds
         if kept is not None and r2.status is not Status.OPTIMAL and (
                 not r2.status.has_solution
                 or prob.sense * (r2.objective - r1.objective) > 0):
-            _restore(prob, kept)  # the first leg's plan is the better one
+            restore(prob, kept[0])  # the first leg's plan is the better one
+            prob.status, prob.sol_status = kept[1:]
             bounds = [b for b in (r1.bound, r2.bound) if b is not None]
             bound = (max(bounds) if prob.sense == pulp.LpMinimize else min(bounds)) if bounds else None
             return SolveResult(r1.status, r1.objective, seconds, self.name, bound)
@@ -195,14 +197,14 @@ class CBC(Solver):
                 os.remove(log)
 
 
-def _snapshot(prob: pulp.LpProblem):
-    return ({v.name: v.varValue for v in prob.variables()}, prob.status, prob.sol_status)
+def snapshot(prob: pulp.LpProblem) -> dict:
+    """The values the problem's variables hold (a plan), to put back with :func:`restore`."""
+    return {var.name: var.varValue for var in prob.variables()}
 
 
-def _restore(prob: pulp.LpProblem, kept) -> None:
-    values, prob.status, prob.sol_status = kept
-    for v in prob.variables():
-        v.varValue = values.get(v.name)
+def restore(prob: pulp.LpProblem, values: dict) -> None:
+    for var in prob.variables():
+        var.varValue = values[var.name]
 
 
 def _pulp_options(s: SolveSettings, limit: float | None) -> dict:
