@@ -12,7 +12,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.linalg import expm
 
 STATE_NAMES = ("x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw", "p", "q", "r")
 INPUT_NAMES = ("thrust", "tau_x", "tau_y", "tau_z")
@@ -88,6 +87,8 @@ def zoh(A, B, c, dt):
     Uses the matrix exponential of the :func:`augmented` system (Van Loan).
     """
     n, m = B.shape
+    from scipy.linalg import expm  # on first use: a linear model given in discrete time needs none
+
     E = expm(augmented(A, B, c) * dt)
     return E[:n, :n], E[:n, n:n + m], E[:n, -1]
 

@@ -11,9 +11,16 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import linprog
 
 TOL = 1e-9
+
+
+def linprog(*args, **kw):
+    """scipy's linprog, imported on first use: scipy.optimize takes ~0.4 s to import, and
+    boxes (most missions' regions) never need an LP (``mtlc check`` on the rescue makes none)."""
+    from scipy.optimize import linprog as _linprog
+
+    return _linprog(*args, **kw)
 
 
 @dataclass(frozen=True)
