@@ -332,9 +332,13 @@ class Composer:
         v, task, milp = problem.vehicle, problem.task, out.milp
         gap = self.solver.gap or 0.0
         if out.robust_states is not None:
+            # Held between samples, the plan's samples keep rho plus how far the path can
+            # leave the chord (docs/encoding.md), so they measure more than rho: then rho
+            # is a floor only.
             check_margin(problem, objective.kind, None, out.rho,
                          measure(problem, out.robust_states, self.regions)[1],
-                         exact=out.rho_optimal and gap == 0)
+                         exact=(out.rho_optimal and gap == 0
+                                and self.mission.settings.segments == "samples"))
         states, du = milp.states(), milp.inputs()
         model = v.modes[task.mode].dynamics
         sp = SubPath(task, problem.start, states, du + model.u_trim, du, out.result,

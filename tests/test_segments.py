@@ -166,3 +166,18 @@ def test_a_required_region_holds_between_samples(tmp_path, fixture, vehicle, reg
     assert not runs["samples"]["ok"] and not runs["samples"]["required"]
     assert f"leaves {region}" in runs["samples"]["detail"]
     assert runs["safe"]["ok"] and runs["safe"]["required"]
+
+
+def test_a_robust_plan_held_between_samples_measures_more_than_its_rho(tmp_path):
+    """Held between samples, a robust plan's samples keep rho plus the chord's allowance
+    from the gate's edges, so the monitor measures more than the MILP's rho: a floor, not an
+    equality (CBC proved this rho optimal and mtlc used to call the plan a bug)."""
+    path = tmp_path / "r.json"
+    res = runner.invoke(app, ["solve", str(LANE.with_name("gate.mtl")), "-q", "--solver", "cbc",
+                              "--json", str(path)])
+    assert res.exit_code == 0, res.output
+    go = json.loads(path.read_text())["vehicles"][0]["subtasks"][1]
+    assert go["status"] == "optimal"
+    assert go["spec_robustness"] > go["milp_robustness"] + 1e-3
+    checks = {c["name"]: c for c in json.loads(path.read_text())["checks"]}
+    assert checks["q: clear of obstacles between samples"]["ok"]
