@@ -33,11 +33,14 @@ from mtlc.reach import backward_tighten, free_space_reach, reachable_boxes
 class Margin:
     """What the atoms of a sub-task's formula and obstacles must hold with:
     plain satisfaction (the default), a ``clearance`` in metres, or, ``robust``, a
-    robustness variable rho >= ``rho_lo`` (epsilon when None) that the MILP maximizes."""
+    robustness variable rho >= ``rho_lo`` (epsilon when None) that the MILP maximizes, at
+    most ``rho_hi`` (a level the search has proven no plan reaches; None: the bound of
+    :meth:`SubtaskProblem.robustness_bound`)."""
 
     clearance: float | None = None
     robust: bool = False
     rho_lo: float | None = None
+    rho_hi: float | None = None
 
     def least(self, epsilon: float) -> float:
         """The smallest margin any atom is held to: what the free-space cells shrink by."""
@@ -235,6 +238,8 @@ class SubtaskProblem:
         if margin.robust:
             clear = margin.least(self.mission.settings.epsilon)
             hi = self.robustness_bound()
+            if margin.rho_hi is not None:  # every big-M sized by rho's bound shrinks too
+                hi = min(hi, margin.rho_hi)
             rho = prob.add_variable("rho", min(clear, hi), hi)
             enc.set_margin(rho, hi, min(clear, hi))
             prob.setObjective(-1.0 * rho)

@@ -57,6 +57,7 @@ class Search:
     search: str = "robustness"  # the last run's search
     limit: float = 0.0  # the last run's time
     held: SubtaskMILP | None = None  # a test with neither a plan nor a proof in its time
+    ceiling: float | None = None  # the lowest level proven to have no plan
     best: Best | None = None
 
     @property
@@ -68,12 +69,14 @@ class Search:
         return self.problem.mission.settings.epsilon
 
     def at(self, level: float | None, give_up: bool = False) -> SubtaskMILP:
-        """The sub-task's MILP at rho >= level (None: epsilon, built once)."""
-        if level is None:
+        """The sub-task's MILP at rho >= level (None: epsilon), rho at most the ceiling. The
+        MILP at epsilon without a ceiling is built once (it may come built)."""
+        if level is None and self.ceiling is None:
             self.bottom = self.bottom or self.problem.build(Margin(robust=True))
             m = self.bottom
         else:
-            m = self.problem.build(Margin(robust=True, rho_lo=level), give_up=give_up)
+            m = self.problem.build(Margin(robust=True, rho_lo=level, rho_hi=self.ceiling),
+                                   give_up=give_up)
         self.built[id(m)] = m
         return m
 
@@ -110,7 +113,9 @@ class Descent:
                 if r.status is Status.TIMEOUT or r.seconds >= cfg.held_fraction * limit:
                     s.held = m  # neither a plan nor a proof in its time: too hard up here
                     break
-            # no plan reaches this level: the next test is below it
+            # no plan reaches this level: it caps rho, and so the big-M, in every later
+            # MILP; the next test is below it
+            s.ceiling = level
             level, search = eps + cfg.descent * (level - eps), "proof"
         s.run(s.at(None), "robustness", cfg.round_seconds or s.budget.total)
         return s

@@ -341,7 +341,8 @@ def test_a_probe_out_of_time_gets_half_the_rest_when_nothing_else_has_a_plan():
 
 def test_a_descent_stage_alone_with_a_fake_solver():
     """The descent on its own, with a solver that proves every level infeasible: it runs
-    at most descent_tests tests, each lower than the one before, and ends at the bottom."""
+    at most descent_tests tests, each lower than the one before, and ends at the bottom,
+    where rho (and so every big-M sized by it) is capped at the lowest level proven empty."""
     c = Composer(load(MISSIONS / "hop.mtl"), objective="robustness")
 
     def nothing_anywhere(n, prob, search, time_limit):
@@ -351,9 +352,11 @@ def test_a_descent_stage_alone_with_a_fake_solver():
     problem = first_problem(c)
     s = Descent().run(Search(problem, solver, Budget(10.0)))
     levels = [level for level, _ in problem.log]
-    assert levels[-1] is None and s.current is s.bottom  # the bottom, after the tests
+    assert levels[-1] is None and s.current.level is None  # the bottom, after the tests
     tested = [lv for lv in levels[:-1]]
     assert tested == sorted(tested, reverse=True)
+    assert s.ceiling == tested[-1] and s.current.rho.upBound == pytest.approx(tested[-1])
+    assert problem.build(Margin(robust=True)).rho.upBound > tested[0]  # r-bar, uncapped
     assert len(solver.calls) <= solver.config.descent_tests + 1
     assert s.result.status is Status.INFEASIBLE
 
