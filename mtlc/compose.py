@@ -31,7 +31,7 @@ from mtlc.milp import end_rows, ends_at_rest, step0_obligation
 from mtlc.model import F, Mission, Op, SubTask, Vehicle
 from mtlc.objectives import Clearance, Effort, Outcome, objective_for
 from mtlc.problem import Handoff, SubtaskProblem
-from mtlc.solver import CBC, SolveResult, Status, make_solver
+from mtlc.solver import CBC, SolveResult, Status, cost_tolerance, make_solver
 
 
 @dataclass
@@ -51,6 +51,7 @@ class SubPath:
     milp_robustness: float | None = None  # the MILP's rho (robustness objective)
     spec_robustness: float | None = None  # the monitor's rho of formula and obstacles
     clearance: float | None = None  # metres: the required clearance (objective "clearance")
+    tolerance: float | None = None  # the absolute gap its cost is proven optimal to
 
     @property
     def end_step(self) -> int:
@@ -346,6 +347,8 @@ class Composer:
         sp.verdict, measured = measure(problem, states, self.regions)
         sp.objective_kind, sp.milp_robustness = objective.kind, out.rho
         sp.clearance = objective.clearance if isinstance(objective, Clearance) else None
+        if objective.kind != "robustness":  # (there the status is about rho)
+            sp.tolerance = cost_tolerance(milp.prob, self.solver.config.input_resolution)
         if objective.kind != "effort":
             sp.spec_robustness = measured
             check_margin(problem, objective.kind, sp.clearance, out.rho, measured, exact=False,

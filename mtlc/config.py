@@ -42,6 +42,9 @@ class SearchConfig:
     first_leg_seconds: float = 10.0  # the first leg's share of a run; the second gets the rest
     second_leg_min_seconds: float = 0.2  # CBC's start alone takes about this long
     gave_up_fraction: float = 0.5  # "not solved" before this share of the limit: an error
+    # A cost is proven optimal to this per weighted input and step (N, N*m), absolute
+    # (solver.cost_tolerance): docs/encoding.md, "Optimal, to what".
+    input_resolution: float = 1e-7
     # --- the robustness search (mtlc.objectives.Robustness)
     round_seconds: float | None = 1.0  # a round's time; None: one round with all the time
     probe_seconds: float = 10.0  # a descent test's time when there are no rounds

@@ -194,7 +194,7 @@ def plan_to_json(plan, checks=None, status: str = "solved", error: str | None = 
                 "end_step": sp.end_step, "status": sp.result.status.value,
                 "solver": sp.result.solver,
                 "objective": sp.result.objective,
-                "bound": bound, "gap": gap,
+                "bound": bound, "gap": gap, "tolerance": sp.tolerance,
                 "solve_seconds": None if plan.monolithic else sp.result.seconds,
                 "build_seconds": sp.build_seconds, "binaries": sp.binaries,
                 "constraints": sp.constraints, "variables": sp.variables,

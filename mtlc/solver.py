@@ -88,7 +88,8 @@ class Solver:
 
     def _run(self, prob: pulp.LpProblem, options: tuple, limit: float | None,
              warm_start: bool = False) -> SolveResult:
-        with self._command(options, limit, warm_start) as (cmd, bound_of):
+        tolerance = cost_tolerance(prob, self.config.input_resolution)
+        with self._command(options, limit, warm_start, tolerance) as (cmd, bound_of):
             t0 = time.perf_counter()
             try:
                 with warnings.catch_warnings():
@@ -107,9 +108,11 @@ class Solver:
             bound = obj if status is Status.OPTIMAL else bound_of(prob)
         return SolveResult(status, obj, seconds, self.name, bound)
 
-    def _command(self, options: tuple, limit: float | None, warm_start: bool = False):
+    def _command(self, options: tuple, limit: float | None, warm_start: bool = False,
+                 tolerance: float | None = None):
         """A context giving the PuLP command for one run and a function reading the best
-        bound of that run when it stopped early (None if unknown)."""
+        bound of that run when it stopped early (None if unknown). ``tolerance``: the
+        absolute gap the run proves its cost to (None: the solver's own)."""
         raise NotImplementedError
 
     @staticmethod
@@ -173,13 +176,19 @@ class CBC(Solver):
         return SolveResult(r2.status, r2.objective, seconds, self.name, r2.bound)
 
     @contextmanager
-    def _command(self, options: tuple, limit: float | None, warm_start: bool = False):
+    def _command(self, options: tuple, limit: float | None, warm_start: bool = False,
+                 tolerance: float | None = None):
         s = self.settings
         # `-threads 1` is not CBC's serial search but its parallel one with one worker, and
         # CBC 2.10 there once called a plan 0.16 % above the optimum optimal (q1/CF's
         # effort MILP; the serial search and HiGHS agree on the optimum). Serial unless
         # more threads are asked for.
-        kw = dict(_pulp_options(s, limit), options=list(options))
+        kw = dict(_pulp_options(s, limit, tolerance), options=list(options))
+        if tolerance is not None:
+            # CBC's cutoff increment (1e-5 unless set) is a second, silent absolute gap: a
+            # plan must beat the incumbent by that much, so its "optimal" was only ever
+            # proven to 1e-5 (q1/CF with a 30 s window: 5.38e-5 against 4.69e-5)
+            kw["options"].append(f"increment {tolerance:.6g}")
         log = None
         if not s.msg:  # the log is where the best bound of an early stop is read from
             fd, log = tempfile.mkstemp(prefix="mtlc-cbc-", suffix=".log")
@@ -207,10 +216,23 @@ def restore(prob: pulp.LpProblem, values: dict) -> None:
         var.varValue = values[var.name]
 
 
-def _pulp_options(s: SolveSettings, limit: float | None) -> dict:
+def cost_tolerance(prob: pulp.LpProblem, resolution: float) -> float | None:
+    """The absolute gap a cost is proven optimal to: a plan's inputs are known to about the
+    solvers' feasibility tolerance (1e-7), so a sum of weighted |du| terms is known to
+    ``resolution`` times its weights (half the objective's coefficients: |du| = dp + dn).
+    None for an objective of one variable (rho), which keeps the solver's own."""
+    weights = [abs(c) for c in prob.objective.values() if c]
+    if len(weights) < 2:
+        return None
+    return resolution * sum(weights) / 2
+
+
+def _pulp_options(s: SolveSettings, limit: float | None, tolerance: float | None = None) -> dict:
     """The PuLP command options both solvers take: the log, threads only when more than
-    one is asked for (see CBC's and HiGHS's reasons), the run's time limit, the gap."""
+    one is asked for (see CBC's and HiGHS's reasons), the run's time limit, the gaps."""
     kw: dict = dict(msg=s.msg)
+    if tolerance is not None:
+        kw["gapAbs"] = tolerance
     if s.threads and s.threads > 1:
         kw["threads"] = s.threads
     if limit:
@@ -242,14 +264,15 @@ class HiGHS(Solver):
     install_hint = "install HiGHS's Python bindings: `pip install highspy`"
 
     @contextmanager
-    def _command(self, options: tuple, limit: float | None, warm_start: bool = False):
+    def _command(self, options: tuple, limit: float | None, warm_start: bool = False,
+                 tolerance: float | None = None):
         global highs_ran_here
         highs_ran_here = True
         # HiGHS's thread pool is process-wide: setting `threads` once it exists makes every
         # later run return "not solved" at once (seen with highspy 1.16 through PuLP 3.3).
         # So the option is passed only when the user asks for more than one thread.
         s = self.settings
-        cmd = (_HiGHSFromStart if warm_start else pulp.HiGHS)(**_pulp_options(s, limit))
+        cmd = (_HiGHSFromStart if warm_start else pulp.HiGHS)(**_pulp_options(s, limit, tolerance))
         if not cmd.available():
             raise SolverError("the HiGHS solver is not available", hint=self.install_hint)
         # HiGHS reports an unbounded MILP as infeasible; mtlc's MILPs have every variable

@@ -451,3 +451,38 @@ def test_double_integrator_may_start_moving():
         "    start (2, 2)", "    start (2, 2)\n    velocity (0.5, 0)")
     m = check(parse(text, "di.mtl"), Source("di.mtl", text))
     assert list(m.vehicles[0].x0) == [2, 2, 0.5, 0]
+
+
+def test_a_cost_is_proven_to_the_inputs_resolution(monkeypatch):
+    """Each run proves an effort to input_resolution times its weighted inputs, absolute,
+    in both solvers: CBC as its allowable gap and its cutoff increment (whose silent 1e-5
+    used to be the real tolerance), HiGHS as mip_abs_gap. rho keeps the solvers' own."""
+    import pulp
+
+    from mtlc import solver as solver_module
+
+    m = load(MISSIONS / "hop.mtl")
+    c = Composer(m)
+    v = m.vehicles[0]
+    milp = c.problem(v, 0, v.x0, 0, {}).build(PLAIN)
+    task = v.tasks[0]
+    inputs = task.horizon * len(v.modes[task.mode].du_lo)  # weights 1
+    tol = solver_module.cost_tolerance(milp.prob, 1e-7)
+    assert tol == pytest.approx(1e-7 * inputs)
+    rho = pulp.LpProblem("r", pulp.LpMinimize)
+    rho += -1.0 * rho.add_variable("rho", 0, 1)
+    assert solver_module.cost_tolerance(rho, 1e-7) is None
+
+    seen = {}
+    for name, cls in (("cbc", "PULP_CBC_CMD"), ("highs", "HiGHS")):
+        real = getattr(pulp, cls)
+
+        def capture(*a, _real=real, _name=name, **kw):
+            seen[_name] = kw
+            return _real(*a, **kw)
+
+        monkeypatch.setattr(pulp, cls, capture)
+        res = make_solver(name, time_limit=30.0).solve(milp.prob)
+        assert res.status is Status.OPTIMAL
+    assert seen["cbc"]["gapAbs"] == pytest.approx(tol) and f"increment {tol:.6g}" in seen["cbc"]["options"]
+    assert seen["highs"]["gapAbs"] == pytest.approx(tol)
