@@ -185,9 +185,9 @@ class CBC(Solver):
         # more threads are asked for.
         kw = dict(_pulp_options(s, limit, tolerance), options=list(options))
         if tolerance is not None:
-            # CBC's cutoff increment (1e-5 unless set) is a second, silent absolute gap: a
-            # plan must beat the incumbent by that much, so its "optimal" was only ever
-            # proven to 1e-5 (q1/CF with a 30 s window: 5.38e-5 against 4.69e-5)
+            # CBC's cutoff increment (1e-5 unless set) is a second absolute gap: a plan
+            # must beat the incumbent by that much, so left alone it, not `allow`, decides
+            # how far from the optimum CBC's "optimal" may be
             kw["options"].append(f"increment {tolerance:.6g}")
         log = None
         if not s.msg:  # the log is where the best bound of an early stop is read from
