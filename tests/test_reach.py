@@ -13,7 +13,7 @@ from mtlc.memo import Memo
 from mtlc.problem import free_space_boxes
 from mtlc.geometry import Polytope, outside_cells
 from mtlc.reach import in_invariant, invariant_box, max_step, reachable_boxes
-from mtlc.solver import make_solver
+from mtlc.solver import cost_tolerance, make_solver
 
 from conftest import MISSIONS
 
@@ -133,5 +133,7 @@ def test_pruning_keeps_the_optimum(rescue, monkeypatch):
     monkeypatch.setattr(problem, "free_space_boxes", lambda mission, mode, boxes, *a: (boxes, {}))
     full = c.problem(v, 2, x, step, {}).build()
     assert full.binaries >= pruned.binaries
-    assert highs.solve(full.prob).objective == pytest.approx(best, rel=1e-6)
-    assert c.solver.solve(pruned.prob).objective == pytest.approx(best, rel=1e-6)
+    # each solve is proven to the inputs' resolution (solver.cost_tolerance), no closer
+    tol = cost_tolerance(pruned.prob, c.solver.config.input_resolution)
+    assert highs.solve(full.prob).objective == pytest.approx(best, abs=tol)
+    assert c.solver.solve(pruned.prob).objective == pytest.approx(best, abs=tol)
