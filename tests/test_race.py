@@ -160,7 +160,10 @@ def test_ctrl_c_leaves_no_solver_behind(tmp_path):
     tmp.mkdir()
     p = subprocess.Popen([str(exe), "solve", str(mission), "--solver", "race", "-q",
                           "--objective", "effort"], env={**os.environ, "TMPDIR": str(tmp)},
-                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                         # a suite run in the background (`pytest &`) ignores SIGINT, and
+                         # its children with it: Ctrl-C is the terminal's, give it back
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 20
     while time.monotonic() < deadline and not _running(str(mission), p.pid):
         time.sleep(0.1)  # until an entrant runs
