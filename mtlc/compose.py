@@ -309,7 +309,7 @@ class Composer:
         if self.on_build is not None:
             milp = objective.model(problem)
             self.on_build(v, task, milp)
-        out = objective.solve(problem, self.solver, milp)
+        out = self.search(problem, objective, milp)
         res = out.result
         if res.status is Status.ERROR:
             raise SolverError(f"{self.solver.name} returned no answer for {v.name}/{task.name}",
@@ -326,6 +326,47 @@ class Composer:
                 raise explain_clearance(problem, self.solver, objective.clearance, plan)
             raise explain(problem, self.solver, res, plan, confirmed)
         return self.accept(problem, objective, out)
+
+    def search(self, problem: SubtaskProblem, objective: Effort, milp=None) -> Outcome:
+        """The objective's search, with the separation from higher-priority vehicles added
+        as plans break it (docs/composition.md, "Separation on demand"): first none of it,
+        then the broken steps and their neighbours, until a plan keeps all of it. Each MILP
+        is a relaxation of the sub-task's, so the first plan that keeps the whole separation
+        is optimal for it (and a stopped one's bound holds for it). After the config's
+        rounds, or its share of the time limit, one MILP with all of it.
+        ``milp``: the sub-task's whole MILP if it is already built (e.g. for export)."""
+        full, cfg = problem.separation, self.solver.config
+        if not full:
+            return objective.solve(problem, self.solver, milp)
+        limit = self.solver.time_limit
+        share = None if limit is None else cfg.separation_share * limit
+        t0, kept, spent, built = time.perf_counter(), set(), 0.0, 0.0
+
+        def done(out: Outcome) -> Outcome:  # the sub-task's times are all its MILPs'
+            out.result = dataclasses.replace(out.result, seconds=out.result.seconds + spent)
+            out.milp.build_seconds += built
+            return out
+
+        for _ in range(cfg.separation_rounds):
+            left = None if share is None else share - (time.perf_counter() - t0)
+            if left is not None and left <= 0:
+                break
+            trial = problem.relaxed(separation=_entries(full, kept))
+            out = objective.solve(trial, self.solver.limited(left), None)
+            if not out.result.status.has_solution:
+                if out.result.status is Status.INFEASIBLE:
+                    return done(out)  # the relaxation has no plan, nor has the sub-task
+                spent, built = spent + out.result.seconds, built + out.milp.build_seconds
+                break
+            broken = problem.broken_separation(out.milp.states())
+            if not broken:
+                return done(out)
+            spent, built = spent + out.result.seconds, built + out.milp.build_seconds
+            if out.result.status is not Status.OPTIMAL:
+                break  # stopped unproven: the rest of the time is the whole MILP's
+            kept |= _neighbours(full, broken, cfg.separation_reach)
+        left = None if limit is None else max(limit - (time.perf_counter() - t0), 1.0)
+        return done(objective.solve(problem, self.solver.limited(left), milp))
 
     def accept(self, problem: SubtaskProblem, objective: Effort, out: Outcome) -> SubPath:
         """The sub-path of a plan the monitor accepts: its formula holds on the window, and
@@ -360,6 +401,27 @@ class Composer:
                 task.span, "this is a bug in mtlc's encoding; please report the mission file",
                 source=self.mission.source)
         return sp
+
+
+def _entries(separation: dict, kept: set) -> dict:
+    """The entries ``kept`` ((step, index) pairs) of ``separation``, in its own order."""
+    out: dict = {}
+    for k, j in sorted(kept):
+        out.setdefault(k, []).append(separation[k][j])
+    return out
+
+
+def _neighbours(separation: dict, broken: list, reach: int) -> set:
+    """The broken entries, and every entry of the same label (the same vehicle, the same
+    occupied region) within ``reach`` steps of one: a plan pushed off one step would
+    otherwise break the next one, a MILP at a time."""
+    out = set()
+    for k, j in broken:
+        label = separation[k][j][1]
+        for s in range(k - reach, k + reach + 1):
+            out.update((s, i) for i, (_P, lab) in enumerate(separation.get(s, ()))
+                       if lab == label)
+    return out
 
 
 def plan_mission(mission: Mission, **kw) -> Plan:

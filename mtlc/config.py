@@ -45,6 +45,10 @@ class SearchConfig:
     # A cost is proven optimal to this per weighted input and step (N, N*m), absolute
     # (solver.cost_tolerance): docs/encoding.md, "Optimal, to what".
     input_resolution: float = 1e-7
+    # --- separation from other vehicles, added as plans break it (Composer.search)
+    separation_rounds: int = 4  # MILPs with part of it, before one with all of it
+    separation_reach: int = 5  # a broken step adds its neighbours this many steps each side
+    separation_share: float = 0.5  # of the sub-task's time limit, at most, for those MILPs
     # --- the robustness search (mtlc.objectives.Robustness)
     round_seconds: float | None = 1.0  # a round's time; None: one round with all the time
     probe_seconds: float = 10.0  # a descent test's time when there are no rounds

@@ -19,7 +19,7 @@ import numpy as np
 import pulp
 
 from mtlc.bound import robustness_top
-from mtlc.atoms import StepMotion
+from mtlc.atoms import DECIDE_TOL, StepMotion
 from mtlc.encode import ENCODERS, FormulaEncoder
 from mtlc.geometry import Polytope, Region
 from mtlc.memo import Memo
@@ -134,6 +134,16 @@ class SubtaskProblem:
     def relaxed(self, **changes) -> "SubtaskProblem":
         """The same problem with some fields changed (e.g. ``handoff=Handoff()``)."""
         return dataclasses.replace(self, **changes)
+
+    def broken_separation(self, states: np.ndarray) -> list[tuple[int, int]]:
+        """The entries (window step k, index j into ``separation[k]``) that the window's
+        ``states`` break: inside the polytope with no face cleared by epsilon, beyond the
+        tolerance a face decision gets (the MILP's rows hold to the solvers' 1e-7)."""
+        pidx = list(self.vehicle.modes[self.task.mode].dynamics.position)
+        eps = self.mission.settings.epsilon
+        return [(k, j) for k, polys in sorted(self.separation.items())
+                for j, (P, _label) in enumerate(polys)
+                if np.max(P.A @ states[k, pidx] - P.b) < eps - DECIDE_TOL]
 
     def robustness_bound(self) -> float:
         """No plan is more robust than this (mtlc.bound.robustness_top)."""

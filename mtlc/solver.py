@@ -9,6 +9,7 @@ values in the variables, so values are read only for a status with a solution.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import sys
 import tempfile
@@ -76,6 +77,12 @@ class Solver:
     @property
     def gap(self) -> float | None:
         return self.settings.gap
+
+    def limited(self, seconds: float | None) -> "Solver":
+        """The same solver with a time limit of ``seconds`` per run (None: its own)."""
+        if seconds is None:
+            return self
+        return type(self)(dataclasses.replace(self.settings, time_limit=seconds), self.config)
 
     def solve(self, prob: pulp.LpProblem, search: str = "effort",
               time_limit: float | None = None, warm_start: bool = False) -> SolveResult:
