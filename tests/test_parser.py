@@ -65,3 +65,23 @@ def test_settings_may_use_the_task_options_names(before, key, value):
     tree = parse(text, "t.mtl")
     settings = next(d for d in tree.decls if type(d).__name__ == "Settings")
     assert [p.name for p in settings.params] == [before.split()[0], key]
+
+
+def test_the_parser_tables_are_cached_and_a_broken_cache_is_rebuilt(tmp_path, monkeypatch,
+                                                                     capsys):
+    """Lark's tables live in the user's cache directory; a damaged file there is no error."""
+    from mtlc import parser as mod
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    cache = tmp_path / "mtlc" / "mtl-grammar.lark-cache"
+    for damage in (None, b"not a lark cache\n", b""):
+        if damage is not None:
+            cache.write_bytes(damage)
+        mod._lark.cache_clear()
+        assert parse("mission m\nworkspace [0, 1] x [0, 1]\ntimestep 1 s\n", "m.mtl").decls
+        assert cache.stat().st_size > 1000
+    monkeypatch.setenv("XDG_CACHE_HOME", "/proc/no-such-dir")  # nowhere to write: no cache
+    mod._lark.cache_clear()
+    assert parse("mission m\nworkspace [0, 1] x [0, 1]\ntimestep 1 s\n", "m.mtl").decls
+    mod._lark.cache_clear()
+    assert capsys.readouterr() == ("", "")
