@@ -397,12 +397,31 @@ def depth(P: Polytope, lo, hi) -> float:
     is the margin by which a point of the box can be inside P (the box's own faces do not
     count); -inf when P misses the box."""
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    box = _axis_box(P.A, P.b)
+    if box is not None:
+        return _box_depth(*box, lo, hi)
     c = np.zeros(P.dim + 1)
     c[-1] = -1.0
     res = linprog(c, A_ub=np.hstack([P.A, np.ones((len(P.b), 1))]), b_ub=P.b,
                   bounds=[(float(a), float(b)) for a, b in zip(lo, hi)] + [(None, 1e6)],
                   method="highs")
     return float(res.x[-1]) if res.status == 0 else -np.inf
+
+
+def _box_depth(plo, phi, lo, hi) -> float:
+    """:func:`depth` of the box [plo, phi]: the faces of one axis leave p a margin
+    min(phi - p, p - plo), a tent that each axis maximizes alone (at the point of [lo, hi]
+    nearest its peak), so the depth is the least of those maxima (at most 1e6, the LP's
+    bound on it); -inf when [lo, hi] is empty, where the LP has no point."""
+    if np.any(lo > hi):
+        return -np.inf
+    with np.errstate(invalid="ignore"):  # an axis with one face or none: inf - inf
+        peak = np.where(np.isfinite(plo) & np.isfinite(phi), (plo + phi) / 2,
+                        np.where(np.isfinite(phi), lo, hi))  # one face: far from it
+        p = np.clip(peak, lo, hi)
+        margin = np.minimum(phi - p, p - plo)
+    margin = margin[np.isfinite(plo) | np.isfinite(phi)]
+    return float(min(np.min(margin, initial=np.inf), 1e6))
 
 
 def bounding_box(region: Region, bounds: Polytope) -> tuple[np.ndarray, np.ndarray]:

@@ -1,9 +1,11 @@
 """The geometry and reachability answers one mission asks for again and again, memoized.
 
 A :class:`Memo` lives with one mission (the Composer or the monolithic build makes one and
-hands it down), so nothing outlives it: there is no module-level cache. Keys are values
+hands it down), so nothing in memory outlives it: there is no module-level cache. Keys are values
 (the polytopes' bytes, margins, steps); answers are immutable (tuples of polytopes, bools,
 floats) or copied on the way out (arrays), so no caller can change what a later one reads.
+The per-mode bounds are also kept between runs (mtlc.cache): the one thing that outlives a
+mission, a pure function of the mode's arrays.
 """
 
 from __future__ import annotations
@@ -11,7 +13,19 @@ from __future__ import annotations
 import numpy as np
 
 from mtlc import geometry, reach
+from mtlc.cache import Bounds
 from mtlc.geometry import Polytope, Region
+
+
+def _mode_arrays(mode) -> list:
+    """Every array of a mode the per-mode bounds read: its model (continuous, if it has
+    one), its position axes, its input box and its invariant's phases."""
+    m = mode.dynamics
+    out = [np.array(m.position, float), mode.du_lo, mode.du_hi]
+    out += [a for a in (m.A, m.B, m.c) if a is not None]
+    for G, h in mode.phases:
+        out += [G, h]
+    return out
 
 
 def _key(*polys: Polytope) -> tuple:
@@ -30,6 +44,7 @@ class Memo:
         self._step: dict = {}
         self._chord: dict = {}
         self._points: dict = {}
+        self._kept = Bounds()  # the per-mode bounds earlier runs kept (mtlc.cache)
 
     def outside_cells(self, region: Region, bounds: Polytope, margin: float):
         key = (_key(*region.pieces), _key(bounds), margin)
@@ -73,7 +88,11 @@ class Memo:
         key = (model.Ad.tobytes(), mode.du_lo.tobytes(), mode.du_hi.tobytes(), dt,
                tuple((G.tobytes(), h.tobytes()) for G, h in mode.phases))
         if key not in self._chord:
-            d = chord_deviation(mode, dt)
+            inputs = _mode_arrays(mode) + [dt]
+            found, d = self._kept.get(chord_deviation, inputs)
+            if not found:
+                d = chord_deviation(mode, dt)
+                self._kept.put(chord_deviation, inputs, d)
             self._chord[key] = np.zeros(len(model.position)) if d is None else d
         return self._chord[key].copy()
 
@@ -93,5 +112,10 @@ class Memo:
                mode.du_lo.tobytes(), mode.du_hi.tobytes(),
                tuple((G.tobytes(), h.tobytes()) for G, h in mode.phases))
         if key not in self._step:
-            self._step[key] = reach.max_step(model, mode)
+            inputs = _mode_arrays(mode) + [model.Ad, model.Bd, model.cd]
+            found, step = self._kept.get(reach.max_step, inputs)
+            if not found or step is None:
+                step = reach.max_step(model, mode)
+                self._kept.put(reach.max_step, inputs, step)
+            self._step[key] = step
         return self._step[key].copy()

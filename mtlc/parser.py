@@ -22,6 +22,7 @@ from lark import logger as lark_logger
 from lark.exceptions import UnexpectedCharacters, UnexpectedInput, UnexpectedToken
 
 from mtlc import ast
+from mtlc.cache import user_cache_dir
 from mtlc.errors import ParseError, Source, Span, UsageError
 
 GRAMMAR = "mtl.lark"  # package data of mtlc.grammars (the top-level grammars/ folder)
@@ -31,8 +32,9 @@ MAX_BYTES = 1_000_000  # a mission is a few kB; this bounds the worst-case parse
 @lru_cache(maxsize=1)
 def _lark() -> Lark:
     """The LALR parser of the grammar. Building its tables is most of a `mtlc check`'s
-    parse, so Lark keeps them between runs in the user's cache directory (Lark checks the
-    file against the grammar and its own version, and rebuilds when either changed)."""
+    parse, so Lark keeps them between runs in the user's cache directory (mtlc.cache; Lark
+    checks the file against the grammar and its own version, and rebuilds when either
+    changed)."""
     text = resources.files("mtlc.grammars").joinpath(GRAMMAR).read_text(encoding="utf-8")
     quiet = lark_logger.level
     lark_logger.setLevel(logging.CRITICAL)  # an unreadable or unwritable cache: no cache
@@ -44,17 +46,9 @@ def _lark() -> Lark:
 
 
 def _cache_file() -> str | bool:
-    """A file only the user can write (Lark unpickles it), or False where there is none."""
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    folder = os.path.join(base, "mtlc")
-    try:
-        os.makedirs(folder, mode=0o700, exist_ok=True)
-        st = os.stat(folder)
-    except OSError:
-        return False
-    if st.st_uid != os.getuid() or st.st_mode & 0o022 or not os.access(folder, os.W_OK):
-        return False
-    return os.path.join(folder, "mtl-grammar.lark-cache")
+    """The tables' file in the user's cache directory (mtlc.cache), or False: no cache."""
+    folder = user_cache_dir()
+    return False if folder is None else os.path.join(folder, "mtl-grammar.lark-cache")
 
 
 def _span(meta) -> Span:

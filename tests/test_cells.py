@@ -192,6 +192,12 @@ def test_the_box_shortcuts_agree_with_the_lps(p, q, margin, step):
     lo_lp, hi_lp = P_lp.bounding_box(WS2)
     np.testing.assert_allclose(lo, lo_lp, atol=1e-7)
     np.testing.assert_allclose(hi, hi_lp, atol=1e-7)
+    wlo, whi = np.minimum(*q), np.maximum(*q)  # the box the depth is asked over
+    assert geometry.depth(P, wlo, whi) == pytest.approx(geometry.depth(P_lp, wlo, whi), abs=1e-7)
+    half = Polytope(P.A[:1], P.b[:1])  # one face only: the tent has one side
+    half_lp = Polytope(np.vstack([half.A, P_lp.A[-1:]]), np.r_[half.b, P_lp.b[-1]])
+    assert geometry.depth(half, wlo, whi) == pytest.approx(geometry.depth(half_lp, wlo, whi),
+                                                           abs=1e-7)
 
 
 _face = st.tuples(st.integers(0, 1), st.sampled_from([1.0, -1.0]), _coord)

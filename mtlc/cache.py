@@ -1,0 +1,118 @@
+"""What a run may keep for the next one, in the user's cache directory.
+
+Two things are kept, both pure functions of their inputs: Lark's parser tables for the
+grammar (mtlc.parser), and the per-mode bounds :class:`mtlc.memo.Memo` asks for first in
+every solve, :func:`mtlc.reach.max_step` and :func:`mtlc.milp.chord_deviation` (a few
+dozen LPs of a dozen variables each, which cost little; what costs is importing
+scipy.optimize to solve them, 0.3-0.5 s, most of it scipy parsing its own docstrings).
+
+A bound is kept under a digest of the function's source text and of every array it reads,
+so an edit to the function or to the mode is a different key; the file is JSON (never
+unpickled), replaced whole on each write (a concurrent run loses an entry, never the
+file), and a file that does not parse is read as empty. The folder must belong to the
+user and be closed to others, or nothing is kept (Lark's tables are unpickled).
+``MTLC_NO_CACHE=1`` turns both off.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import inspect
+import json
+import os
+import tempfile
+import threading
+
+import numpy as np
+
+_ENTRIES = 4096  # a file past this many bounds starts again (one per mode and mission)
+
+
+def user_cache_dir() -> str | None:
+    """``$XDG_CACHE_HOME/mtlc`` (``~/.cache/mtlc``), made if need be; None where it cannot
+    be made, is not the user's own, or others may write to it."""
+    if os.environ.get("MTLC_NO_CACHE"):
+        return None
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    folder = os.path.join(base, "mtlc")
+    try:
+        os.makedirs(folder, mode=0o700, exist_ok=True)
+        st = os.stat(folder)
+    except OSError:
+        return None
+    if st.st_uid != os.getuid() or st.st_mode & 0o022 or not os.access(folder, os.W_OK):
+        return None
+    return folder
+
+
+class Bounds:
+    """The kept per-mode bounds: ``get(fn, arrays)`` is ``fn``'s answer for those inputs
+    if a run kept one, ``put(fn, arrays, value)`` keeps it. Arrays of floats only (inf
+    round-trip); a value of None is kept too."""
+
+    FILE = "mode-bounds.json"
+
+    def __init__(self):
+        # read once, when made: the pipelined composer's threads share one
+        folder = user_cache_dir()
+        self._path = None if folder is None else os.path.join(folder, self.FILE)
+        self._data: dict = {}
+        self._lock = threading.Lock()
+        if self._path is not None:
+            try:
+                with open(self._path, encoding="utf-8") as fh:
+                    data = json.load(fh)
+                if isinstance(data, dict):
+                    self._data = data
+            except (OSError, ValueError):
+                pass
+
+    @staticmethod
+    def key(fn, arrays) -> str | None:
+        try:
+            source = inspect.getsource(fn)
+        except (OSError, TypeError):  # no source to tell an edited function by
+            return None
+        h = hashlib.sha256(f"{fn.__module__}.{fn.__qualname__}\n{source}".encode())
+        for a in arrays:
+            if isinstance(a, (int, float)):
+                a = np.array([a], float)
+            a = np.ascontiguousarray(a, dtype=float)
+            h.update(repr(a.shape).encode())
+            h.update(a.tobytes())
+        return h.hexdigest()
+
+    def get(self, fn, arrays):
+        """(found, value): value an array or None."""
+        key = self.key(fn, arrays)
+        with self._lock:
+            value = self._data.get(key, KeyError) if key is not None else KeyError
+        if value is KeyError:
+            return False, None
+        if value is None:
+            return True, None
+        try:
+            return True, np.array(value, float)
+        except (TypeError, ValueError):
+            return False, None
+
+    def put(self, fn, arrays, value) -> None:
+        key = self.key(fn, arrays)
+        if key is None or self._path is None:
+            return
+        with self._lock:
+            if len(self._data) >= _ENTRIES:
+                self._data.clear()
+            # (Python's json writes inf and NaN as Infinity and NaN, and reads them back)
+            self._data[key] = (None if value is None
+                               else np.asarray(value, float).ravel().tolist())
+            tmp = None
+            try:
+                fd, tmp = tempfile.mkstemp(prefix=".mode-bounds-",
+                                           dir=os.path.dirname(self._path))
+                with os.fdopen(fd, "w", encoding="utf-8") as fh:
+                    json.dump(self._data, fh)
+                os.replace(tmp, self._path)
+            except OSError:
+                if tmp is not None and os.path.exists(tmp):
+                    os.remove(tmp)

@@ -1,0 +1,88 @@
+"""What a run keeps for the next (mtlc.cache): the per-mode bounds, exactly as computed."""
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+from mtlc import reach
+from mtlc.cache import Bounds, user_cache_dir
+from mtlc.checker import load
+from mtlc.memo import Memo
+
+from conftest import MISSIONS
+
+
+@pytest.fixture(scope="module")
+def rescue():
+    return load(MISSIONS / "rescue.mtl")
+
+
+@pytest.fixture
+def cache_home(tmp_path, monkeypatch):
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    monkeypatch.delenv("MTLC_NO_CACHE", raising=False)
+    return tmp_path / "mtlc"
+
+
+def _modes(mission):
+    return {id(v.modes[t.mode]): v.modes[t.mode] for v in mission.vehicles for t in v.tasks}
+
+
+def test_a_later_run_reads_the_bounds_an_earlier_one_computed(rescue, cache_home, monkeypatch):
+    modes = list(_modes(rescue).values())
+    first = Memo()
+    steps = [first.max_step(m.dynamics, m) for m in modes]
+    chords = [first.chord(m, rescue.dt) for m in modes]
+    assert (cache_home / Bounds.FILE).exists()
+    assert oct(os.stat(cache_home).st_mode & 0o777) == "0o700"
+
+    def no_lp(*a, **k):
+        raise AssertionError("an LP was solved for a kept bound")
+
+    with pytest.raises(AssertionError):  # (the patch below is where the bounds' LPs go)
+        with monkeypatch.context() as mp:
+            mp.setattr("scipy.optimize.linprog", no_lp)
+            reach.max_step(modes[0].dynamics, modes[0])
+
+    monkeypatch.setattr("scipy.optimize.linprog", no_lp)  # what both bounds solve with
+    later = Memo()
+    for m, s, c in zip(modes, steps, chords):
+        np.testing.assert_array_equal(later.max_step(m.dynamics, m), s)
+        np.testing.assert_array_equal(later.chord(m, rescue.dt), c)
+
+
+def test_an_edited_mode_or_function_is_another_key(rescue):
+    mode = next(iter(_modes(rescue).values()))
+    arrays = [mode.du_lo, mode.du_hi]
+    k = Bounds.key(reach.max_step, arrays)
+    assert k == Bounds.key(reach.max_step, [a.copy() for a in arrays])
+    assert k != Bounds.key(reach.max_step, [mode.du_lo, mode.du_hi * 2])
+    assert k != Bounds.key(reach.backward_tighten, arrays)
+
+
+def test_values_round_trip_and_a_damaged_file_is_empty(cache_home):
+    b = Bounds()
+    b.put(reach.max_step, [np.ones(2)], np.array([0.1, np.inf]))
+    b.put(reach.max_step, [np.zeros(2)], None)
+    again = Bounds()
+    found, v = again.get(reach.max_step, [np.ones(2)])
+    assert found and v[0] == 0.1 and v[1] == np.inf
+    assert again.get(reach.max_step, [np.zeros(2)]) == (True, None)
+    assert again.get(reach.max_step, [np.full(2, 3.0)]) == (False, None)
+    (cache_home / Bounds.FILE).write_text("{not json")
+    assert Bounds().get(reach.max_step, [np.ones(2)]) == (False, None)
+    (cache_home / Bounds.FILE).write_text(json.dumps({"x": 1}))
+    assert Bounds().get(reach.max_step, [np.ones(2)]) == (False, None)
+
+
+def test_nothing_is_kept_when_asked_not_to_or_where_others_may_write(cache_home, monkeypatch):
+    monkeypatch.setenv("MTLC_NO_CACHE", "1")
+    assert user_cache_dir() is None
+    Bounds().put(reach.max_step, [np.ones(2)], np.ones(2))
+    assert not cache_home.exists()
+    monkeypatch.delenv("MTLC_NO_CACHE")
+    assert user_cache_dir() == str(cache_home)
+    os.chmod(cache_home, 0o777)
+    assert user_cache_dir() is None
