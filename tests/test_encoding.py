@@ -65,6 +65,21 @@ def milp_verdicts(f: Formula, positions, encoding: str, others=None, solver="cbc
     return tuple(out)
 
 
+def milp_required(f: Formula, positions, encoding: str, others=None, solver="highs") -> bool:
+    """Whether the MILP with ``f`` required at step 0 (as a sub-task's formula is: its
+    indicators needed positively only, polarity +1) has the fixed trajectory."""
+    prob = pulp.LpProblem("required", pulp.LpMinimize)
+    pos = [[prob.add_variable(f"p{k}_{i}", float(p[i]), float(p[i])) for i in range(2)]
+           for k, p in enumerate(positions)]
+    enc = ENCODERS[encoding](prob, pos, [(LO, HI)] * len(positions), REGIONS, others or {},
+                             epsilon=1e-3)
+    enc.require(f, 0)
+    if enc.infeasible_reasons:
+        return False
+    prob += pulp.lpSum([])
+    return solve_feasible(prob, solver)
+
+
 def trace(positions, others=None):
     return monitor.Trace(positions, {n: [(p.A, p.b) for p in r.pieces] for n, r in REGIONS.items()},
                          others)
@@ -117,6 +132,7 @@ def check(f, positions, encoding, others=None, solver="highs"):
     expected = monitor.holds(f, trace(positions, others))
     assert reference(f, positions, others) == expected, "monitor disagrees with the reference"
     assert milp_verdicts(f, positions, encoding, others, solver) == (expected, not expected)
+    assert milp_required(f, positions, encoding, others, solver) == expected, "required"
 
 
 ENCODINGS = ["fast", "paper"]
