@@ -154,10 +154,14 @@ def _entrant(conn, solver: Solver, prob: pulp.LpProblem, search: str, limit, tmp
                else solver.solve(prob, search, limit))
         values = ({v.name: v.varValue for v in prob.variables()} if res.status.has_solution
                   else None)
-        conn.send((res, values, (prob.status, prob.sol_status), None))
+        answer = (res, values, (prob.status, prob.sol_status), None)
     except BaseException as e:  # noqa: BLE001 - reported to the parent as this entrant's error
-        conn.send((SolveResult(Status.ERROR, None, 0.0, solver.name), None, None,
-                   f"{type(e).__name__}: {e}"))
+        answer = (SolveResult(Status.ERROR, None, 0.0, solver.name), None, None,
+                  f"{type(e).__name__}: {e}")
+    try:
+        conn.send(answer)
+    except OSError:  # the race is over (the parent no longer listens): nothing to say
+        pass
     finally:
         conn.close()
 

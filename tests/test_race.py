@@ -228,3 +228,20 @@ def test_cbc_keeps_the_first_legs_plan_when_the_second_does_worse(monkeypatch):
         assert r.status is Status.FEASIBLE and r.objective == 40.0 and r.seconds == 20.0
         assert all(v.varValue == 1.0 for v in prob.variables())
         assert r.bound == 45.0  # the knapsack maximizes: the tighter of both legs' bounds
+
+
+def test_an_entrant_that_answers_after_the_race_is_over_exits_quietly(tmp_path, capfd):
+    """The parent stops listening as soon as one entrant has proven its answer: a loser
+    that answers in that moment must not print a traceback into the user's terminal."""
+    from mtlc.race import _entrant
+
+    ctx = multiprocessing.get_context("fork")
+    recv, send = ctx.Pipe(duplex=False)
+    recv.close()  # the race is over
+    p = ctx.Process(target=_entrant, args=(send, CBC(), knapsack(), "effort", 10, str(tmp_path)))
+    p.start()
+    send.close()
+    p.join(30)
+    assert p.exitcode == 0
+    err = capfd.readouterr().err
+    assert "Traceback" not in err and "Process" not in err, err
