@@ -294,52 +294,13 @@ def _enc_always(enc, f, t, pol):
 
 
 def _enc_until(enc, f, t, pol):
-    """Paper eq. (until): c_tj = K_right(j) AND K_left(l) for l in [t, j-1]; K = OR_j c_tj.
-    Where only K = 1 -> (left U right) is needed, the chain of :func:`_until_chain`."""
-    if pol == POS:
-        return _until_chain(enc, f, t)
+    """Paper eq. (until): c_tj = K_right(j) AND K_left(l) for l in [t, j-1]; K = OR_j c_tj."""
     left, right = f.args
     terms = []
     for j in enc.window(f, t):
         parts = [enc.indicator(right, j, pol)] + [enc.indicator(left, l, pol) for l in range(t, j)]
         terms.append(enc.conj(parts, pol))
     return enc.disj(terms, pol)
-
-
-def _until_chain(enc, f, t):
-    """(left U_[a, b] right) at t for polarity +1, as a chain (docs/encoding.md, "Until"):
-    y_j in [0, 1] for j in the window, non-decreasing, rising only at a step where right
-    holds, at least K at the window's end; left must hold at every step l before the
-    window and wherever y_l < K: K_left(l) >= K - y_l. The first step y rises at is the
-    witness. Exact with y continuous, 2 rows a step where the paper's form has a step's
-    conjunction over every earlier step, and tighter: the paper's rows let the left
-    indicators hold only as much as any one c_tj, the chain as much as all of them."""
-    left, right = f.args
-    window = enc.window(f, t)
-    if len(window) == 0:
-        return 0
-    rights = [enc.indicator(right, j, POS) for j in window]
-    if all(_is_const(r) and r == 0 for r in rights):
-        return 0
-    K = enc._var(False)
-    for l in range(t, window[0]):  # before the window opens, left holds throughout
-        if not (_is_const(L := enc.indicator(left, l, POS)) and L == 1):
-            enc._add(L >= K)
-    prev = 0
-    for j, r in zip(window, rights):
-        if _is_const(r) and r == 0:
-            y = prev  # cannot rise here
-        else:
-            y = enc._var(False)
-            if not _is_const(prev):
-                enc._add(y >= prev)
-            if not _is_const(r):
-                enc._add(y - prev <= r)
-        if j < window[-1] and not (_is_const(L := enc.indicator(left, j, POS)) and L == 1):
-            enc._add(L >= K - y)
-        prev = y
-    enc._add(prev >= K)
-    return K
 
 
 _ENCODE = {
