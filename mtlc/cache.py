@@ -16,6 +16,7 @@ user and be closed to others, or nothing is kept (Lark's tables are unpickled).
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import inspect
 import json
@@ -26,6 +27,16 @@ import threading
 import numpy as np
 
 _ENTRIES = 4096  # a file past this many bounds starts again (one per mode and mission)
+
+
+@functools.lru_cache(maxsize=None)
+def _source(fn) -> str | None:
+    """The function's name and source text, read once a process; None without a source
+    to tell an edited function by."""
+    try:
+        return f"{fn.__module__}.{fn.__qualname__}\n{inspect.getsource(fn)}"
+    except (OSError, TypeError):
+        return None
 
 
 def user_cache_dir() -> str | None:
@@ -69,11 +80,10 @@ class Bounds:
 
     @staticmethod
     def key(fn, arrays) -> str | None:
-        try:
-            source = inspect.getsource(fn)
-        except (OSError, TypeError):  # no source to tell an edited function by
+        source = _source(fn)
+        if source is None:
             return None
-        h = hashlib.sha256(f"{fn.__module__}.{fn.__qualname__}\n{source}".encode())
+        h = hashlib.sha256(source.encode())
         for a in arrays:
             if isinstance(a, (int, float)):
                 a = np.array([a], float)

@@ -46,15 +46,20 @@ def solve_feasible(prob, solver):
     return prob.status == pulp.LpStatusOptimal
 
 
+def fixed_encoder(name: str, positions, encoding: str, others=None):
+    """A MILP whose positions are fixed at ``positions``, and its formula encoder."""
+    prob = pulp.LpProblem(name, pulp.LpMinimize)
+    pos = [[prob.add_variable(f"p{k}_{i}", float(p[i]), float(p[i])) for i in range(2)]
+           for k, p in enumerate(positions)]
+    return prob, ENCODERS[encoding](prob, pos, [(LO, HI)] * len(positions), REGIONS,
+                                    others or {}, epsilon=1e-3)
+
+
 def milp_verdicts(f: Formula, positions, encoding: str, others=None, solver="cbc"):
     """(K = 1 feasible, K = 0 feasible) for the formula at step 0 of the fixed trajectory."""
     out = []
     for value in (1, 0):
-        prob = pulp.LpProblem("truth", pulp.LpMinimize)
-        pos = [[prob.add_variable(f"p{k}_{i}", float(p[i]), float(p[i])) for i in range(2)]
-               for k, p in enumerate(positions)]
-        enc = ENCODERS[encoding](prob, pos, [(LO, HI)] * len(positions), REGIONS,
-                                 others or {}, epsilon=1e-3)
+        prob, enc = fixed_encoder("truth", positions, encoding, others)
         K = enc.indicator(f, 0, BOTH)
         if isinstance(K, int):
             out.append(K == value)
@@ -68,11 +73,7 @@ def milp_verdicts(f: Formula, positions, encoding: str, others=None, solver="cbc
 def milp_required(f: Formula, positions, encoding: str, others=None, solver="highs") -> bool:
     """Whether the MILP with ``f`` required at step 0 (as a sub-task's formula is: its
     indicators needed positively only, polarity +1) has the fixed trajectory."""
-    prob = pulp.LpProblem("required", pulp.LpMinimize)
-    pos = [[prob.add_variable(f"p{k}_{i}", float(p[i]), float(p[i])) for i in range(2)]
-           for k, p in enumerate(positions)]
-    enc = ENCODERS[encoding](prob, pos, [(LO, HI)] * len(positions), REGIONS, others or {},
-                             epsilon=1e-3)
+    prob, enc = fixed_encoder("required", positions, encoding, others)
     enc.require(f, 0)
     if enc.infeasible_reasons:
         return False
