@@ -1,8 +1,9 @@
 """An upper bound on a sub-task's robustness, before any solve (docs/encoding.md, "The bound").
 
-The monitor's semantics evaluated on intervals: the vehicle's own `in R` lies in
-[-inf, how deep a point of the workspace can be inside R], another vehicle's is known from
-its plan. The robustness search's probe looks there first, and the bound shrinks the rho
+The monitor's semantics evaluated on intervals: the vehicle's own `in R` lies between the
+least and the most margin of R over the box the vehicle can be in at that step (exact at
+step 0, where the box is the start; without boxes, [-inf, how deep a point of the
+workspace can be inside R]), another vehicle's is known from its plan. The robustness search's probe looks there first, and the bound shrinks the rho
 variable's big-Ms.
 """
 
@@ -10,26 +11,31 @@ from __future__ import annotations
 
 import numpy as np
 
+from mtlc.geometry import margin_range
 from mtlc.memo import Memo
 from mtlc.model import Formula, Mission, Op
 
 
-def robustness_top(f: Formula, mission: Mission, N: int, others: dict | None, memo: Memo) -> float:
+def robustness_top(f: Formula, mission: Mission, N: int, others: dict | None, memo: Memo,
+                   boxes: list | None = None, also: tuple = ()) -> float:
     """The upper bound of a sub-task's rho variable (docs/encoding.md, "The bound"): the
-    bound of ``f`` at step 0 of a window of N steps (robustness_bound), at most half the
-    workspace. It costs no solution, closes the LP bound whenever it is attained, shrinks
-    every big-M and the margin within which obstacles need binaries at all, and is where
-    the robustness search's probe looks first."""
+    bound of ``f`` and of each formula in ``also`` (the obstacles, held to rho as well) at
+    step 0 of a window of N steps (robustness_bound, on the position ``boxes`` the vehicle
+    can reach), at most half the workspace. It costs no solution, closes the LP bound
+    whenever it is attained, shrinks every big-M and the margin within which obstacles
+    need binaries at all, and is where the robustness search's probe looks first."""
     half = float(np.max(mission.workspace_hi - mission.workspace_lo)) / 2
-    return max(min(half, robustness_bound(f, mission, N, others, memo)), mission.settings.epsilon)
+    top = min(robustness_bound(g, mission, N, others, memo, boxes=boxes) for g in (f, *also))
+    return max(min(half, top), mission.settings.epsilon)
 
 
 def robustness_bound(f: Formula, mission: Mission, N: int, others: dict | None = None,
-                     memo: Memo | None = None, t: int = 0) -> float:
+                     memo: Memo | None = None, t: int = 0, boxes: list | None = None) -> float:
     """An upper bound on the robustness of ``f`` at step ``t`` over every trajectory of the
     vehicle in the workspace, on a window of steps 0..N: the monitor's semantics evaluated
     on intervals. The vehicle's own `in R` lies in [-inf, depth of R] (how deep a point of
-    the workspace can be inside it); another vehicle's is its value on ``others[name]``
+    the workspace can be inside it), or with ``boxes`` (per step 0..N, the (lo, hi) its
+    position lies in) between R's least and most margin over the step's box; another vehicle's is its value on ``others[name]``
     (known positions, one row per step); `not` swaps and negates, the rest are monotone.
     So `until` waiting for another vehicle is bounded by what holds while waiting."""
     lo, hi = mission.workspace_lo, mission.workspace_hi
@@ -52,8 +58,14 @@ def robustness_bound(f: Formula, mission: Mission, N: int, others: dict | None =
         if op is Op.FALSE:
             return -np.inf, -np.inf
         if op is Op.IN and g.vehicle is None:
-            return -np.inf, max((geometry.depth(P, lo, hi) for P in mission.regions[g.region].pieces),
-                                default=-np.inf)
+            pieces = mission.regions[g.region].pieces
+            deep = [geometry.depth(P, lo, hi) for P in pieces]
+            if boxes is None:
+                return -np.inf, max(deep, default=-np.inf)
+            # a union's margin is its pieces' largest: at least the largest least
+            ranges = [margin_range(P, *boxes[t], d) for P, d in zip(pieces, deep)]
+            return (max((a for a, _ in ranges), default=-np.inf),
+                    max((b for _, b in ranges), default=-np.inf))
         if op is Op.IN:
             traj = (others or {}).get(g.vehicle)
             if traj is None or len(traj) == 0:

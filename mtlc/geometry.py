@@ -424,6 +424,26 @@ def _box_depth(plo, phi, lo, hi) -> float:
     return float(min(np.min(margin, initial=np.inf), 1e6))
 
 
+def margin_range(P: Polytope, lo, hi, depth_hi: float = np.inf) -> tuple[float, float]:
+    """Bounds on P's margin (:meth:`Polytope.margin`) over the points of the box [lo, hi],
+    without an LP: the least exactly (each row's least over a box is at a corner, and the
+    margin is their minimum), the most exactly for an axis-aligned P (:func:`_box_depth`),
+    else each row's most, at most ``depth_hi`` (P's depth over a larger box)."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    if np.any(lo > hi):
+        return -np.inf, -np.inf
+    if len(P.b) == 0:
+        return np.inf, np.inf
+    with np.errstate(invalid="ignore"):  # 0 * inf: a row that does not see the axis
+        top = np.where(P.A > 0, P.A * hi, np.where(P.A < 0, P.A * lo, 0.0)).sum(axis=1)
+        bottom = np.where(P.A > 0, P.A * lo, np.where(P.A < 0, P.A * hi, 0.0)).sum(axis=1)
+    least = float(np.min(P.b - top))
+    box = _axis_box(P.A, P.b)
+    most = _box_depth(*box, lo, hi) if box is not None else min(float(np.min(P.b - bottom)),
+                                                               depth_hi)
+    return least, most
+
+
 def bounding_box(region: Region, bounds: Polytope) -> tuple[np.ndarray, np.ndarray]:
     """The smallest box around the region's pieces within ``bounds``."""
     los, his = zip(*(P.bounding_box(bounds) for P in region.pieces))

@@ -12,6 +12,7 @@ sum_k sum_j w_j |du_j(k)|) at a :class:`Margin`; the objective searches
 from __future__ import annotations
 
 import dataclasses
+import functools
 import time
 from dataclasses import dataclass, field
 
@@ -146,9 +147,20 @@ class SubtaskProblem:
                 if np.max(P.A @ states[k, pidx] - P.b) < eps - DECIDE_TOL]
 
     def robustness_bound(self) -> float:
-        """No plan is more robust than this (mtlc.bound.robustness_top)."""
-        return robustness_top(self.formula, self.mission, self.task.horizon, self.others,
-                              self.memo)
+        """No plan is more robust than this (mtlc.bound.robustness_top), over the boxes its
+        position can reach and with the mission's obstacles."""
+        return self._robustness_bound
+
+    @functools.cached_property
+    def _robustness_bound(self) -> float:
+        mission, mode = self.mission, self.vehicle.modes[self.task.mode]
+        model, N = mode.dynamics, self.task.horizon
+        boxes = reachable_boxes(model, self.x0, mode, N, mission.workspace_lo,
+                                mission.workspace_hi, self.memo.max_step(model, mode))
+        pidx = list(model.position)
+        obstacles = tuple(obstacle_formulas(mission)) if self.include_formula else ()
+        return robustness_top(self.formula, mission, N, self.others, self.memo,
+                              boxes=[(lo[pidx], hi[pidx]) for lo, hi in boxes], also=obstacles)
 
     def build(self, margin: Margin = PLAIN, *, give_up: bool = False) -> SubtaskMILP:
         """The sub-task's MILP at ``margin``.

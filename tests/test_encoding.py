@@ -284,6 +284,51 @@ def test_robustness_bound_is_an_upper_bound(f, positions, q1):
             <= robustness_bound(f, mission, N, others) + 1e-9)
 
 
+@settings(max_examples=300, deadline=None)
+@given(with_others, trajectories, q1_trajectories, st.data())
+def test_robustness_bound_over_boxes_is_an_upper_bound(f, positions, q1, data):
+    """On boxes around the trajectory (a point at step 0, as the reachable boxes from a
+    start state are) the bound still cuts no trajectory off, and is no looser than the
+    bound over the workspace."""
+    from mtlc.bound import robustness_bound
+    from mtlc.model import Mission, Settings
+
+    mission = Mission("t", 1.0, LO, HI, REGIONS, (), (), (), Settings())
+    others = {"q1": q1[:len(positions)]}
+    N = len(positions) - 1
+    grow = st.floats(0, 2)
+    boxes = [(np.asarray(p, float), np.asarray(p, float)) if k == 0 else
+             (np.maximum(LO, np.asarray(p) - [data.draw(grow), data.draw(grow)]),
+              np.minimum(HI, np.asarray(p) + [data.draw(grow), data.draw(grow)]))
+             for k, p in enumerate(positions)]
+    tight = robustness_bound(f, mission, N, others, boxes=boxes)
+    assert monitor.robustness(f, trace(positions, others)) <= tight + 1e-9
+    assert tight <= robustness_bound(f, mission, N, others) + 1e-9
+
+
+def test_robustness_bound_counts_the_start_and_the_obstacles():
+    """stlpy's NarrowPassage starts 0.4 m below obstacle1, which its formula says to keep
+    out of at every step: no plan is more robust than that, though the goals are 0.5 m
+    deep. An obstacle of the mission bounds rho the same way."""
+    import dataclasses
+
+    from conftest import MISSIONS
+    from mtlc.checker import load
+    from mtlc.compose import Composer
+
+    m = load(MISSIONS / "stlpy" / "narrow_passage.mtl")
+    v = m.vehicles[0]
+    assert Composer(m).problem(v, 0, v.x0, 0, {}).robustness_bound() == pytest.approx(0.4)
+    # only the goals in the formula, obstacle1 an obstacle of the mission, 0.2 m above
+    task = v.tasks[0]
+    goals = dataclasses.replace(task, formula=task.formula.args[0])
+    start = dataclasses.replace(v, x0=np.array([3.0, 3.8, 0.0, 0.0]), tasks=(goals,))
+    m2 = dataclasses.replace(m, vehicles=(start,), obstacles=("obstacle1",))
+    assert Composer(m2).problem(start, 0, start.x0, 0, {}).robustness_bound() == pytest.approx(0.2)
+    m3 = dataclasses.replace(m2, obstacles=())
+    assert Composer(m3).problem(start, 0, start.x0, 0, {}).robustness_bound() == pytest.approx(0.5)
+
+
 @settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(with_others.filter(lambda f: depth(f) <= 4), trajectories, q1_trajectories)
 def test_random_formulas_with_another_vehicle_milp_robustness_equals_monitor(f, positions, q1):

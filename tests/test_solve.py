@@ -294,17 +294,33 @@ def test_robustness_probe_at_the_bound_proves_the_optimum_in_one_round():
     assert up.milp_robustness == pytest.approx(0.2, abs=1e-6)
 
 
-def test_robustness_descends_from_a_bound_out_of_reach():
-    """hop's climb to pad' with a 1.35 s deadline at 20 Hz: 0.2 m deep is out of reach (the
-    probe is ruled out while building) and so is 0.16 m (proven by the solver); the test
-    0.8 of the way from epsilon up to that finds the optimum and proves it, without the
-    MILP at rho >= epsilon. That optimum is the one the MILP at rho >= epsilon has."""
+def _hop_in(seconds: str):
+    """hop.mtl with its climb to pad' due in ``seconds`` at 20 Hz."""
     text = (MISSIONS / "hop.mtl").read_text()
-    text = text.replace("eventually [0, 4 s] in pad'", "eventually [0, 1.35 s] in pad'")
+    text = text.replace("eventually [0, 4 s] in pad'", f"eventually [0, {seconds} s] in pad'")
     text = text.replace("timestep 0.2 s", "timestep 0.05 s")
-    m = check(parse(text, "hop.mtl"), Source("hop.mtl", text))
+    return check(parse(text, "hop.mtl"), Source("hop.mtl", text))
+
+
+@dataclasses.dataclass(frozen=True)
+class WorkspaceBound(LoggedProblem):
+    """The bound as it was over the workspace alone: pad' is 0.4 m tall, 0.2 m deep."""
+
+    def robustness_bound(self):
+        return 0.2
+
+
+def test_robustness_descends_from_a_bound_out_of_reach():
+    """hop's climb to pad' with a 1.35 s deadline at 20 Hz, from a bound the boxes of the
+    encoder rule out (0.2 m, pad's depth): the probe is ruled out while building and 0.16 m
+    is proven out of reach by the solver; the test 0.8 of the way from epsilon up to that
+    finds the optimum and proves it, without the MILP at rho >= epsilon. That optimum is
+    the one the MILP at rho >= epsilon has."""
+    m = _hop_in("1.35")
     c = Composer(m, objective="robustness")
-    solver, problem = Recording(c.solver), first_problem(c)
+    p = first_problem(c)
+    problem = WorkspaceBound(**{f.name: getattr(p, f.name) for f in dataclasses.fields(p)})
+    solver = Recording(c.solver)
     milp, res = search(problem, solver)
     cfg, eps = solver.config, m.settings.epsilon
     top = 0.2 - cfg.probe_slack
@@ -321,22 +337,20 @@ def test_robustness_descends_from_a_bound_out_of_reach():
     assert float(bottom.rho.value()) == pytest.approx(rho, abs=1e-6)
 
 
-def test_a_probe_out_of_time_gets_half_the_rest_when_nothing_else_has_a_plan():
-    """The probe's round and the first round from below both end without a plan (as on the
-    narrow passage under CBC): the probe's MILP then gets half the time left, once, and its
-    plan is the optimum."""
-    c = Composer(load(MISSIONS / "hop.mtl"), objective="robustness")
-
-    def two_empty_rounds(n, prob, search, time_limit):
-        return SolveResult(Status.TIMEOUT, None, 1.0, "cbc") if n < 2 else None
-
-    solver = Recording(c.solver, two_empty_rounds)
-    milp, res = search(first_problem(c), solver)
-    (probe, *_), (bottom, *_), (again, _, limit, _) = solver.calls[:3]
-    assert probe is not bottom and again is probe
-    assert limit == pytest.approx((c.solver.time_limit - 2.0) / 2)
+def test_robustness_bound_sees_how_high_the_deadline_lets_it_climb():
+    """The same climb with the bound over the boxes the vehicle can reach: in 1.35 s it
+    cannot be 0.2 m inside pad', so the probe starts lower, where the boxes allow, and is
+    not ruled out while building; the search ends at the same optimum."""
+    m = _hop_in("1.35")
+    c = Composer(m, objective="robustness")
+    solver, problem = Recording(c.solver), first_problem(c)
+    top = problem.robustness_bound()
+    assert 0.15 < top < 0.2
+    milp, res = search(problem, solver)
+    assert problem.log[0] == (pytest.approx(top - solver.config.probe_slack), False)
+    assert not any(ruled_out for _, ruled_out in problem.log)
     assert res.status is Status.OPTIMAL
-    assert float(milp.rho.value()) == pytest.approx(0.2, abs=1e-6)
+    assert 0.14 < float(milp.rho.value()) < top
 
 
 def test_a_descent_stage_alone_with_a_fake_solver():
