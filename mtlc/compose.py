@@ -13,7 +13,6 @@ and as occupants of exclusive regions.
 from __future__ import annotations
 
 import dataclasses
-import os
 import threading
 import time
 from dataclasses import dataclass, field
@@ -31,7 +30,8 @@ from mtlc.milp import end_rows, ends_at_rest, step0_obligation
 from mtlc.model import F, Mission, Op, SubTask, Vehicle
 from mtlc.objectives import Clearance, Effort, Outcome, objective_for
 from mtlc.problem import Handoff, SubtaskProblem
-from mtlc.solver import CBC, SolveResult, Status, cost_tolerance, make_solver
+from mtlc.race import Race
+from mtlc.solver import CBC, SolveResult, Status, cost_tolerance, make_solver, usable_cores
 
 
 @dataclass
@@ -93,10 +93,7 @@ class Plan:
 
 
 def _cores() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux
-        return os.cpu_count() or 1
+    return usable_cores()
 
 
 def _extend(arr: np.ndarray, length: int) -> np.ndarray:
@@ -135,10 +132,11 @@ class Composer:
                 time_limit=time_limit if time_limit is not None else s.time_limit,
                 gap=gap if gap is not None else s.gap, threads=threads or s.threads)
         # Two vehicles' sub-tasks solved side by side (plan_pipelined): by default when the
-        # solver is CBC alone (one process per MILP; the race already uses both cores) and
-        # there are two cores and two vehicles
+        # solver runs out of process (CBC; the race, whose second entrants then run only on
+        # cores left free: mtlc.race.Cores) and there are two cores and two vehicles
         self.pipeline = (pipeline if pipeline is not None else
-                         type(self.solver) is CBC and len(mission.vehicles) > 1 and _cores() > 1)
+                         type(self.solver) in (CBC, Race) and len(mission.vehicles) > 1
+                         and _cores() > 1)
         self.progress = progress or (lambda *a: None)
         self.on_build = on_build  # (vehicle, task, milp): e.g. LP export
         self.horizon_cap = max(sum(t.horizon for t in v.tasks) for v in mission.vehicles) + 1

@@ -6,6 +6,12 @@ benchmarks in seconds where CBC finds no plan in minutes. :class:`Race` is a
 :class:`mtlc.solver.Solver` like the others, so every search and diagnosis runs on it
 unchanged; each of its runs forks one process per entrant.
 
+Several races may run at once (composition plans vehicles side by side): they share the
+machine's cores (:class:`Cores`). Every race's first entrant runs; a further entrant starts
+only on a core no other entrant holds, and is stopped to make room when a race that starts
+later needs the core for its first. So a lone race is a race, and two vehicles' MILPs at
+once on two cores are each solved by CBC alone, rather than four solvers on two cores.
+
 Each entrant runs in its own process group (CBC is a child binary of its process), so the
 loser is stopped with everything it started, on a win, on a time-out, on Ctrl-C and on any
 error in the parent. The entrants write their temporary files into one directory that the
@@ -22,6 +28,7 @@ import shutil
 import signal
 import sys
 import tempfile
+import threading
 import time
 from contextlib import contextmanager
 from multiprocessing.connection import wait
@@ -57,28 +64,72 @@ class Race(Solver):
         return race(prob, self.entrants, search, time_limit or self.time_limit, warm_start)
 
 
+class Cores:
+    """The cores of the machine as the races of one process hold them (see the module
+    docstring): ``first`` races running, each with its first entrant; ``extra``, the
+    processes of further entrants, in the order they started; ``preempted``, the pids of
+    those stopped to make room, whose silence is no answer."""
+
+    def __init__(self, total: int):
+        self.total = total
+        self.lock = threading.Lock()
+        self.first = 0
+        self.extra: list = []
+        self.preempted: set = set()
+
+    def enter(self) -> int:
+        """A race starts (its first entrant): make room for it, stopping the latest extra
+        entrants while the cores are over-held; return how many extra entrants it may
+        start. Call with ``lock`` held."""
+        self.first += 1
+        while self.first + len(self.extra) > self.total and self.extra:
+            p = self.extra.pop()
+            self.preempted.add(p.pid)
+            _stop(p)
+        return max(self.total - self.first - len(self.extra), 0)
+
+    def leave(self, procs) -> None:
+        """A race is over: its cores are free again."""
+        with self.lock:
+            self.first -= 1
+            self.extra = [p for p in self.extra if p not in procs]
+            self.preempted -= {p.pid for p in procs}
+
+
+CORES = Cores(solver_mod.usable_cores())
+
+
 def race(prob: pulp.LpProblem, entrants, search: str, limit: float | None,
          warm_start: bool = False) -> SolveResult:
-    """Solve ``prob`` with every solver of ``entrants`` at once (see :class:`Race`)."""
+    """Solve ``prob`` with the solvers of ``entrants`` at once, the first always and the
+    others on the cores free (see :class:`Race` and :class:`Cores`)."""
     t0 = time.perf_counter()
     # Forking is the cheap start (the problem is not copied), but HiGHS's thread pool does
     # not survive a fork: once HiGHS has run in this process, the entrants come from a
-    # fork server started clean, and the problem is pickled to them (a few ms).
+    # fork server started clean, and the problem is pickled to them. Other threads (races
+    # side by side) are no reason not to fork: an entrant takes no lock another thread may
+    # hold (its temporary files go to its own directory, set before any is made; logging
+    # re-arms its locks at a fork), and CORES' lock, held while forking, it never takes.
     ctx = _forkserver() if solver_mod.highs_ran_here else multiprocessing.get_context("fork")
     tmp = tempfile.mkdtemp(prefix="mtlc-race-")
     running: dict = {}  # connection -> (process, solver)
     procs, answers = [], []
+    entered = False
     try:
-        for solver in entrants:
-            recv, send = ctx.Pipe(duplex=False)
-            p = ctx.Process(target=_entrant, args=(send, solver, prob, search, limit, tmp,
-                                                   warm_start), daemon=True)
-            with _main_unseen(ctx):
-                p.start()
-            procs.append(p)
-            send.close()
-            _own_group(p.pid)
-            running[recv] = (p, solver)
+        with CORES.lock:
+            room, entered = CORES.enter(), True
+            for i, solver in enumerate(entrants[:1 + room]):
+                recv, send = ctx.Pipe(duplex=False)
+                p = ctx.Process(target=_entrant, args=(send, solver, prob, search, limit, tmp,
+                                                       warm_start), daemon=True)
+                with _main_unseen(ctx):
+                    p.start()
+                procs.append(p)
+                send.close()
+                _own_group(p.pid)
+                running[recv] = (p, solver)
+                if i > 0:
+                    CORES.extra.append(p)
         deadline = time.monotonic() + (limit + GRACE_SECONDS if limit else math.inf)
         while running:
             left = deadline - time.monotonic()
@@ -87,8 +138,11 @@ def race(prob: pulp.LpProblem, entrants, search: str, limit: float | None,
                 break  # past every entrant's limit and grace: stopped below
             for conn in ready:
                 p, solver = running.pop(conn)
-                answers.append(_answer(conn, solver))
+                answer = _answer(conn, solver)
                 conn.close()
+                with CORES.lock:
+                    if p.pid not in CORES.preempted:  # stopped for another race: no answer
+                        answers.append(answer)
             if any(a[0].status in PROVEN for a in answers):
                 break
     finally:
@@ -98,6 +152,8 @@ def race(prob: pulp.LpProblem, entrants, search: str, limit: float | None,
             if p.is_alive():
                 _stop(p)
             p.join()
+        if entered:
+            CORES.leave(procs)
         shutil.rmtree(tmp, ignore_errors=True)
     res, values, status = _choose(answers, prob.sense)
     bound = _best_bound(answers, prob.sense)

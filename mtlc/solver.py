@@ -338,14 +338,18 @@ SOLVERS = {"cbc": CBC, "highs": HiGHS}
 SOLVER_NAMES = ("cbc", "highs", "race")
 
 
+def usable_cores() -> int:
+    """The cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
 def default_solver() -> str:
     """The solver a mission gets when neither it nor the command line names one: the race
     on a machine with two or more cores (its entrants run side by side), else CBC."""
-    try:
-        cores = len(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux
-        cores = os.cpu_count() or 1
-    return "race" if cores >= 2 else "cbc"
+    return "race" if usable_cores() >= 2 else "cbc"
 
 
 def make_solver(name: str | None, settings: SolveSettings | None = None,

@@ -33,14 +33,16 @@ def test_the_pipelined_plan_is_the_sequential_one():
             assert a.result.objective == b.result.objective
 
 
-def test_cbc_on_two_vehicles_pipelines_by_default(monkeypatch):
+def test_cbc_and_the_race_on_two_vehicles_pipeline_by_default(monkeypatch):
+    """Both solve out of process; the race's second entrants then take only cores left
+    free (tests/test_race.py)."""
     import mtlc.compose
 
     monkeypatch.setattr(mtlc.compose, "_cores", lambda: 2)
     m = mission(SWAP)
     assert Composer(m, solver="cbc").pipeline
     assert not Composer(m, solver="highs").pipeline
-    assert not Composer(m, solver="race").pipeline
+    assert Composer(m, solver="race").pipeline
     monkeypatch.setattr(mtlc.compose, "_cores", lambda: 1)
     assert not Composer(m, solver="cbc").pipeline
 
@@ -69,3 +71,16 @@ def test_a_failure_is_the_one_the_sequential_loop_reports(change, who):
         found.append(str(e.value))
         assert who in str(e.value)
     assert found[0] == found[1]
+
+
+def test_a_pipelined_race_plans_what_cbc_plans():
+    """Two vehicles raced side by side: the same optima as CBC's pipelined plan, verified."""
+    from mtlc.verify import verify_plan
+
+    m = mission(SWAP)
+    cbc = Composer(m, solver="cbc", pipeline=True).plan()
+    raced = Composer(m, solver="race", pipeline=True).plan()
+    assert all(c.ok for c in verify_plan(raced))
+    for va, vb in zip(cbc.vehicles, raced.vehicles):
+        for a, b in zip(va.subpaths, vb.subpaths):
+            assert b.result.objective == pytest.approx(a.result.objective, abs=a.tolerance)

@@ -9,7 +9,7 @@ import pytest
 
 from mtlc.checker import load
 from mtlc.compose import plan_mission
-from mtlc.race import Race, race
+from mtlc.race import Cores, Race, race
 from mtlc.solver import CBC, HiGHS, SolveResult, Solver, Status, make_solver
 
 from conftest import MISSIONS
@@ -245,3 +245,42 @@ def test_an_entrant_that_answers_after_the_race_is_over_exits_quietly(tmp_path, 
     assert p.exitcode == 0
     err = capfd.readouterr().err
     assert "Traceback" not in err and "Process" not in err, err
+
+
+def test_a_race_on_one_free_core_runs_its_first_entrant_alone(tmp_path, monkeypatch):
+    import mtlc.race
+
+    monkeypatch.setattr(mtlc.race, "CORES", Cores(1))
+    mark = tmp_path / "pid"
+    r = race(knapsack(), (CBC(), Sleeper(mark)), "effort", 30)
+    assert r.status is Status.OPTIMAL and r.solver == "cbc"
+    assert not mark.exists()  # the sleeper never started
+
+
+def test_a_second_race_takes_the_first_ones_extra_core(tmp_path, monkeypatch):
+    """Two races at once on two cores (two vehicles side by side): the second one's start
+    stops the first one's second entrant, runs its own first entrant alone, and each race
+    answers with its first entrant; a stopped entrant is no answer (not an error)."""
+    import threading
+
+    import mtlc.race
+
+    cores = Cores(2)
+    monkeypatch.setattr(mtlc.race, "CORES", cores)
+    go, a_mark, b_mark = tmp_path / "go", tmp_path / "a", tmp_path / "b"
+    got = {}
+    first = threading.Thread(target=lambda: got.setdefault(
+        "a", race(knapsack(), (Late(go), Sleeper(a_mark)), "effort", 40)))
+    first.start()
+    deadline = time.monotonic() + 20
+    while not a_mark.exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert a_mark.exists()  # the first race's second entrant runs on the free core
+    b = race(knapsack(), (CBC(), Sleeper(b_mark)), "effort", 30)
+    assert b.status is Status.OPTIMAL and b.solver == "cbc"
+    assert not b_mark.exists()
+    assert not _alive(int(a_mark.read_text()))  # stopped to make room
+    go.write_text("")
+    first.join(60)
+    assert got["a"].status is Status.OPTIMAL and got["a"].solver == "cbc"
+    assert (cores.first, cores.extra, cores.preempted) == (0, [], set())
