@@ -1,15 +1,17 @@
 """What a run may keep for the next one, in the user's cache directory.
 
-Two things are kept, both pure functions of their inputs: Lark's parser tables for the
-grammar (mtlc.parser), and the per-mode bounds :class:`mtlc.memo.Memo` asks for first in
+Three things are kept, all pure functions of their inputs: Lark's parser tables for the
+grammar (mtlc.parser); the per-mode bounds :class:`mtlc.memo.Memo` asks for first in
 every solve, :func:`mtlc.reach.max_step` and :func:`mtlc.milp.chord_deviation` (a few
 dozen LPs of a dozen variables each, which cost little; what costs is importing
-scipy.optimize to solve them, 0.3-0.5 s, most of it scipy parsing its own docstrings).
+scipy.optimize to solve them, 0.3-0.5 s, most of it scipy parsing its own docstrings);
+and the matrix exponentials of the modes' zero-order holds (:func:`kept_expm`: scipy.linalg
+takes ~0.2 s to import).
 
 A bound is kept under a digest of the function's source text and of every array it reads,
 so an edit to the function or to the mode is a different key; the file is JSON (never
-unpickled), replaced whole on each write (a concurrent run loses an entry, never the
-file), and a file that does not parse is read as empty. The folder must belong to the
+unpickled), replaced whole on each write with what it held merged in (a concurrent run
+may lose an entry, never the file), and a file that does not parse is read as empty. The folder must belong to the
 user and be closed to others, or nothing is kept (Lark's tables are unpickled).
 ``MTLC_NO_CACHE=1`` turns both off.
 """
@@ -67,16 +69,18 @@ class Bounds:
         # read once, when made: the pipelined composer's threads share one
         folder = user_cache_dir()
         self._path = None if folder is None else os.path.join(folder, self.FILE)
-        self._data: dict = {}
         self._lock = threading.Lock()
-        if self._path is not None:
-            try:
-                with open(self._path, encoding="utf-8") as fh:
-                    data = json.load(fh)
-                if isinstance(data, dict):
-                    self._data = data
-            except (OSError, ValueError):
-                pass
+        self._data: dict = self._read()
+
+    def _read(self) -> dict:
+        if self._path is None:
+            return {}
+        try:
+            with open(self._path, encoding="utf-8") as fh:
+                data = json.load(fh)
+        except (OSError, ValueError):
+            return {}
+        return data if isinstance(data, dict) else {}
 
     @staticmethod
     def key(fn, arrays) -> str | None:
@@ -111,6 +115,8 @@ class Bounds:
         if key is None or self._path is None:
             return
         with self._lock:
+            # what other stores (another run, the matrix exponentials') kept since
+            self._data = {**self._read(), **self._data}
             if len(self._data) >= _ENTRIES:
                 self._data.clear()
             # (Python's json writes inf and NaN as Infinity and NaN, and reads them back)
@@ -126,3 +132,25 @@ class Bounds:
             except OSError:
                 if tmp is not None and os.path.exists(tmp):
                     os.remove(tmp)
+
+
+_STORES: dict = {}  # cache folder -> the process's store for it (a test may move the folder)
+_STORES_LOCK = threading.Lock()
+
+
+def kept_expm(M: np.ndarray) -> np.ndarray:
+    """scipy.linalg.expm(M), kept for the next run (module docstring)."""
+    M = np.asarray(M, float)
+    folder = user_cache_dir()
+    with _STORES_LOCK:
+        store = _STORES.get(folder)
+        if store is None:
+            store = _STORES[folder] = Bounds()
+    found, E = store.get(kept_expm, [M])
+    if found and E is not None and E.size == M.size:
+        return E.reshape(M.shape)
+    from scipy.linalg import expm
+
+    E = expm(M)
+    store.put(kept_expm, [M], E)
+    return E

@@ -87,9 +87,9 @@ def zoh(A, B, c, dt):
     Uses the matrix exponential of the :func:`augmented` system (Van Loan).
     """
     n, m = B.shape
-    from scipy.linalg import expm  # on first use: a linear model given in discrete time needs none
+    from mtlc.cache import kept_expm  # scipy.linalg, on first use and only if not kept
 
-    E = expm(augmented(A, B, c) * dt)
+    E = kept_expm(augmented(A, B, c) * dt)
     return E[:n, :n], E[:n, n:n + m], E[:n, -1]
 
 

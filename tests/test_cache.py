@@ -86,3 +86,28 @@ def test_nothing_is_kept_when_asked_not_to_or_where_others_may_write(cache_home,
     assert user_cache_dir() == str(cache_home)
     os.chmod(cache_home, 0o777)
     assert user_cache_dir() is None
+
+
+def test_the_zero_order_holds_are_kept_exactly_and_with_the_bounds(cache_home, monkeypatch):
+    """A later run gets each mode's matrix exponential back bit for bit, without scipy;
+    a second store writing the file (the Memo's bounds) keeps what the first one kept."""
+    import mtlc.cache
+    from mtlc.cache import kept_expm
+    from mtlc.dynamics import zoh
+
+    A = np.array([[0.0, 1.0], [-2.0, -0.3]])
+    B = np.array([[0.0], [1.0]])
+    c = np.array([0.0, -9.81])
+    first = zoh(A, B, c, 0.2)
+    Bounds().put(reach.max_step, [np.ones(2)], np.ones(2))  # another store, writing after
+    monkeypatch.setattr(mtlc.cache, "_STORES", {})  # as a new run: read from the file
+
+    def no_scipy(M):
+        raise AssertionError("scipy's expm for a kept exponential")
+
+    monkeypatch.setattr("scipy.linalg.expm", no_scipy)
+    for got, want in zip(zoh(A, B, c, 0.2), first):
+        np.testing.assert_array_equal(got, want)
+    assert Bounds().get(reach.max_step, [np.ones(2)]) == (True, pytest.approx(np.ones(2)))
+    with pytest.raises(AssertionError):  # another dt is another key
+        kept_expm(np.zeros((2, 2)) + 0.1)
