@@ -116,17 +116,24 @@ def segment_penetration(A: np.ndarray, b: np.ndarray, p: np.ndarray, q: np.ndarr
     over the segment of min_i (b_i - a_i . x) (negative: it stays outside by that much).
     The function is concave and piecewise linear in the segment's parameter, so its maximum
     is at an end or where two rows cross."""
-    ap, aq = b - A @ p, b - A @ q  # margins of each row at both ends
-    cands = [0.0, 1.0]
+    return float(segment_penetrations(A, b, np.asarray(p, float)[None], np.asarray(q, float)[None])[0])
+
+
+def segment_penetrations(A: np.ndarray, b: np.ndarray, P: np.ndarray, Q: np.ndarray) -> np.ndarray:
+    """:func:`segment_penetration` of each segment P[k]-Q[k] (rows of positions) at once."""
+    ap, aq = b - P @ A.T, b - Q @ A.T  # margins of each row at both ends, segment x row
     d = aq - ap
-    for i in range(len(b)):
-        for j in range(i + 1, len(b)):
-            den = d[i] - d[j]
-            if abs(den) > 1e-15:
-                lam = (ap[j] - ap[i]) / den
-                if 0.0 < lam < 1.0:
-                    cands.append(lam)
-    return max(float(np.min(ap + lam * d)) for lam in cands)
+    best = np.maximum(ap.min(axis=1), aq.min(axis=1))
+    i, j = np.triu_indices(len(b), k=1)  # every pair of rows may cross inside
+    if len(i):
+        den = d[:, i] - d[:, j]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lam = (ap[:, j] - ap[:, i]) / den
+        ok = (np.abs(den) > 1e-15) & (lam > 0.0) & (lam < 1.0)
+        lam = np.where(ok, lam, 0.0)
+        at = np.min(ap[:, None, :] + lam[:, :, None] * d[:, None, :], axis=2)
+        best = np.maximum(best, np.max(np.where(ok, at, -np.inf), axis=1))
+    return best
 
 
 def in_step_points(m, vp, sp) -> list[np.ndarray]:
@@ -159,14 +166,21 @@ def between_samples(m, vp, inner: dict) -> tuple[float, str]:
         avoid += [(r, a, sp.task.horizon if b is None else min(b, sp.task.horizon))
                   for r, a, b, inside in _always(sp.task.formula) if not inside]
         for name, a, b in avoid:
-            for i in range(a, b):
-                p, q = X[i, pos], X[i + 1, pos]
-                for P in m.regions[name].pieces:
-                    depth = max(segment_penetration(P.A, P.b, p, q),
-                                float(np.max(np.min(P.b - inner[id(sp)][i] @ P.A.T, axis=1))))
-                    if depth > worst:
-                        worst, where = depth, (f"{name} between steps {sp.start_step + i} and "
-                                               f"{sp.start_step + i + 1}")
+            if b <= a:
+                continue
+            pieces = m.regions[name].pieces
+            if not pieces:
+                continue
+            inside = np.array(inner[id(sp)][a:b])  # step x point x axis
+            # depth[i, j]: piece j, step a + i, on the chord or the motion, whichever is deeper
+            depth = np.stack([np.maximum(
+                segment_penetrations(P.A, P.b, X[a:b][:, pos], X[a + 1:b + 1][:, pos]),
+                np.max(np.min(P.b - inside @ P.A.T, axis=2), axis=1)) for P in pieces], axis=1)
+            k = int(np.argmax(depth))  # the first deepest, in the order steps then pieces
+            if depth.flat[k] > worst:
+                i = a + k // len(pieces)
+                worst, where = float(depth.flat[k]), (
+                    f"{name} between steps {sp.start_step + i} and {sp.start_step + i + 1}")
     return worst, where
 
 
