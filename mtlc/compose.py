@@ -30,7 +30,7 @@ from mtlc.milp import end_rows, ends_at_rest, step0_obligation
 from mtlc.model import F, Mission, Op, SubTask, Vehicle
 from mtlc.objectives import Clearance, Effort, Outcome, objective_for
 from mtlc.problem import Handoff, SubtaskProblem
-from mtlc.race import Race
+from mtlc.race import Race, planning_rank
 from mtlc.solver import CBC, SolveResult, Status, cost_tolerance, make_solver, usable_cores
 
 
@@ -191,6 +191,7 @@ class Composer:
 
         def fly(i: int) -> None:
             v, vp = vehicles[i], plan.vehicles[i]
+            planning_rank(i)  # a race holds the cores by its vehicle's priority
             try:
                 x, step = v.x0, 0
                 for j, task in enumerate(v.tasks):

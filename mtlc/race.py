@@ -6,11 +6,13 @@ benchmarks in seconds where CBC finds no plan in minutes. :class:`Race` is a
 :class:`mtlc.solver.Solver` like the others, so every search and diagnosis runs on it
 unchanged; each of its runs forks one process per entrant.
 
-Several races may run at once (composition plans vehicles side by side): they share the
-machine's cores (:class:`Cores`). Every race's first entrant runs; a further entrant starts
-only on a core no other entrant holds, and is stopped to make room when a race that starts
-later needs the core for its first. So a lone race is a race, and two vehicles' MILPs at
-once on two cores are each solved by CBC alone, rather than four solvers on two cores.
+Several races may run at once (composition plans vehicles side by side, each in a thread
+with its priority rank: :func:`planning_rank`): they share the machine's cores
+(:class:`Cores`). The race of the highest-priority vehicle solving runs every entrant,
+since the others wait for its plans; any other race's first entrant runs, and a further
+one only on a core no other entrant holds, stopped when a higher-priority race needs the
+core. So a lone race is a race, and the lower-priority vehicle's MILPs beside it are
+solved by CBC alone, rather than four solvers on two cores.
 
 Each entrant runs in its own process group (CBC is a child binary of its process), so the
 loser is stopped with everything it started, on a win, on a time-out, on Ctrl-C and on any
@@ -66,34 +68,49 @@ class Race(Solver):
 
 class Cores:
     """The cores of the machine as the races of one process hold them (see the module
-    docstring): ``first`` races running, each with its first entrant; ``extra``, the
-    processes of further entrants, in the order they started; ``preempted``, the pids of
-    those stopped to make room, whose silence is no answer."""
+    docstring): ``first``, the priority ranks of the races running (0 highest), each with
+    its first entrant; ``extra``, (rank, process) of their further entrants, in the order
+    they started; ``preempted``, the pids of those stopped to make room, whose silence is
+    no answer."""
 
     def __init__(self, total: int):
         self.total = total
         self.lock = threading.Lock()
-        self.first = 0
+        self.first: list = []
         self.extra: list = []
         self.preempted: set = set()
 
-    def enter(self) -> int:
-        """A race starts (its first entrant): make room for it, stopping the latest extra
-        entrants while the cores are over-held; return how many extra entrants it may
-        start. Call with ``lock`` held."""
-        self.first += 1
-        while self.first + len(self.extra) > self.total and self.extra:
-            p = self.extra.pop()
-            self.preempted.add(p.pid)
-            _stop(p)
-        return max(self.total - self.first - len(self.extra), 0)
+    def enter(self, rank: int, wanted: int) -> int:
+        """A race of priority ``rank`` starts (its first entrant): make room, stopping the
+        latest extra entrants of lower-priority races while the cores are over-held; return
+        how many of its ``wanted`` extra entrants it may start. Call with ``lock`` held."""
+        self.first.append(rank)
+        while len(self.first) + len(self.extra) > self.total:
+            lower = [e for e in self.extra if e[0] > rank]
+            if not lower:
+                break
+            self.extra.remove(lower[-1])
+            self.preempted.add(lower[-1][1].pid)
+            _stop(lower[-1][1])
+        if rank <= min(self.first):  # the one the others wait for
+            return wanted
+        return min(wanted, max(self.total - len(self.first) - len(self.extra), 0))
 
-    def leave(self, procs) -> None:
+    def leave(self, rank: int, procs) -> None:
         """A race is over: its cores are free again."""
         with self.lock:
-            self.first -= 1
-            self.extra = [p for p in self.extra if p not in procs]
+            self.first.remove(rank)
+            self.extra = [e for e in self.extra if e[1] not in procs]
             self.preempted -= {p.pid for p in procs}
+
+
+_rank = threading.local()
+
+
+def planning_rank(rank: int) -> None:
+    """The calling thread plans the vehicle of priority ``rank`` (0 the highest; a thread
+    that never says is 0): its races hold the cores by it (:class:`Cores`)."""
+    _rank.value = rank
 
 
 CORES = Cores(solver_mod.usable_cores())
@@ -116,8 +133,9 @@ def race(prob: pulp.LpProblem, entrants, search: str, limit: float | None,
     procs, answers = [], []
     entered = False
     try:
-        with CORES.lock:
-            room, entered = CORES.enter(), True
+        rank, cores = getattr(_rank, "value", 0), CORES
+        with cores.lock:
+            room, entered = cores.enter(rank, len(entrants) - 1), True
             for i, solver in enumerate(entrants[:1 + room]):
                 recv, send = ctx.Pipe(duplex=False)
                 p = ctx.Process(target=_entrant, args=(send, solver, prob, search, limit, tmp,
@@ -129,7 +147,7 @@ def race(prob: pulp.LpProblem, entrants, search: str, limit: float | None,
                 _own_group(p.pid)
                 running[recv] = (p, solver)
                 if i > 0:
-                    CORES.extra.append(p)
+                    cores.extra.append((rank, p))
         deadline = time.monotonic() + (limit + GRACE_SECONDS if limit else math.inf)
         while running:
             left = deadline - time.monotonic()
@@ -140,8 +158,8 @@ def race(prob: pulp.LpProblem, entrants, search: str, limit: float | None,
                 p, solver = running.pop(conn)
                 answer = _answer(conn, solver)
                 conn.close()
-                with CORES.lock:
-                    if p.pid not in CORES.preempted:  # stopped for another race: no answer
+                with cores.lock:
+                    if p.pid not in cores.preempted:  # stopped for another race: no answer
                         answers.append(answer)
             if any(a[0].status in PROVEN for a in answers):
                 break
@@ -153,7 +171,7 @@ def race(prob: pulp.LpProblem, entrants, search: str, limit: float | None,
                 _stop(p)
             p.join()
         if entered:
-            CORES.leave(procs)
+            cores.leave(rank, procs)
         shutil.rmtree(tmp, ignore_errors=True)
     res, values, status = _choose(answers, prob.sense)
     bound = _best_bound(answers, prob.sense)

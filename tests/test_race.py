@@ -257,30 +257,66 @@ def test_a_race_on_one_free_core_runs_its_first_entrant_alone(tmp_path, monkeypa
     assert not mark.exists()  # the sleeper never started
 
 
-def test_a_second_race_takes_the_first_ones_extra_core(tmp_path, monkeypatch):
-    """Two races at once on two cores (two vehicles side by side): the second one's start
-    stops the first one's second entrant, runs its own first entrant alone, and each race
-    answers with its first entrant; a stopped entrant is no answer (not an error)."""
+def _race_in_thread(got, key, rank, *args):
     import threading
 
+    from mtlc.race import planning_rank
+
+    def run():
+        planning_rank(rank)
+        got[key] = race(*args)
+
+    t = threading.Thread(target=run)
+    t.start()
+    return t
+
+
+def _wait_for(path, seconds=20):
+    deadline = time.monotonic() + seconds
+    while not path.exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    return path.exists()
+
+
+def test_a_higher_priority_race_takes_a_lower_ones_extra_core(tmp_path, monkeypatch):
+    """Two races at once on two cores (two vehicles side by side): the higher-priority
+    one's start stops the lower one's second entrant and runs all of its own; each race
+    answers with its first entrant; a stopped entrant is no answer (not an error)."""
     import mtlc.race
 
     cores = Cores(2)
     monkeypatch.setattr(mtlc.race, "CORES", cores)
-    go, a_mark, b_mark = tmp_path / "go", tmp_path / "a", tmp_path / "b"
+    go, low_mark, high_mark = tmp_path / "go", tmp_path / "low", tmp_path / "high"
     got = {}
-    first = threading.Thread(target=lambda: got.setdefault(
-        "a", race(knapsack(), (Late(go), Sleeper(a_mark)), "effort", 40)))
-    first.start()
-    deadline = time.monotonic() + 20
-    while not a_mark.exists() and time.monotonic() < deadline:
-        time.sleep(0.05)
-    assert a_mark.exists()  # the first race's second entrant runs on the free core
-    b = race(knapsack(), (CBC(), Sleeper(b_mark)), "effort", 30)
-    assert b.status is Status.OPTIMAL and b.solver == "cbc"
-    assert not b_mark.exists()
-    assert not _alive(int(a_mark.read_text()))  # stopped to make room
+    low = _race_in_thread(got, "low", 1, knapsack(), (Late(go), Sleeper(low_mark)), "effort", 40)
+    assert _wait_for(low_mark)  # alone, the lower one races on both cores
+    high = race(knapsack(), (Late(high_mark), Sleeper(high_mark)), "effort", 30)  # rank 0
+    assert high.status is Status.OPTIMAL and high.solver == "cbc"
+    assert high_mark.exists()  # the vehicle the others wait for always races
+    assert not _alive(int(low_mark.read_text()))  # stopped to make room
     go.write_text("")
-    first.join(60)
-    assert got["a"].status is Status.OPTIMAL and got["a"].solver == "cbc"
-    assert (cores.first, cores.extra, cores.preempted) == (0, [], set())
+    low.join(60)
+    assert got["low"].status is Status.OPTIMAL and got["low"].solver == "cbc"
+    assert (cores.first, cores.extra, cores.preempted) == ([], [], set())
+
+
+def test_a_lower_priority_race_beside_a_racing_one_runs_its_first_entrant_alone(
+        tmp_path, monkeypatch):
+    import mtlc.race
+
+    cores = Cores(2)
+    monkeypatch.setattr(mtlc.race, "CORES", cores)
+    go, high_mark, low_mark = tmp_path / "go", tmp_path / "high", tmp_path / "low"
+    got = {}
+    high = _race_in_thread(got, "high", 0, knapsack(), (Late(go), Sleeper(high_mark)),
+                           "effort", 40)
+    assert _wait_for(high_mark)
+    low = _race_in_thread(got, "low", 1, knapsack(), (CBC(), Sleeper(low_mark)), "effort", 30)
+    low.join(60)
+    assert got["low"].status is Status.OPTIMAL and got["low"].solver == "cbc"
+    assert not low_mark.exists()  # no core was free for it
+    assert _alive(int(high_mark.read_text()))  # and it took none from the higher one
+    go.write_text("")
+    high.join(60)
+    assert got["high"].status is Status.OPTIMAL
+    assert (cores.first, cores.extra, cores.preempted) == ([], [], set())
