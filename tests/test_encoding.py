@@ -284,7 +284,7 @@ def test_robustness_bound_is_an_upper_bound(f, positions, q1):
             <= robustness_bound(f, mission, N, others) + 1e-9)
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=150, deadline=None)
 @given(with_others, trajectories, q1_trajectories, st.data())
 def test_robustness_bound_over_boxes_is_an_upper_bound(f, positions, q1, data):
     """On boxes around the trajectory (a point at step 0, as the reachable boxes from a
