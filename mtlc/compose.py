@@ -196,6 +196,7 @@ class Composer:
                 x, step = v.x0, 0
                 for j, task in enumerate(v.tasks):
                     last = j + 1 == len(v.tasks)
+                    ahead = self.first_round(v, j, x, step) if i > 0 else None
                     with turn:
                         turn.wait_for(lambda: ready(i, None if last else step + task.horizon))
                         if any(errors[:i]):
@@ -203,7 +204,7 @@ class Composer:
                         others = {o.vehicle.name: _extend(o.positions(), self.horizon_cap)
                                   for o in plan.vehicles[:i]}
                     self.progress(v, task, j)
-                    sp = self.solve_subtask(self.problem(v, j, x, step, others), plan)
+                    sp = self.solve_subtask(self.problem(v, j, x, step, others), plan, ahead)
                     with turn:
                         vp.subpaths.append(sp)
                         turn.notify_all()
@@ -297,9 +298,37 @@ class Composer:
                 out += [(P, f"exclusive region {e}") for P, e in self._occupied(name, q)]
         return out
 
+    def first_round(self, v: Vehicle, i: int, x0, start: int) -> Outcome | None:
+        """Sub-task ``i``'s first MILP of separation on demand, solved before the
+        higher-priority plans over its window are known (plan_pipelined): where nothing but
+        the separation depends on them, that MILP is the one :meth:`search` starts from,
+        row for row, so its outcome is the one the sequential loop would get. None where it
+        is not (a first sub-task, which is checked against their start positions first; a
+        last one, which must stay clear of where they go; a formula or hand-off that reads
+        another vehicle), or where anything goes wrong: :meth:`search` then solves it."""
+        tasks = v.tasks
+        if i == 0 or i + 1 == len(tasks):
+            return None
+        reads = [tasks[i].formula, tasks[i + 1].formula] + (
+            [tasks[i].end] if tasks[i].end is not None else [])
+        if any(g.op is Op.IN and g.vehicle is not None for f in reads for g in f.walk()):
+            return None
+        if self.on_build is not None:  # (exports solve the sequential way)
+            return None
+        limit = self.solver.time_limit
+        share = None if limit is None else self.solver.config.separation_share * limit
+        try:
+            problem = self.problem(v, i, x0, start, {})
+            return _Ahead(problem, self.objective(tasks[i]).solve(
+                problem, self.solver.limited(share), None))
+        except Exception:  # noqa: BLE001 - the sequential way will meet it and report it
+            return None
+
     # ------------------------------------------------------------ one sub-task's search
-    def solve_subtask(self, problem: SubtaskProblem, plan: Plan) -> SubPath:
-        """The objective's search on ``problem``, then the monitor's checks of its plan."""
+    def solve_subtask(self, problem: SubtaskProblem, plan: Plan,
+                      ahead: "_Ahead | None" = None) -> SubPath:
+        """The objective's search on ``problem``, then the monitor's checks of its plan.
+        ``ahead``: its first MILP's outcome, solved beforehand (:meth:`first_round`)."""
         v, task = problem.vehicle, problem.task
         objective = self.objective(task)
         if problem.index == 0 and (err := start_violation(problem, plan)) is not None:
@@ -308,7 +337,7 @@ class Composer:
         if self.on_build is not None:
             milp = objective.model(problem)
             self.on_build(v, task, milp)
-        out = self.search(problem, objective, milp)
+        out = self.search(problem, objective, milp, ahead)
         res = out.result
         if res.status is Status.ERROR:
             raise SolverError(f"{self.solver.name} returned no answer for {v.name}/{task.name}",
@@ -326,17 +355,20 @@ class Composer:
             raise explain(problem, self.solver, res, plan, confirmed)
         return self.accept(problem, objective, out)
 
-    def search(self, problem: SubtaskProblem, objective: Effort, milp=None) -> Outcome:
+    def search(self, problem: SubtaskProblem, objective: Effort, milp=None,
+               ahead: "_Ahead | None" = None) -> Outcome:
         """The objective's search, with the separation from higher-priority vehicles added
         as plans break it (docs/composition.md, "Separation on demand"): first none of it,
         then the broken steps and their neighbours, until a plan keeps all of it. Each MILP
         is a relaxation of the sub-task's, so the first plan that keeps the whole separation
         is optimal for it (and a stopped one's bound holds for it). After the config's
         rounds, or its share of the time limit, one MILP with all of it.
-        ``milp``: the sub-task's whole MILP if it is already built (e.g. for export)."""
+        ``milp``: the sub-task's whole MILP if it is already built (e.g. for export);
+        ``ahead``: the outcome of the first MILP (none of the separation), if solved already."""
         full, cfg = problem.separation, self.solver.config
+        first = ahead.outcome if ahead is not None and ahead.fits(problem) else None
         if not full:
-            return objective.solve(problem, self.solver, milp)
+            return first if first is not None else objective.solve(problem, self.solver, milp)
         limit = self.solver.time_limit
         share = None if limit is None else cfg.separation_share * limit
         t0, kept, spent, built = time.perf_counter(), set(), 0.0, 0.0
@@ -350,8 +382,11 @@ class Composer:
             left = None if share is None else share - (time.perf_counter() - t0)
             if left is not None and left <= 0:
                 break
-            trial = problem.relaxed(separation=_entries(full, kept))
-            out = objective.solve(trial, self.solver.limited(left), None)
+            if first is not None and not kept:
+                out = first
+            else:
+                trial = problem.relaxed(separation=_entries(full, kept))
+                out = objective.solve(trial, self.solver.limited(left), None)
             if not out.result.status.has_solution:
                 if out.result.status is Status.INFEASIBLE:
                     return done(out)  # the relaxation has no plan, nor has the sub-task
@@ -400,6 +435,21 @@ class Composer:
                 task.span, "this is a bug in mtlc's encoding; please report the mission file",
                 source=self.mission.source)
         return sp
+
+
+@dataclass
+class _Ahead:
+    """A first MILP solved ahead (:meth:`Composer.first_round`) and its outcome."""
+
+    problem: SubtaskProblem
+    outcome: Outcome
+
+    def fits(self, problem: SubtaskProblem) -> bool:
+        """Whether it is ``problem``'s first MILP: the same sub-task from the same state at
+        the same step (its hand-off, not a last one's, reads no other vehicle)."""
+        a = self.problem
+        return (a.vehicle is problem.vehicle and a.index == problem.index
+                and a.start == problem.start and np.array_equal(a.x0, problem.x0))
 
 
 def _entries(separation: dict, kept: set) -> dict:

@@ -84,3 +84,28 @@ def test_a_pipelined_race_plans_what_cbc_plans():
     for va, vb in zip(cbc.vehicles, raced.vehicles):
         for a, b in zip(va.subpaths, vb.subpaths):
             assert b.result.objective == pytest.approx(a.result.objective, abs=a.tolerance)
+
+
+def test_a_first_milp_solved_ahead_gives_the_sequential_plan(monkeypatch):
+    """b's middle sub-task reads no other vehicle: side by side, its first MILP (none of
+    the separation) is solved before a's plan covers its window, and it is the MILP the
+    sequential loop starts from, so the plan is the same, array for array."""
+    text = SWAP.replace("task go   : move { eventually [0, 6 s] in left }",
+                        "task go   : move { eventually [0, 6 s] in left }\n"
+                        "    task rest : move { always in left  horizon 1 s }")
+    assert text != SWAP
+    ahead = []
+    real = Composer.first_round
+
+    def recording(self, v, i, x0, start):
+        out = real(self, v, i, x0, start)
+        ahead.append((v.name, v.tasks[i].name, out is not None))
+        return out
+
+    monkeypatch.setattr(Composer, "first_round", recording)
+    seq, pipe = plans(text)
+    assert ("b", "go", True) in ahead  # solved ahead
+    assert ("b", "rest", False) in ahead  # a last sub-task waits for a's whole plan
+    for va, vb in zip(seq.vehicles, pipe.vehicles):
+        for a, b in zip(va.subpaths, vb.subpaths):
+            assert np.array_equal(a.states, b.states) and np.array_equal(a.du, b.du)
