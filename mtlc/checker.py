@@ -842,7 +842,8 @@ class Checker:
                                "see `priority`")
                     ok = False
                 elif f.vehicle not in ctx["higher"]:
-                    self.error(f"undefined vehicle `{f.vehicle}`", f.span)
+                    self.error(f"undefined vehicle `{f.vehicle}`", f.span,
+                               _vehicle_hint(f.vehicle, f.region, ctx["higher"]))
                     ok = False
             return F(Op.IN, region=f.region, vehicle=f.vehicle, span=f.span) if ok else None
         if isinstance(f, ast.Not):
@@ -933,6 +934,29 @@ def _source_text(text: str, span: Span | None) -> str:
         parts.append(lines[span.end_line - 1][:span.end_column - 1])
         s = " ".join(p.strip() for p in parts)
     return " ".join(s.split())
+
+
+def _vehicle_hint(name: str, region: str, higher) -> str:
+    """A hint for `NAME in R` where NAME is no vehicle: a misspelt operator reads as one
+    (`eventualy in A`), else the vehicles that may be named here."""
+    import difflib
+
+    from mtlc.parser import KEYWORDS
+
+    ops = ("eventually", "always", "next", "not")
+    close = difflib.get_close_matches(name, ops, n=1, cutoff=0.75)
+    if close:
+        return f"did you mean `{close[0]} in {region}`? (`{name} in {region}` reads as " \
+               f"another vehicle `{name}` in {region})"
+    close = difflib.get_close_matches(name, list(higher), n=1)
+    if close:
+        return f"did you mean `{close[0]}`?"
+    if name in KEYWORDS:
+        return f"`{name}` is a keyword, not a vehicle"
+    if higher:
+        return ("only a higher-priority vehicle can be named here: "
+                + ", ".join(f"`{h}`" for h in list(higher)[:8]))
+    return "no higher-priority vehicle exists to be named here (see `priority`)"
 
 
 def _suggest(name: str, known, what: str = "region") -> str:
