@@ -227,6 +227,7 @@ class SubtaskProblem:
                             self.memo)
         if target is not None:  # backward reachability from where the sub-task must end
             pos_boxes = backward_tighten(pos_boxes, target, step)
+        pos_boxes = self._kept_inside(pos_boxes)
         boxes = [(lo.copy(), hi.copy()) for lo, hi in boxes]
         for (lo, hi), (plo, phi) in zip(boxes, pos_boxes):
             lo[pidx], hi[pidx] = plo, phi
@@ -253,6 +254,26 @@ class SubtaskProblem:
         if s.segments == "safe":  # for obstacles and every `not in` the formula asks for
             enc.chord = self.memo.chord(self.vehicle.modes[self.task.mode], mission.dt)
         return enc
+
+    def _kept_inside(self, pos_boxes: list) -> list:
+        """The position boxes of steps 1..N cut to the bounding box of each region a
+        top-level conjunct `always [a, b] in R` keeps the vehicle in at those steps: no
+        plan is outside it there, and an obstacle the box then stays clear of needs no
+        labels (a grasp inside F, beside the wall)."""
+        N = self.task.horizon
+        out = list(pos_boxes)
+        for f in conjuncts(self.formula):
+            g = f.args[0] if f.op is Op.ALWAYS else None
+            if g is None or g.op is not Op.IN or g.vehicle is not None:
+                continue
+            rlo, rhi = self.memo.bounding_box(self.mission.regions[g.region],
+                                              self.mission.workspace)
+            rlo, rhi = np.nan_to_num(rlo, nan=-np.inf), np.nan_to_num(rhi, nan=np.inf)
+            last = N if f.hi is None else min(f.hi, N)
+            for k in range(max(f.lo, 1), last + 1):
+                lo, hi = out[k]
+                out[k] = (np.maximum(lo, rlo), np.minimum(hi, rhi))
+        return out
 
     def _margin(self, prob, enc: FormulaEncoder, margin: Margin):
         """Set the encoder's margins; for a robust margin add rho (its objective) and

@@ -137,3 +137,62 @@ def test_pruning_keeps_the_optimum(rescue, monkeypatch):
     tol = cost_tolerance(pruned.prob, c.solver.config.input_resolution)
     assert highs.solve(full.prob).objective == pytest.approx(best, abs=tol)
     assert c.solver.solve(pruned.prob).objective == pytest.approx(best, abs=tol)
+
+
+INSIDE = """
+mission inside
+workspace [0, 6] x [0, 4]
+timestep 1 s
+region wall = box [2.8, 3.2] x [0, 4] - box [2.8, 3.2] x [1.8, 2.2]
+region R = box [3.4, 5.5] x [0, 4]
+region G = box [4.5, 5.5] x [0.5, 1.5]
+obstacle wall
+model di = linear {
+    A [[1, 0, 1, 0], [0, 1, 0, 1], [0, 0, 1, 0], [0, 0, 0, 1]]
+    B [[0, 0], [0, 0], [1, 0], [0, 1]]
+    position (0, 1)
+    max_input (0.5, 0.5)
+    min_state (0, 0, -1, -1)
+    max_state (6, 4, 1, 1)
+}
+vehicle r : di {
+    state (3.6, 3, 0, 0)
+    task go : move { always in R and eventually [0, 8 steps] in G }
+}
+"""
+
+
+def test_a_region_the_vehicle_is_kept_in_cuts_its_boxes(monkeypatch):
+    """`always in R` with R beside the wall: no step's box comes near the wall's east
+    face, so its labels go (those of the door's band stay); the optimum is the one
+    without the cut."""
+    from mtlc.checker import check
+    from mtlc.compose import Composer
+    from mtlc.errors import Source
+    from mtlc.parser import parse
+    from mtlc.problem import SubtaskProblem
+    from mtlc.solver import CBC
+
+    m = check(parse(INSIDE, "inside.mtl"), Source("inside.mtl", INSIDE))
+    v = m.vehicles[0]
+
+    def solved(problem):
+        milp = problem.build()
+        res = CBC().solve(milp.prob)
+        assert res.status.value == "optimal"
+        return milp, res.objective
+
+    problem = Composer(m).problem(v, 0, v.x0, 0, {})
+    cut, cost = solved(problem)
+    monkeypatch.setattr(SubtaskProblem, "_kept_inside", lambda self, boxes: boxes)
+    whole, whole_cost = solved(Composer(m).problem(v, 0, v.x0, 0, {}))
+
+    def labels(milp):
+        return sum(1 for _, ys in milp.encoder._labels.values() for y in ys.values()
+                   if not isinstance(y, int))
+
+    assert labels(cut) < labels(whole)
+    assert cut.binaries < whole.binaries and cut.constraints < whole.constraints
+    assert cost == pytest.approx(whole_cost, abs=1e-6)
+    for k in range(1, cut.N + 1):  # every step's position inside R's box
+        assert cut.x[k][0].lowBound >= 3.4 - 1e-9 and cut.x[k][0].upBound <= 5.5 + 1e-9
