@@ -367,8 +367,10 @@ class Composer:
         ``ahead``: the outcome of the first MILP (none of the separation), if solved already."""
         full, cfg = problem.separation, self.solver.config
         first = ahead.outcome if ahead is not None and ahead.fits(problem) else None
-        if not full:
-            return first if first is not None else objective.solve(problem, self.solver, milp)
+        if not full:  # the whole MILP; one solved ahead had half the time, so only if proven
+            if first is not None and first.result.status in (Status.OPTIMAL, Status.INFEASIBLE):
+                return first
+            return objective.solve(problem, self.solver, milp)
         limit = self.solver.time_limit
         share = None if limit is None else cfg.separation_share * limit
         t0, kept, spent, built = time.perf_counter(), set(), 0.0, 0.0
