@@ -65,6 +65,9 @@ class Solver:
 
     name = "?"
     install_hint = ""
+    # whether a run stopped by its time limit may report "infeasible" (CBC through PuLP,
+    # stopped in its preprocessing, has: a MIP with a known feasible point, at 0.01 s)
+    stops_infeasible = False
 
     def __init__(self, settings: SolveSettings | None = None, config: SearchConfig | None = None):
         self.settings = settings or SolveSettings()
@@ -109,6 +112,8 @@ class Solver:
             if (status is Status.TIMEOUT and limit
                     and seconds < self.config.gave_up_fraction * limit):
                 status = Status.ERROR  # "not solved" long before the limit: the solver gave up
+            if status is Status.INFEASIBLE and limit and seconds >= limit and self.stops_infeasible:
+                status = Status.TIMEOUT  # stopped at its limit: its "infeasible" is no proof
             obj = pulp.value(prob.objective) if status.has_solution else None
             if status.has_solution and obj is None:
                 obj = 0.0  # an objective with no terms
@@ -142,6 +147,7 @@ class CBC(Solver):
     name = "cbc"
     install_hint = ("mtlc uses the CBC binary bundled with PuLP 3.x; reinstall with "
                     "`pip install 'pulp>=3.3,<4'`")
+    stops_infeasible = True
 
     def solve(self, prob, search: str = "effort", time_limit: float | None = None,
               warm_start: bool = False):
