@@ -298,7 +298,7 @@ class Composer:
                 out += [(P, f"exclusive region {e}") for P, e in self._occupied(name, q)]
         return out
 
-    def first_round(self, v: Vehicle, i: int, x0, start: int) -> Outcome | None:
+    def first_round(self, v: Vehicle, i: int, x0, start: int) -> "_Ahead | None":
         """Sub-task ``i``'s first MILP of separation on demand, solved before the
         higher-priority plans over its window are known (plan_pipelined): where nothing but
         the separation depends on them, that MILP is the one :meth:`search` starts from,
