@@ -318,9 +318,10 @@ class Composer:
         limit = self.solver.time_limit
         share = None if limit is None else self.solver.config.separation_share * limit
         try:
+            objective = self.objective(tasks[i])
             problem = self.problem(v, i, x0, start, {})
-            return _Ahead(problem, self.objective(tasks[i]).solve(
-                problem, self.solver.limited(share), None))
+            problem = problem.relaxed(dropped=self.on_demand(problem, objective))
+            return _Ahead(problem, objective.solve(problem, self.solver.limited(share), None))
         except Exception:  # noqa: BLE001 - the sequential way will meet it and report it
             return None
 
@@ -357,17 +358,20 @@ class Composer:
 
     def search(self, problem: SubtaskProblem, objective: Effort, milp=None,
                ahead: "_Ahead | None" = None) -> Outcome:
-        """The objective's search, with the separation from higher-priority vehicles added
-        as plans break it (docs/composition.md, "Separation on demand"): first none of it,
-        then the broken steps and their neighbours, until a plan keeps all of it. Each MILP
-        is a relaxation of the sub-task's, so the first plan that keeps the whole separation
-        is optimal for it (and a stopped one's bound holds for it). After the config's
-        rounds, or its share of the time limit, one MILP with all of it.
+        """The objective's search, with the separation from higher-priority vehicles and
+        the regions kept out of added as plans break them (docs/composition.md, "On
+        demand"): first none of the separation and, for the effort objective, none of the
+        obstacles and `always not in R` conjuncts (:meth:`on_demand`); then the broken
+        separation steps with their neighbours and the regions entered, until a plan keeps
+        all of it. Each MILP is a relaxation of the sub-task's, so the first plan that keeps
+        everything is optimal for it (and a stopped one's bound holds for it). After the
+        config's rounds, or its share of the time limit, one MILP with all of it.
         ``milp``: the sub-task's whole MILP if it is already built (e.g. for export);
-        ``ahead``: the outcome of the first MILP (none of the separation), if solved already."""
+        ``ahead``: the outcome of the first MILP (none of either), if solved already."""
         full, cfg = problem.separation, self.solver.config
+        dropped = self.on_demand(problem, objective)
         first = ahead.outcome if ahead is not None and ahead.fits(problem) else None
-        if not full:  # the whole MILP; one solved ahead had half the time, so only if proven
+        if not full and not dropped:  # the whole MILP; one solved ahead had half the time
             if first is not None and first.result.status in (Status.OPTIMAL, Status.INFEASIBLE):
                 return first
             return objective.solve(problem, self.solver, milp)
@@ -380,29 +384,43 @@ class Composer:
             out.milp.build_seconds += built
             return out
 
-        for _ in range(cfg.separation_rounds):
+        for r in range(cfg.separation_rounds + len(dropped)):
             left = None if share is None else share - (time.perf_counter() - t0)
             if left is not None and left <= 0:
                 break
-            if first is not None and not kept:
+            if r == 0 and first is not None:
                 out = first
             else:
-                trial = problem.relaxed(separation=_entries(full, kept))
+                trial = problem.relaxed(separation=_entries(full, kept), dropped=dropped)
                 out = objective.solve(trial, self.solver.limited(left), None)
             if not out.result.status.has_solution:
                 if out.result.status is Status.INFEASIBLE:
                     return done(out)  # the relaxation has no plan, nor has the sub-task
                 spent, built = spent + out.result.seconds, built + out.milp.build_seconds
                 break
-            broken = problem.broken_separation(out.milp.states())
-            if not broken:
+            states = out.milp.states()
+            broken = problem.broken_separation(states)
+            entered = problem.relaxed(dropped=dropped).broken_avoid(states)
+            if not broken and not entered:
                 return done(out)
             spent, built = spent + out.result.seconds, built + out.milp.build_seconds
             if out.result.status is not Status.OPTIMAL:
                 break  # stopped unproven: the rest of the time is the whole MILP's
             kept |= _neighbours(full, broken, cfg.separation_reach)
-        left = None if limit is None else max(limit - (time.perf_counter() - t0), 1.0)
+            dropped = dropped - set(entered)
+        # what is left, but never less than a second (nor more than the limit itself)
+        left = None if limit is None else max(limit - (time.perf_counter() - t0), min(limit, 1.0))
         return done(objective.solve(problem, self.solver.limited(left), milp))
+
+    def on_demand(self, problem: SubtaskProblem, objective: Effort) -> frozenset:
+        """The avoid items (:meth:`SubtaskProblem.avoid_items`) the search starts without:
+        all of them for the effort objective in the fast encoding, where a plan's effort is
+        exact whatever rows are left out; none for robustness and clearance (their margins
+        move with the search) or the paper encoding."""
+        if (objective.kind != "effort" or self.encoding != "fast"
+                or not self.solver.config.regions_on_demand):
+            return frozenset()
+        return frozenset(key for key, *_ in problem.avoid_items())
 
     def accept(self, problem: SubtaskProblem, objective: Effort, out: Outcome) -> SubPath:
         """The sub-path of a plan the monitor accepts: its formula holds on the window, and

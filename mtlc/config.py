@@ -49,6 +49,10 @@ class SearchConfig:
     separation_rounds: int = 4  # MILPs with part of it, before one with all of it
     separation_reach: int = 5  # a broken step adds its neighbours this many steps each side
     separation_share: float = 0.5  # of the sub-task's time limit, at most, for those MILPs
+    # --- regions on demand (Composer.search): an effort MILP is solved first without the
+    # obstacles and `always not in R` it keeps out of, each added back when a plan enters
+    # it; an obstacle the optimum does not touch then costs no labels at all
+    regions_on_demand: bool = True
     # --- the robustness search (mtlc.objectives.Robustness)
     round_seconds: float | None = 1.0  # a round's time; None: one round with all the time
     probe_seconds: float = 10.0  # a descent test's time when there are no rounds

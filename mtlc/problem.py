@@ -112,6 +112,8 @@ class SubtaskProblem:
     include_formula: bool = True
     drop_conjunct: int | None = None
     without: frozenset = frozenset()  # regions taken out of the world (diagnosis)
+    # keys of avoid_items() not kept out of in this relaxation (regions on demand)
+    dropped: frozenset = frozenset()
 
     @property
     def task(self) -> SubTask:
@@ -120,10 +122,46 @@ class SubtaskProblem:
     @property
     def formula(self) -> Formula:
         f = _without(self.task.formula, self.without)
-        if self.drop_conjunct is None:
+        if self.drop_conjunct is None and not self.dropped:
             return f
-        parts = conjuncts(f)
-        return and_all(parts[:self.drop_conjunct] + parts[self.drop_conjunct + 1:])
+        return and_all([g for i, g in enumerate(conjuncts(f)) if i != self.drop_conjunct
+                        and ("conjunct", i) not in self.dropped])
+
+    def avoid_items(self) -> list[tuple[tuple, tuple[str, ...], int, int]]:
+        """What the sub-task keeps its vehicle out of, in parts that can be left out of a
+        relaxation and checked on its plan (regions on demand, docs/composition.md): each
+        obstacle, and each top-level conjunct `always [a, b] not in R` (or `not (in R or in
+        S ...)`), as (key, its regions, first step, last step)."""
+        N = self.task.horizon
+        items = [(("obstacle", o), (o,), 0, N) for o in self.mission.obstacles]
+        for i, g in enumerate(conjuncts(_without(self.task.formula, self.without))):
+            names = _avoided(g.args[0]) if g.op is Op.ALWAYS and g.lo <= N else None
+            if names:
+                items.append((("conjunct", i), names, g.lo, N if g.hi is None else min(g.hi, N)))
+        return items
+
+    def broken_avoid(self, states: np.ndarray) -> list[tuple]:
+        """The dropped avoid items (:meth:`avoid_items`) whose rows in the whole MILP the
+        window's ``states`` would break: at each of the item's steps, some free-space cell of
+        each group of the region's pieces holds the position by epsilon (rule 4), and with
+        `segments safe` the cell of step k holds both ends of the segment to k + 1 by epsilon
+        plus how far the path may leave the chord (atoms.FreeSpace._segment). Where that
+        holds, the labels the whole MILP needs exist, so the plan is one of its plans."""
+        if not self.dropped:
+            return []
+        mission, mode = self.mission, self.vehicle.modes[self.task.mode]
+        pidx = list(mode.dynamics.position)
+        pos = states[:, pidx]
+        eps = mission.settings.epsilon
+        chord = self.memo.chord(mode, mission.dt) if mission.settings.segments == "safe" else None
+        bounds = Polytope.box(mission.workspace_lo, mission.workspace_hi)
+        broken = []
+        for key, names, lo, hi in self.avoid_items():
+            if key in self.dropped and not all(
+                    _kept_out(self.memo.outside_cells(mission.regions[r], bounds, eps), pos,
+                              lo, hi, eps, chord) for r in names):
+                broken.append(key)
+        return broken
 
     def without_region(self, name: str) -> "SubtaskProblem":
         """The problem in a world without region ``name``: not an obstacle, and `in name`
@@ -158,7 +196,7 @@ class SubtaskProblem:
         boxes = reachable_boxes(model, self.x0, mode, N, mission.workspace_lo,
                                 mission.workspace_hi, self.memo.max_step(model, mode))
         pidx = list(model.position)
-        obstacles = tuple(obstacle_formulas(mission)) if self.include_formula else ()
+        obstacles = tuple(self._obstacle_formulas()) if self.include_formula else ()
         return robustness_top(self.formula, mission, N, self.others, self.memo,
                               boxes=[(lo[pidx], hi[pidx]) for lo, hi in boxes], also=obstacles)
 
@@ -196,7 +234,7 @@ class SubtaskProblem:
             enc.plain()
         rho = self._margin(prob, enc, margin)
         if self.include_formula:
-            enc.require_spec(self.formula, obstacle_formulas(mission))
+            enc.require_spec(self.formula, self._obstacle_formulas())
         if give_up:
             if enc.infeasible_reasons:
                 return SubtaskMILP(prob, x, du, N, 0, prob.numConstraints(), 0,
@@ -213,6 +251,10 @@ class SubtaskProblem:
         ints = sum(1 for v in prob.variables() if v.cat == pulp.const.LpInteger)
         return SubtaskMILP(prob, x, du, N, ints, prob.numConstraints(), len(prob.variables()),
                            time.perf_counter() - t0, enc, effort, rho, margin.rho_lo)
+
+    def _obstacle_formulas(self) -> list[Formula]:
+        return [f for f in obstacle_formulas(self.mission)
+                if ("obstacle", f.args[0].args[0].region) not in self.dropped]
 
     def _encoder(self, prob, x, boxes, step, margin: Margin) -> FormulaEncoder:
         """The formula encoder on the window's positions, whose boxes are tightened backwards
@@ -300,6 +342,42 @@ def _without(f: Formula, names: frozenset) -> Formula:
     if not f.args:
         return f
     return dataclasses.replace(f, args=tuple(_without(a, names) for a in f.args))
+
+
+def _avoided(f: Formula) -> tuple[str, ...] | None:
+    """The regions ``f`` keeps the vehicle out of when it is `not in R`, `not (in R or in
+    S ...)` or a conjunction of those; None for any other formula."""
+    if f.op is Op.AND:
+        parts = [_avoided(a) for a in f.args]
+        return None if any(p is None for p in parts) else tuple(r for p in parts for r in p)
+    if f.op is not Op.NOT:
+        return None
+    names: list[str] = []
+
+    def union(g: Formula) -> bool:
+        if g.op is Op.OR:
+            return all(union(a) for a in g.args)
+        if g.op is Op.IN and g.vehicle is None:
+            names.append(g.region)
+            return True
+        return False
+
+    return tuple(names) if union(f.args[0]) else None
+
+
+def _kept_out(groups, pos: np.ndarray, lo: int, hi: int, eps: float, chord) -> bool:
+    """Whether positions ``pos[lo..hi]`` are outside a region by ``eps`` as rule 4 keeps
+    them: at every step, in a cell of each group of its free-space cells (``groups``); with
+    ``chord`` (per-axis deviation, segments safe), the same cell also holding the next
+    step's position, both by eps plus the deviation along the cell's faces."""
+    for cells in groups:
+        for k in range(lo, hi + 1):
+            ends = pos[k:k + 2] if chord is not None and k < hi else pos[k:k + 1]
+            if not any(np.max(ends @ C.A.T - C.b + eps + (np.abs(C.A) @ chord if len(ends) > 1
+                                                            else 0.0)) <= DECIDE_TOL
+                       for C in cells):
+                return False
+    return True
 
 
 def free_space_boxes(mission: Mission, mode, boxes, step, margin: float, memo: Memo):

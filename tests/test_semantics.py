@@ -140,6 +140,9 @@ class Liar:
         self.name, self.config, self.settings = real.name, real.config, real.settings
         self.time_limit, self.gap, self.calls = None, None, 0
 
+    def limited(self, seconds):
+        return self
+
     def solve(self, prob, search="effort", time_limit=None):
         from mtlc.solver import SolveResult, Status
         self.calls += 1

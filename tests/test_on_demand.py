@@ -1,0 +1,99 @@
+"""Regions on demand (Composer.search): an effort sub-task is solved first without the
+obstacles and `always not in R` conjuncts it keeps out of, and each comes back when a plan
+enters it. The optimum is the whole MILP's, and what the optimum never comes near costs
+no labels."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from mtlc.checker import check, load
+from mtlc.compose import Composer
+from mtlc.config import SEARCH
+from mtlc.geometry import Polytope, Region
+from mtlc.memo import Memo
+from mtlc.objectives import Effort
+from mtlc.errors import Source
+from mtlc.parser import parse
+from mtlc.problem import _kept_out
+from mtlc.solver import cost_tolerance
+from mtlc.verify import verify_plan
+
+from conftest import MISSIONS
+
+OFF = dataclasses.replace(SEARCH["highs"], regions_on_demand=False)
+
+
+def load_text(text: str, name: str):
+    return check(parse(text, name), Source(name, text))
+
+
+def _solve(mission, config=None):
+    c = Composer(mission, solver="highs", pipeline=False, config=config)
+    plan = c.plan()
+    assert all(ch.ok for ch in verify_plan(plan)), [ch for ch in verify_plan(plan) if not ch.ok]
+    return c, plan.vehicles[0].subpaths[-1]
+
+
+def _same_optimum(sp, whole):
+    tol = cost_tolerance(whole.milp.prob, SEARCH["highs"].input_resolution)
+    assert whole.result.status.value == "optimal" and sp.result.status.value == "optimal"
+    assert sp.result.objective == pytest.approx(whole.result.objective, abs=tol)
+
+
+def test_an_obstacle_the_straight_path_enters_comes_back_and_the_optimum_is_the_whole_one():
+    m = load(MISSIONS / "reach_avoid.mtl")
+    c, sp = _solve(m)
+    v = m.vehicles[0]
+    problem = c.problem(v, 0, v.x0, 0, {})
+    dropped = c.on_demand(problem, Effort())
+    # the obstacle is both declared and a conjunct of the formula: two items, both dropped
+    assert dropped == {("obstacle", "obstacle"), ("conjunct", 1)}
+    alone = Effort().solve(problem.relaxed(dropped=dropped), c.solver)
+    assert problem.relaxed(dropped=dropped).broken_avoid(alone.milp.states())
+    whole = Effort().solve(problem, c.solver)
+    _same_optimum(sp, whole)
+    assert sp.result.objective > alone.result.objective  # going around costs effort
+
+
+def test_an_obstacle_the_optimum_never_nears_costs_no_labels():
+    text = (MISSIONS / "reach_avoid.mtl").read_text().replace(
+        "obstacle obstacle", "region rock = box [8.5, 9.5] x [1, 2]\nobstacle obstacle, rock")
+    m = load_text(text, "rock.mtl")
+    c, sp = _solve(m)
+    _, off = _solve(m, OFF)
+    v = m.vehicles[0]
+    whole = Effort().solve(c.problem(v, 0, v.x0, 0, {}), c.solver)
+    _same_optimum(sp, whole)
+    assert sp.binaries < off.binaries == whole.milp.binaries
+    assert sp.result.objective == pytest.approx(off.result.objective,
+                                                abs=cost_tolerance(whole.milp.prob, 1e-7))
+
+
+def test_an_unneeded_always_not_in_is_left_out_and_checked():
+    text = (MISSIONS / "reach_avoid.mtl").read_text().replace(
+        "in goal and always not in obstacle",
+        "in goal and always not in obstacle and always [0, 4 s] not (in rock or in rock2)"
+    ).replace("obstacle obstacle", "region rock = box [0, 1] x [9, 10]\n"
+              "region rock2 = box [9, 10] x [0, 1]\nobstacle obstacle")
+    m = load_text(text, "rocks.mtl")
+    c, sp = _solve(m)
+    v = m.vehicles[0]
+    problem = c.problem(v, 0, v.x0, 0, {})
+    items = {key: (names, lo, hi) for key, names, lo, hi in problem.avoid_items()}
+    assert items[("conjunct", 2)] == (("rock", "rock2"), 0, 8)
+    _same_optimum(sp, Effort().solve(problem, c.solver))
+
+
+@pytest.mark.parametrize("segments, broken", [("safe", True), ("samples", False)])
+def test_a_segment_that_cuts_a_corner_is_entering(segments, broken):
+    box = Region.convex(Polytope.box(np.array([3.0, 4.0]), np.array([5.0, 6.0])))
+    bounds = Polytope.box(np.zeros(2), np.full(2, 10.0))
+    groups = Memo().outside_cells(box, bounds, 1e-3)
+    # both samples outside, by 5 cm, on two different faces: the chord crosses the corner
+    pos = np.array([[2.95, 5.5], [3.5, 6.05]])
+    chord = np.zeros(2) if segments == "safe" else None
+    assert _kept_out(groups, pos, 0, 1, 1e-3, chord) is not broken
+    assert _kept_out(groups, pos[:1], 0, 0, 1e-3, chord)
+    assert not _kept_out(groups, np.array([[4.0, 5.0]]), 0, 0, 1e-3, chord)
