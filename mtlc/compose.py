@@ -414,13 +414,14 @@ class Composer:
 
     def on_demand(self, problem: SubtaskProblem, objective: Effort) -> frozenset:
         """The avoid items (:meth:`SubtaskProblem.avoid_items`) the search starts without:
-        all of them for the effort objective in the fast encoding, where a plan's effort is
-        exact whatever rows are left out; none for robustness and clearance (their margins
-        move with the search) or the paper encoding."""
+        under the effort objective in the fast encoding, where a plan's effort is exact
+        whatever rows are left out, all but those in the straight way to the sub-task's
+        goals (:meth:`SubtaskProblem.in_the_way`); none for robustness and clearance
+        (their margins move with the search) or the paper encoding."""
         if (objective.kind != "effort" or self.encoding != "fast"
                 or not self.solver.config.regions_on_demand):
             return frozenset()
-        return frozenset(key for key, *_ in problem.avoid_items())
+        return frozenset(key for key, *_ in problem.avoid_items()) - problem.in_the_way()
 
     def accept(self, problem: SubtaskProblem, objective: Effort, out: Outcome) -> SubPath:
         """The sub-path of a plan the monitor accepts: its formula holds on the window, and

@@ -444,6 +444,25 @@ def margin_range(P: Polytope, lo, hi, depth_hi: float = np.inf) -> tuple[float, 
     return least, most
 
 
+def segment_meets(P: Polytope, p0, p1, tol: float = 1e-9) -> bool:
+    """Whether the segment p0 -> p1 has a point in polytope ``P`` (each halfspace clips
+    the segment's parameter range [0, 1])."""
+    p0, d = np.asarray(p0, float), np.asarray(p1, float) - np.asarray(p0, float)
+    lo, hi = 0.0, 1.0
+    for a, b in zip(P.A, P.b):
+        rate, slack = float(a @ d), float(b - a @ p0)
+        if abs(rate) <= tol:
+            if slack < -tol:
+                return False
+        elif rate > 0:
+            hi = min(hi, slack / rate)
+        else:
+            lo = max(lo, slack / rate)
+        if lo > hi + tol:
+            return False
+    return True
+
+
 def bounding_box(region: Region, bounds: Polytope) -> tuple[np.ndarray, np.ndarray]:
     """The smallest box around the region's pieces within ``bounds``."""
     los, his = zip(*(P.bounding_box(bounds) for P in region.pieces))

@@ -22,7 +22,7 @@ import pulp
 from mtlc.bound import robustness_top
 from mtlc.atoms import DECIDE_TOL, StepMotion
 from mtlc.encode import ENCODERS, FormulaEncoder
-from mtlc.geometry import Polytope, Region
+from mtlc.geometry import Polytope, Region, segment_meets
 from mtlc.memo import Memo
 from mtlc.milp import (add_end_rows, add_motion, add_rest, and_all, conjuncts, input_variables,
                        obstacle_formulas, state_variables, target_box)
@@ -139,6 +139,28 @@ class SubtaskProblem:
             if names:
                 items.append((("conjunct", i), names, g.lo, N if g.hi is None else min(g.hi, N)))
         return items
+
+    def in_the_way(self) -> frozenset:
+        """The avoid items whose regions the straight segment from the start position to
+        a region the sub-task must reach (a top-level `eventually in R`, the hand-off's
+        target box) meets: a plan without them would most likely fly through them, so a
+        search on demand keeps them from its first MILP (a guess about speed only: what is
+        left out is checked all the same)."""
+        mission, model = self.mission, self.vehicle.modes[self.task.mode].dynamics
+        p0 = self.x0[list(model.position)]
+        boxes = [self.memo.bounding_box(mission.regions[g.args[0].region], mission.workspace)
+                 for g in conjuncts(self.formula) if g.op is Op.EVENTUALLY
+                 and g.args[0].op is Op.IN and g.args[0].vehicle is None]
+        h = self.handoff
+        target = target_box(mission, [h.formula, h.next_start[0] if h.next_start else None],
+                            self.memo)
+        if target is not None:
+            boxes.append(target)
+        ends = [np.clip(p0, np.nan_to_num(lo, nan=-np.inf), np.nan_to_num(hi, nan=np.inf))
+                for lo, hi in boxes]
+        return frozenset(key for key, names, *_ in self.avoid_items()
+                         if any(segment_meets(P, p0, q) for r in names
+                                for P in mission.regions[r].pieces for q in ends))
 
     def broken_avoid(self, states: np.ndarray) -> list[tuple]:
         """The dropped avoid items (:meth:`avoid_items`) whose rows in the whole MILP the

@@ -16,7 +16,7 @@ from mtlc.memo import Memo
 from mtlc.objectives import Effort
 from mtlc.errors import Source
 from mtlc.parser import parse
-from mtlc.problem import _kept_out
+from mtlc.problem import SubtaskProblem, _kept_out
 from mtlc.solver import cost_tolerance
 from mtlc.verify import verify_plan
 
@@ -42,7 +42,10 @@ def _same_optimum(sp, whole):
     assert sp.result.objective == pytest.approx(whole.result.objective, abs=tol)
 
 
-def test_an_obstacle_the_straight_path_enters_comes_back_and_the_optimum_is_the_whole_one():
+def test_an_obstacle_the_plan_enters_comes_back_and_the_optimum_is_the_whole_one(monkeypatch):
+    # the obstacle lies in the straight way, so the search would keep it from the start;
+    # here it is left out, and the first plan flies through it
+    monkeypatch.setattr(SubtaskProblem, "in_the_way", lambda self: frozenset())
     m = load(MISSIONS / "reach_avoid.mtl")
     c, sp = _solve(m)
     v = m.vehicles[0]
@@ -97,3 +100,25 @@ def test_a_segment_that_cuts_a_corner_is_entering(segments, broken):
     assert _kept_out(groups, pos, 0, 1, 1e-3, chord) is not broken
     assert _kept_out(groups, pos[:1], 0, 0, 1e-3, chord)
     assert not _kept_out(groups, np.array([[4.0, 5.0]]), 0, 0, 1e-3, chord)
+
+
+def test_what_lies_in_the_straight_way_to_the_goal_is_kept_from_the_start():
+    m = load(MISSIONS / "rescue.mtl")
+    c = Composer(m, solver="highs", pipeline=False)
+    q1 = m.vehicles[0]
+    # q1/AC flies to C in front of the wall, q1/CF through it (from C's centre)
+    ac = c.problem(q1, 1, np.array([2.5, 3.0, 1.5] + [0.0] * 9), 25, {})
+    cf = c.problem(q1, 2, np.array([3.9, 4.2, 1.5] + [0.0] * 9), 50, {})
+    assert ac.in_the_way() == frozenset()
+    assert cf.in_the_way() == {("obstacle", "O"), ("conjunct", 1)}
+    assert c.on_demand(cf, Effort()) == frozenset()
+
+
+def test_segment_meets():
+    from mtlc.geometry import segment_meets
+    P = Polytope.box(np.array([3.0, 4.0]), np.array([5.0, 6.0]))
+    assert segment_meets(P, [2, 5], [6, 5])          # straight through
+    assert segment_meets(P, [4, 5], [4, 5])          # a point inside
+    assert not segment_meets(P, [2, 2], [6, 3.9])    # below it
+    assert not segment_meets(P, [2, 7], [2.9, 3])    # beside it
+    assert segment_meets(P, [2, 3], [3.5, 4.5])      # ends inside
