@@ -384,6 +384,7 @@ class Composer:
             out.milp.build_seconds += built
             return out
 
+        clean = None  # a plan that keeps everything, from a relaxation stopped unproven
         for r in range(cfg.separation_rounds + len(dropped)):
             left = None if share is None else share - (time.perf_counter() - t0)
             if left is not None and left <= 0:
@@ -402,7 +403,10 @@ class Composer:
             broken = problem.broken_separation(states)
             entered = problem.relaxed(dropped=dropped).broken_avoid(states)
             if not broken and not entered:
-                return done(out)
+                if out.result.status is Status.OPTIMAL or objective.kind == "robustness":
+                    return done(out)
+                clean = out  # a plan of the sub-task; the rest of the time may find a better
+                break
             spent, built = spent + out.result.seconds, built + out.milp.build_seconds
             if out.result.status is not Status.OPTIMAL:
                 break  # stopped unproven: the rest of the time is the whole MILP's
@@ -410,7 +414,21 @@ class Composer:
             dropped = dropped - set(entered)
         # what is left, but never less than a second (nor more than the limit itself)
         left = None if limit is None else max(limit - (time.perf_counter() - t0), min(limit, 1.0))
-        return done(objective.solve(problem, self.solver.limited(left), milp))
+        whole = objective.solve(problem, self.solver.limited(left), milp)
+        if clean is None:
+            return done(whole)
+        # the better plan of the two, with the better bound (both hold for the sub-task)
+        better = whole.result.status.has_solution and whole.result.objective <= clean.result.objective
+        chosen, other = (whole, clean) if better else (clean, whole)
+        spent, built = spent + other.result.seconds, built + other.milp.build_seconds
+        bounds = [b for b in (whole.result.bound, clean.result.bound) if b is not None]
+        if whole.result.status is Status.OPTIMAL:
+            status = Status.OPTIMAL  # what it proves, the one no worse than it has too
+        else:
+            status = chosen.result.status
+        bound = min(max(bounds), chosen.result.objective) if bounds else None
+        chosen.result = dataclasses.replace(chosen.result, status=status, bound=bound)
+        return done(chosen)
 
     def on_demand(self, problem: SubtaskProblem, objective: Effort) -> frozenset:
         """The avoid items (:meth:`SubtaskProblem.avoid_items`) the search starts without:

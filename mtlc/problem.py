@@ -124,20 +124,33 @@ class SubtaskProblem:
         f = _without(self.task.formula, self.without)
         if self.drop_conjunct is None and not self.dropped:
             return f
-        return and_all([g for i, g in enumerate(conjuncts(f)) if i != self.drop_conjunct
-                        and ("conjunct", i) not in self.dropped])
+        parts = []
+        for i, g in enumerate(conjuncts(f)):
+            if i == self.drop_conjunct:
+                continue
+            names = _avoided(g.args[0]) if g.op is Op.ALWAYS and self.dropped else None
+            if names:  # only the regions on demand that are not left out
+                keep = [r for r in names if ("conjunct", i, r) not in self.dropped]
+                if len(keep) < len(names):
+                    if keep:
+                        parts.append(dataclasses.replace(g, args=(and_all(
+                            [F(Op.NOT, F(Op.IN, region=r)) for r in keep]),)))
+                    continue
+            parts.append(g)
+        return and_all(parts)
 
-    def avoid_items(self) -> list[tuple[tuple, tuple[str, ...], int, int]]:
+    def avoid_items(self) -> list[tuple[tuple, str, int, int]]:
         """What the sub-task keeps its vehicle out of, in parts that can be left out of a
         relaxation and checked on its plan (regions on demand, docs/composition.md): each
-        obstacle, and each top-level conjunct `always [a, b] not in R` (or `not (in R or in
-        S ...)`), as (key, its regions, first step, last step)."""
+        obstacle, and each region of a top-level conjunct `always [a, b] not in R` (or
+        `not (in R or in S ...)`, `not in R and not in S ...`), as (key, region, first
+        step, last step)."""
         N = self.task.horizon
-        items = [(("obstacle", o), (o,), 0, N) for o in self.mission.obstacles]
+        items = [(("obstacle", o), o, 0, N) for o in self.mission.obstacles]
         for i, g in enumerate(conjuncts(_without(self.task.formula, self.without))):
             names = _avoided(g.args[0]) if g.op is Op.ALWAYS and g.lo <= N else None
-            if names:
-                items.append((("conjunct", i), names, g.lo, N if g.hi is None else min(g.hi, N)))
+            for r in dict.fromkeys(names or ()):
+                items.append((("conjunct", i, r), r, g.lo, N if g.hi is None else min(g.hi, N)))
         return items
 
     def in_the_way(self) -> frozenset:
@@ -158,9 +171,9 @@ class SubtaskProblem:
             boxes.append(target)
         ends = [np.clip(p0, np.nan_to_num(lo, nan=-np.inf), np.nan_to_num(hi, nan=np.inf))
                 for lo, hi in boxes]
-        return frozenset(key for key, names, *_ in self.avoid_items()
-                         if any(segment_meets(P, p0, q) for r in names
-                                for P in mission.regions[r].pieces for q in ends))
+        return frozenset(key for key, r, *_ in self.avoid_items()
+                         if any(segment_meets(P, p0, q) for P in mission.regions[r].pieces
+                                for q in ends))
 
     def broken_avoid(self, states: np.ndarray) -> list[tuple]:
         """The dropped avoid items (:meth:`avoid_items`) whose rows in the whole MILP the
@@ -178,10 +191,10 @@ class SubtaskProblem:
         chord = self.memo.chord(mode, mission.dt) if mission.settings.segments == "safe" else None
         bounds = Polytope.box(mission.workspace_lo, mission.workspace_hi)
         broken = []
-        for key, names, lo, hi in self.avoid_items():
-            if key in self.dropped and not all(
-                    _kept_out(self.memo.outside_cells(mission.regions[r], bounds, eps), pos,
-                              lo, hi, eps, chord) for r in names):
+        for key, r, lo, hi in self.avoid_items():
+            if key in self.dropped and not _kept_out(
+                    self.memo.outside_cells(mission.regions[r], bounds, eps), pos, lo, hi, eps,
+                    chord):
                 broken.append(key)
         return broken
 

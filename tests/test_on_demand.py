@@ -52,7 +52,7 @@ def test_an_obstacle_the_plan_enters_comes_back_and_the_optimum_is_the_whole_one
     problem = c.problem(v, 0, v.x0, 0, {})
     dropped = c.on_demand(problem, Effort())
     # the obstacle is both declared and a conjunct of the formula: two items, both dropped
-    assert dropped == {("obstacle", "obstacle"), ("conjunct", 1)}
+    assert dropped == {("obstacle", "obstacle"), ("conjunct", 1, "obstacle")}
     alone = Effort().solve(problem.relaxed(dropped=dropped), c.solver)
     assert problem.relaxed(dropped=dropped).broken_avoid(alone.milp.states())
     whole = Effort().solve(problem, c.solver)
@@ -84,8 +84,8 @@ def test_an_unneeded_always_not_in_is_left_out_and_checked():
     c, sp = _solve(m)
     v = m.vehicles[0]
     problem = c.problem(v, 0, v.x0, 0, {})
-    items = {key: (names, lo, hi) for key, names, lo, hi in problem.avoid_items()}
-    assert items[("conjunct", 2)] == (("rock", "rock2"), 0, 8)
+    items = {key: (lo, hi) for key, _, lo, hi in problem.avoid_items()}
+    assert items[("conjunct", 2, "rock")] == items[("conjunct", 2, "rock2")] == (0, 8)
     _same_optimum(sp, Effort().solve(problem, c.solver))
 
 
@@ -110,7 +110,7 @@ def test_what_lies_in_the_straight_way_to_the_goal_is_kept_from_the_start():
     ac = c.problem(q1, 1, np.array([2.5, 3.0, 1.5] + [0.0] * 9), 25, {})
     cf = c.problem(q1, 2, np.array([3.9, 4.2, 1.5] + [0.0] * 9), 50, {})
     assert ac.in_the_way() == frozenset()
-    assert cf.in_the_way() == {("obstacle", "O"), ("conjunct", 1)}
+    assert cf.in_the_way() == {("obstacle", "O"), ("conjunct", 1, "O")}
     assert c.on_demand(cf, Effort()) == frozenset()
 
 
@@ -122,3 +122,37 @@ def test_segment_meets():
     assert not segment_meets(P, [2, 2], [6, 3.9])    # below it
     assert not segment_meets(P, [2, 7], [2.9, 3])    # beside it
     assert segment_meets(P, [2, 3], [3.5, 4.5])      # ends inside
+
+
+class StopsFirst:
+    """HiGHS, but its first answer is reported as stopped at the time limit, unproven."""
+
+    def __init__(self):
+        from mtlc.solver import make_solver
+        self.real = make_solver("highs", time_limit=30)
+        self.name, self.config, self.settings = self.real.name, self.real.config, self.real.settings
+        self.time_limit, self.gap, self.calls = 30, None, []
+
+    def limited(self, seconds):
+        return self
+
+    def solve(self, prob, search="effort", time_limit=None):
+        from mtlc.solver import Status
+        res = self.real.solve(prob, search, time_limit)
+        if not self.calls:
+            res = dataclasses.replace(res, status=Status.FEASIBLE, bound=0.0)
+        self.calls.append((prob.numVariables(), res))
+        return res
+
+
+def test_a_clean_plan_stopped_unproven_leaves_the_rest_of_the_time_to_the_whole_milp():
+    text = (MISSIONS / "reach_avoid.mtl").read_text().replace(
+        "obstacle obstacle", "region rock = box [8.5, 9.5] x [1, 2]\nobstacle obstacle, rock")
+    solver = StopsFirst()
+    plan = Composer(load_text(text, "rock.mtl"), solver=solver, pipeline=False).plan()
+    (first_vars, first), (whole_vars, whole) = solver.calls
+    assert first_vars < whole_vars  # the rock was left out of the first, kept in the whole
+    sp = plan.vehicles[0].subpaths[0]
+    assert sp.result.status.value == "optimal"  # the whole MILP proved it
+    assert sp.result.objective <= first.objective + 1e-9
+    assert sp.result.seconds == pytest.approx(first.seconds + whole.seconds)
