@@ -29,7 +29,7 @@ from mtlc.milp import (add_end_rows, add_motion, add_rest, end_rows, ends_at_res
                        input_variables, obstacle_formulas, state_variables, target_box)
 from mtlc.model import Mission
 from mtlc.reach import backward_tighten, invariant_box, reachable_boxes
-from mtlc.solver import SolveResult, Status, make_solver
+from mtlc.solver import SolveResult, Status, complete_start, make_solver, plan_pins
 
 
 @dataclass
@@ -68,45 +68,20 @@ class MonolithicInfo:
     start_seconds: float = 0.0  # composing and completing the start
 
 
-FIX_TOL = 1e-5  # how loosely the composed plan is pinned: its solver kept rows to ~1e-6
 
 
 def start_from(milp: MonolithicMILP, mission: Mission, composed: Plan, solver) -> float | None:
-    """Put the composed plan into ``milp``'s variables as a MIP start: its states and inputs
-    pinned, the solver fills in the rest (which binaries and slacks that plan takes), then
-    the bounds are put back and every variable holds the start. Returns the start's cost,
-    or None when it could not be completed (then nothing is started from)."""
+    """Put the composed plan into ``milp``'s variables as a MIP start
+    (:func:`mtlc.solver.complete_start`). Returns the start's cost, or None when it could not
+    be completed (then nothing is started from)."""
     by = {(vp.vehicle.name, i): sp for vp in composed.vehicles for i, sp in enumerate(vp.subpaths)}
-    saved: dict = {}  # variable name -> (variable, its bounds): a hand-off state is two
-    #                   windows' variable, pinned once
-
-    def pin(var, value: float):
-        if var.lowBound is not None and var.lowBound == var.upBound:
-            return  # fixed already (a vehicle's start)
-        if var.name not in saved:
-            saved[var.name] = (var, var.lowBound, var.upBound)
-        var.lowBound, var.upBound = value - FIX_TOL, value + FIX_TOL
-
+    pins = []
     for w in milp.windows:
         sp = by.get((mission.vehicles[w.vehicle].name, w.index))
         if sp is None:
             return None
-        for k, row in enumerate(w.x):
-            for j, var in enumerate(row):
-                if isinstance(var, pulp.LpVariable):
-                    pin(var, float(sp.states[k][j]))
-        for k, row in enumerate(w.du):
-            for j, expr in enumerate(row):
-                for var, coef in expr.items():  # du = dp - dn
-                    pin(var, max(float(sp.du[k][j]) * (1 if coef > 0 else -1), 0.0))
-    try:
-        res = solver.solve(milp.prob, "proof", 60.0)
-    finally:
-        for var, lo, hi in saved.values():
-            var.lowBound, var.upBound = lo, hi
-        if hasattr(milp.prob, "solverModel"):
-            del milp.prob.solverModel  # HiGHS's model: it cannot travel to a race's entrants
-    return res.objective if res.status.has_solution else None
+        pins += plan_pins(w.x, w.du, sp.states, sp.du)
+    return complete_start(milp.prob, pins, solver)
 
 
 def _vehicle_boxes(mission: Mission, v, memo: Memo) -> list[list]:

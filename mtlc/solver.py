@@ -229,6 +229,45 @@ def restore(prob: pulp.LpProblem, values: dict) -> None:
         var.varValue = values[var.name]
 
 
+FIX_TOL = 1e-5  # how loosely a start plan is pinned: its solver kept rows to ~1e-6
+
+
+def plan_pins(x, du, states, inputs) -> list:
+    """(variable, value) pairs putting a plan's ``states`` and ``inputs`` (deviations from
+    trim) into a window's state variables ``x`` and input expressions ``du`` (du = dp - dn)."""
+    pins = []
+    for k, row in enumerate(x):
+        pins += [(var, float(states[k][j])) for j, var in enumerate(row)
+                 if isinstance(var, pulp.LpVariable)]
+    for k, row in enumerate(du):
+        for j, expr in enumerate(row):
+            pins += [(var, max(float(inputs[k][j]) * (1 if coef > 0 else -1), 0.0))
+                     for var, coef in expr.items()]
+    return pins
+
+
+def complete_start(prob: pulp.LpProblem, pins: list, solver) -> float | None:
+    """A MIP start: the variables of ``pins`` held at their values, ``solver`` fills in the
+    rest (which binaries and slacks that plan takes), then the bounds are put back and every
+    variable holds the start. Returns its cost, or None when the plan is no point of
+    ``prob`` (then the variables hold nothing to start from)."""
+    saved: dict = {}  # variable name -> (variable, its bounds): a shared one is pinned once
+    for var, value in pins:
+        if var.lowBound is not None and var.lowBound == var.upBound:
+            continue  # fixed already (a vehicle's start)
+        if var.name not in saved:
+            saved[var.name] = (var, var.lowBound, var.upBound)
+        var.lowBound, var.upBound = value - FIX_TOL, value + FIX_TOL
+    try:
+        res = solver.solve(prob, "proof", 60.0)
+    finally:
+        for var, lo, hi in saved.values():
+            var.lowBound, var.upBound = lo, hi
+        if hasattr(prob, "solverModel"):
+            del prob.solverModel  # HiGHS's model: it cannot travel to a race's entrants
+    return res.objective if res.status.has_solution else None
+
+
 def cost_tolerance(prob: pulp.LpProblem, resolution: float) -> float | None:
     """The absolute gap a cost is proven optimal to: a plan's inputs are known to about the
     solvers' feasibility tolerance (1e-7), so a sum of weighted |du| terms is known to
