@@ -23,15 +23,17 @@ from mtlc import monitor
 from mtlc.accept import check_margin, measure
 from mtlc.diagnose import (disagreement, explain, explain_clearance, second_opinion,
                             start_violation)
-from mtlc.errors import InternalError, SolverError
+from mtlc.errors import InternalError, MtlcError, SolverError
 from mtlc.geometry import Polytope
+from mtlc.legs import legs as legs_of
 from mtlc.memo import Memo
 from mtlc.milp import end_rows, ends_at_rest, step0_obligation
 from mtlc.model import F, Mission, Op, SubTask, Vehicle
 from mtlc.objectives import Clearance, Effort, Outcome, objective_for
 from mtlc.problem import Handoff, SubtaskProblem
 from mtlc.race import Race, planning_rank
-from mtlc.solver import CBC, SolveResult, Status, cost_tolerance, make_solver, usable_cores
+from mtlc.solver import (CBC, SolveResult, Status, complete_start, cost_tolerance, make_solver,
+                         plan_pins, restore, snapshot, usable_cores)
 
 
 @dataclass
@@ -357,7 +359,7 @@ class Composer:
         return self.accept(problem, objective, out)
 
     def search(self, problem: SubtaskProblem, objective: Effort, milp=None,
-               ahead: "_Ahead | None" = None) -> Outcome:
+               ahead: "_Ahead | None" = None, limit: float | None = None) -> Outcome:
         """The objective's search, with the separation from higher-priority vehicles and
         the regions kept out of added as plans break them (docs/composition.md, "On
         demand"): first none of the separation and, for the effort objective, none of the
@@ -367,17 +369,24 @@ class Composer:
         everything is optimal for it (and a stopped one's bound holds for it). After the
         config's rounds, or its share of the time limit, one MILP with all of it.
         ``milp``: the sub-task's whole MILP if it is already built (e.g. for export);
-        ``ahead``: the outcome of the first MILP (none of either), if solved already."""
+        ``ahead``: the outcome of the first MILP (none of either), if solved already;
+        ``limit``: seconds in all, instead of the solver's time limit.
+        A tour (mtlc.legs) has its first MILP solved from the plan of its legs."""
         full, cfg = problem.separation, self.solver.config
         dropped = self.on_demand(problem, objective)
         first = ahead.outcome if ahead is not None and ahead.fits(problem) else None
-        if not full and not dropped:  # the whole MILP; one solved ahead had half the time
-            if first is not None and first.result.status in (Status.OPTIMAL, Status.INFEASIBLE):
+        limit = self.solver.time_limit if limit is None else limit
+        t0 = time.perf_counter()
+        start = self.tour_start(problem, objective, limit) if first is None else None
+        if not full and not dropped and start is None:  # the whole MILP (one solved ahead
+            if first is not None and first.result.status in (Status.OPTIMAL,  # had half
+                                                             Status.INFEASIBLE):  # the time)
                 return first
-            return objective.solve(problem, self.solver, milp)
-        limit = self.solver.time_limit
+            solver = self.solver if limit == self.solver.time_limit else self.solver.limited(limit)
+            return objective.solve(problem, solver, milp)
         share = None if limit is None else cfg.separation_share * limit
-        t0, kept, spent, built = time.perf_counter(), set(), 0.0, 0.0
+        kept, built = set(), 0.0
+        spent = time.perf_counter() - t0 if start is not None else 0.0  # the legs' solves
 
         def done(out: Outcome) -> Outcome:  # the sub-task's times are all its MILPs'
             out.result = dataclasses.replace(out.result, seconds=out.result.seconds + spent)
@@ -391,6 +400,8 @@ class Composer:
                 break
             if r == 0 and first is not None:
                 out = first
+            elif r == 0 and start is not None:
+                out = self._from_start(problem.relaxed(dropped=dropped), objective, start, left)
             else:
                 trial = problem.relaxed(separation=_entries(full, kept), dropped=dropped)
                 out = objective.solve(trial, self.solver.limited(left), None)
@@ -429,6 +440,76 @@ class Composer:
         bound = min(max(bounds), chosen.result.objective) if bounds else None
         chosen.result = dataclasses.replace(chosen.result, status=status, bound=bound)
         return done(chosen)
+
+    def tour_start(self, problem: SubtaskProblem, objective: Effort,
+                   limit: float | None) -> tuple[np.ndarray, np.ndarray] | None:
+        """For a tour (:func:`mtlc.legs.tour`) under effort or clearance, a plan of it from
+        its legs, each solved as a sub-task of its own (with its own search), within
+        ``tour_share`` of ``limit``: (states, inputs) on the window, or None when the
+        sub-task is no tour or a leg has no plan."""
+        if objective.kind == "robustness" or self.encoding != "fast" or not self.solver.config.tour_share:
+            return None
+        mission, v, i = self.mission, problem.vehicle, problem.index
+        model = v.modes[problem.task.mode].dynamics
+        pidx = list(model.position)
+
+        def centre(region):
+            lo, hi = self.memo.bounding_box(mission.regions[region], mission.workspace)
+            lo = np.where(np.isfinite(lo), lo, mission.workspace_lo)
+            hi = np.where(np.isfinite(hi), hi, mission.workspace_hi)
+            return (lo + hi) / 2
+
+        tasks = legs_of(problem.task, problem.x0[pidx], centre)
+        if tasks is None:
+            return None
+        vehicle = dataclasses.replace(v, tasks=v.tasks[:i] + tuple(tasks) + v.tasks[i + 1:])
+        budget = None if limit is None else self.solver.config.tour_share * limit
+        t0, x, begin, states, inputs = time.perf_counter(), problem.x0, 0, [], []
+        for j, task in enumerate(tasks):
+            T, last = task.horizon, j + 1 == len(tasks)
+            leg = SubtaskProblem(
+                mission, vehicle, i + j, np.asarray(x, float), problem.start + begin,
+                {n: traj[begin:begin + T + 1] for n, traj in problem.others.items()},
+                problem.handoff if last else Handoff(),
+                {k - begin: polys for k, polys in problem.separation.items()
+                 if begin < k <= begin + T}, self.encoding, self.memo)
+            left = None if budget is None else (budget - (time.perf_counter() - t0)) / (len(tasks) - j)
+            if left is not None and left <= 0:
+                return None
+            try:
+                out = self.search(leg, self.objective(task), limit=left)
+            except MtlcError:
+                return None
+            if not out.result.status.has_solution:
+                return None
+            leg_states = out.milp.states()
+            states.append(leg_states if j == 0 else leg_states[1:])
+            inputs.append(out.milp.inputs())
+            x, begin = leg_states[-1], begin + T
+        return np.vstack(states), np.vstack(inputs)
+
+    def _from_start(self, problem: SubtaskProblem, objective: Effort, start, left) -> Outcome:
+        """``problem``'s MILP solved from the plan ``start`` as a MIP start (completed by
+        HiGHS, solver.complete_start); if the solver ends with nothing better, the start is
+        the plan (feasible: it keeps every row), with the solver's bound."""
+        milp = objective.model(problem)
+        t0 = time.perf_counter()
+        pins = plan_pins(milp.x, milp.du, *start)
+        cost = complete_start(milp.prob, pins, make_solver("highs", time_limit=60.0))
+        completing = time.perf_counter() - t0
+        if left is not None:
+            left = max(left - completing, min(left, 1.0))
+        if cost is None:  # the legs' plan is no point of this MILP: solve it from nothing
+            res = self.solver.limited(left).solve(milp.prob)
+        else:
+            values = snapshot(milp.prob)
+            res = self.solver.limited(left).solve(milp.prob, warm_start=True)
+            if not res.status.has_solution or res.objective > cost:
+                restore(milp.prob, values)  # (an optimum above the start is one to tolerance)
+                status = Status.OPTIMAL if res.status is Status.OPTIMAL else Status.FEASIBLE
+                bound = None if res.bound is None else min(res.bound, cost)
+                res = dataclasses.replace(res, status=status, objective=cost, bound=bound)
+        return Outcome(milp, dataclasses.replace(res, seconds=res.seconds + completing))
 
     def on_demand(self, problem: SubtaskProblem, objective: Effort) -> frozenset:
         """The avoid items (:meth:`SubtaskProblem.avoid_items`) the search starts without:

@@ -53,6 +53,9 @@ class SearchConfig:
     # obstacles and `always not in R` it keeps out of, each added back when a plan enters
     # it; an obstacle the optimum does not touch then costs no labels at all
     regions_on_demand: bool = True
+    # --- a tour's legs (mtlc.legs): at most this share of the sub-task's time limit for the
+    # legs' plan its MILP starts from; 0: no legs
+    tour_share: float = 0.25
     # --- the robustness search (mtlc.objectives.Robustness)
     round_seconds: float | None = 1.0  # a round's time; None: one round with all the time
     probe_seconds: float = 10.0  # a descent test's time when there are no rounds

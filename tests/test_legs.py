@@ -1,0 +1,85 @@
+"""A tour's first plan from its legs (mtlc.legs, Composer.tour_start): one leg per region
+to reach, end to end a plan of the tour that its MILP starts from."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from mtlc.checker import check
+from mtlc.compose import Composer
+from mtlc.config import SEARCH
+from mtlc.errors import Source
+from mtlc.legs import legs, tour
+from mtlc.objectives import Effort
+from mtlc.parser import parse
+from mtlc.verify import verify_plan
+
+TOUR = """
+workspace [0, 10] x [0, 10]
+timestep 1 s
+region A = box [7, 8] x [1, 2]
+region B = box [7, 8] x [7, 8]
+region C = box [1, 2] x [7, 8]
+region rock = box [4, 5] x [4, 5]
+obstacle rock
+model di = double_integrator { max_accel 1 m/s^2  max_speed 3 m/s }
+vehicle r : di {
+    start (1, 1)
+    task go : move { eventually [0, 12 s] in C and eventually [0, 12 s] in A
+                     and eventually [0, 12 s] in B and always not in rock }
+}
+"""
+
+
+def mission(text):
+    return check(parse(text, "t.mtl"), Source("t.mtl", text))
+
+
+def test_a_tour_is_its_visits_and_its_always_conjuncts():
+    task = mission(TOUR).vehicles[0].tasks[0]
+    visits, always = tour(task)
+    assert [v.region for v in visits] == ["C", "A", "B"]
+    assert all((v.lo, v.hi) == (0, 12) for v in visits)
+    assert len(always) == 1
+    one = dataclasses.replace(task, formula=task.formula.args[0].args[0])  # C and A
+    assert tour(one) is not None
+    lone = TOUR.replace("eventually [0, 12 s] in C and ", "").replace(
+        "and eventually [0, 12 s] in B ", "")
+    assert tour(mission(lone).vehicles[0].tasks[0]) is None  # one visit: no tour
+    until = TOUR.replace("always not in rock", "(not in rock until [0, 12 s] in B)")
+    assert tour(mission(until).vehicles[0].tasks[0]) is None  # a conjunct of another kind
+
+
+def test_legs_visit_in_the_shortest_order_and_share_the_window():
+    task = mission(TOUR).vehicles[0].tasks[0]
+    centres = {"A": (7.5, 1.5), "B": (7.5, 7.5), "C": (1.5, 7.5)}
+    out = legs(task, np.array([1.0, 1.0]), lambda r: centres[r])
+    order = [leg.formula.args[0].args[0].region for leg in out]
+    assert order in (["A", "B", "C"], ["C", "B", "A"])  # the two shortest, 19 m each
+    assert sum(leg.horizon for leg in out) == task.horizon
+    assert all(leg.horizon >= 3 for leg in out)  # about a third each: equal lengths
+    # a visit whose window ends before its leg could begin rules that order out: C by
+    # 5 s must come first, however long the way
+    early = mission(TOUR.replace("eventually [0, 12 s] in C", "eventually [0, 3 s] in C"))
+    out = legs(early.vehicles[0].tasks[0], np.array([1.0, 1.0]), lambda r: centres[r])
+    assert out[0].formula.args[0].args[0].region == "C"
+    assert (out[0].formula.args[0].lo, out[0].formula.args[0].hi) == (0, min(3, out[0].horizon))
+
+
+def test_the_tour_is_solved_from_its_legs_plan_and_keeps_the_optimum():
+    m = mission(TOUR)
+    c = Composer(m, solver="highs", pipeline=False)
+    v = m.vehicles[0]
+    problem = c.problem(v, 0, v.x0, 0, {})
+    start = c.tour_start(problem, Effort(), 30.0)
+    assert start is not None
+    states, inputs = start
+    assert states.shape[0] == problem.task.horizon + 1 and inputs.shape[0] == problem.task.horizon
+    plan = c.plan()
+    assert all(ch.ok for ch in verify_plan(plan))
+    sp = plan.vehicles[0].subpaths[0]
+    off = dataclasses.replace(SEARCH["highs"], tour_share=0.0, regions_on_demand=False)
+    whole = Composer(m, solver="highs", pipeline=False, config=off).plan().vehicles[0].subpaths[0]
+    assert sp.result.status.value == whole.result.status.value == "optimal"
+    assert sp.result.objective == pytest.approx(whole.result.objective, abs=1e-5)
