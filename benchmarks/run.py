@@ -8,7 +8,7 @@ the objectives side by side, and the robustness search under other deadlines.
 Writes to benchmarks/results/ (or --out): summary.md (every part measured so far, from
 part_<name>.md), subtasks.csv,
 composed_vs_monolithic.csv, scaling.csv, objectives.csv, memory.csv, deadlines.csv, peers.csv,
-export.csv, simulate.csv, machine.txt, and the plots
+export.csv, simulate.csv, undesigned.csv, machine.txt, and the plots
 subtasks.png and scaling.png. Times are wall clock around each solver call (for CBC that
 includes writing the model and starting the process), medians over the repeats. Not part
 of the test suite: nothing here asserts a time.
@@ -592,6 +592,55 @@ def part_fleets(say, out: Path, sizes, deadline: float, limit: float) -> None:
     say()
 
 
+UNDESIGNED = ("patrol", "deliver", "watch")
+
+
+def part_undesigned(say, out: Path, limit: float) -> None:
+    """missions/{patrol,deliver,watch}.mtl, written as a new user would write them, with
+    the default solver: as mtlc plans them, and with regions on demand and the tour's legs
+    turned off (docs/composition.md), interleaved, one run each."""
+    import dataclasses
+
+    from mtlc.config import SEARCH
+    from mtlc.solver import default_solver
+
+    say("## Missions nobody tuned for (missions/patrol.mtl, deliver.mtl, watch.mtl; default "
+        "solver, one run each)")
+    say(f"{limit:g} s limit per sub-task. *off*: regions on demand and a tour's legs turned "
+        "off (`regions_on_demand=False, tour_share=0`), as mtlc planned before session 14.")
+    say()
+    say("| mission | search | wall s | sub-tasks | unproven | binaries | cost | slowest |")
+    say("|---|---|---:|---:|---:|---:|---:|---|")
+    rows = []
+    for name in UNDESIGNED:
+        m = load(ROOT / "missions" / f"{name}.mtl")
+        solver = m.settings.solver or default_solver()
+        for label, config in (("mtlc", None), ("off", dataclasses.replace(
+                SEARCH[solver], regions_on_demand=False, tour_share=0.0))):
+            t0 = time.perf_counter()
+            try:
+                plan = Composer(m, solver=solver, time_limit=limit, config=config).plan()
+            except MtlcError as e:
+                wall = time.perf_counter() - t0
+                say(f"| {name} | {label} | {wall:.1f} | - | - | - | {type(e).__name__}: "
+                    f"{e.message} | - |")
+                rows.append({"mission": name, "search": label, "s": round(wall, 2),
+                             "error": e.message})
+                continue
+            wall = time.perf_counter() - t0
+            subs = [sp for vp in plan.vehicles for sp in vp.subpaths]
+            slow = max(subs, key=lambda sp: sp.result.seconds)
+            unproven = sum(sp.result.status.value != "optimal" for sp in subs)
+            cost = sum(sp.result.objective for sp in subs)
+            say(f"| {name} | {label} | {wall:.1f} | {len(subs)} | {unproven} | "
+                f"{sum(sp.binaries for sp in subs)} | {cost:.5g} | {slow.task.name} "
+                f"{slow.result.seconds:.1f} s |")
+            rows.append({"mission": name, "search": label, "s": round(wall, 2),
+                         "unproven": unproven, "cost": cost})
+    write_csv(out / "undesigned.csv", rows)
+    say()
+
+
 # ------------------------------------------------------------------ 4. memory
 
 STLPY = ROOT / "missions" / "stlpy"
@@ -900,7 +949,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
     ap.add_argument("--parts",
                     default="subtasks,monolithic,scaling,objectives,memory,deadlines,peers,export,"
-                            "simulate,loose,fleets")
+                            "simulate,loose,fleets,undesigned")
     ap.add_argument("--quick", action="store_true", help="one repeat, short limits")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--peer-python", default=_default_peer_python(),
@@ -930,6 +979,7 @@ def main() -> None:
                                     20.0 if quick else 60.0),
         "fleets": lambda: part_fleets(say, args.out, [2] if quick else [2, 4], 25.0,
                                       20.0 if quick else 60.0),
+        "undesigned": lambda: part_undesigned(say, args.out, 20.0 if quick else 60.0),
     }
     unknown = set(args.parts.split(",")) - set(runs)
     if unknown:
