@@ -625,7 +625,7 @@ def part_undesigned(say, out: Path, limit: float) -> None:
                 say(f"| {name} | {label} | {wall:.1f} | - | - | - | {type(e).__name__}: "
                     f"{e.message} | - |")
                 rows.append({"mission": name, "search": label, "s": round(wall, 2),
-                             "error": e.message})
+                             "unproven": None, "cost": None, "error": e.message})
                 continue
             wall = time.perf_counter() - t0
             subs = [sp for vp in plan.vehicles for sp in vp.subpaths]
@@ -636,7 +636,7 @@ def part_undesigned(say, out: Path, limit: float) -> None:
                 f"{sum(sp.binaries for sp in subs)} | {cost:.5g} | {slow.task.name} "
                 f"{slow.result.seconds:.1f} s |")
             rows.append({"mission": name, "search": label, "s": round(wall, 2),
-                         "unproven": unproven, "cost": cost})
+                         "unproven": unproven, "cost": cost, "error": None})
     write_csv(out / "undesigned.csv", rows)
     say()
 

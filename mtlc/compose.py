@@ -376,7 +376,8 @@ class Composer:
         dropped = self.on_demand(problem, objective)
         first = ahead.outcome if ahead is not None and ahead.fits(problem) else None
         limit = self.solver.time_limit if limit is None else limit
-        t0 = time.perf_counter()
+        # the time limit counts from the first MILP, also when it was solved ahead
+        t0 = time.perf_counter() - (first.result.seconds if first is not None else 0.0)
         start = self.tour_start(problem, objective, limit) if first is None else None
         if not full and not dropped and start is None:  # the whole MILP (one solved ahead
             if first is not None and first.result.status in (Status.OPTIMAL,  # had half
@@ -425,9 +426,13 @@ class Composer:
             dropped = dropped - set(entered)
         # what is left, but never less than a second (nor more than the limit itself)
         left = None if limit is None else max(limit - (time.perf_counter() - t0), min(limit, 1.0))
-        whole = objective.solve(problem, self.solver.limited(left), milp)
         if clean is None:
-            return done(whole)
+            return done(objective.solve(problem, self.solver.limited(left), milp))
+        if milp is None:  # the whole MILP from the plan it has already (a MIP start)
+            whole = self._from_start(problem, objective,
+                                     (clean.milp.states(), clean.milp.inputs()), left)
+        else:
+            whole = objective.solve(problem, self.solver.limited(left), milp)
         # the better plan of the two, with the better bound (both hold for the sub-task)
         better = whole.result.status.has_solution and whole.result.objective <= clean.result.objective
         chosen, other = (whole, clean) if better else (clean, whole)
@@ -489,9 +494,9 @@ class Composer:
         return np.vstack(states), np.vstack(inputs)
 
     def _from_start(self, problem: SubtaskProblem, objective: Effort, start, left) -> Outcome:
-        """``problem``'s MILP solved from the plan ``start`` as a MIP start (completed by
-        HiGHS, solver.complete_start); if the solver ends with nothing better, the start is
-        the plan (feasible: it keeps every row), with the solver's bound."""
+        """``problem``'s MILP solved from the plan ``start`` (states, inputs) as a MIP start
+        (completed by HiGHS, solver.complete_start); if the solver ends with nothing better,
+        the start is the plan (feasible: it keeps every row), with the solver's bound."""
         milp = objective.model(problem)
         t0 = time.perf_counter()
         pins = plan_pins(milp.x, milp.du, *start)

@@ -136,9 +136,9 @@ class StopsFirst:
     def limited(self, seconds):
         return self
 
-    def solve(self, prob, search="effort", time_limit=None):
+    def solve(self, prob, search="effort", time_limit=None, warm_start=False):
         from mtlc.solver import Status
-        res = self.real.solve(prob, search, time_limit)
+        res = self.real.solve(prob, search, time_limit, warm_start)
         if not self.calls:
             res = dataclasses.replace(res, status=Status.FEASIBLE, bound=0.0)
         self.calls.append((prob.numVariables(), res))
@@ -146,6 +146,7 @@ class StopsFirst:
 
 
 def test_a_clean_plan_stopped_unproven_leaves_the_rest_of_the_time_to_the_whole_milp():
+    # (the whole MILP starts from that plan: its completion is HiGHS's own run, not a call)
     text = (MISSIONS / "reach_avoid.mtl").read_text().replace(
         "obstacle obstacle", "region rock = box [8.5, 9.5] x [1, 2]\nobstacle obstacle, rock")
     solver = StopsFirst()
@@ -155,4 +156,5 @@ def test_a_clean_plan_stopped_unproven_leaves_the_rest_of_the_time_to_the_whole_
     sp = plan.vehicles[0].subpaths[0]
     assert sp.result.status.value == "optimal"  # the whole MILP proved it
     assert sp.result.objective <= first.objective + 1e-9
-    assert sp.result.seconds == pytest.approx(first.seconds + whole.seconds)
+    # both MILPs' seconds count, and the completion of the start the whole one had
+    assert sp.result.seconds >= first.seconds + whole.seconds
