@@ -376,8 +376,7 @@ class Composer:
         dropped = self.on_demand(problem, objective)
         first = ahead.outcome if ahead is not None and ahead.fits(problem) else None
         limit = self.solver.time_limit if limit is None else limit
-        # the time limit counts from the first MILP, also when it was solved ahead
-        t0 = time.perf_counter() - (first.result.seconds if first is not None else 0.0)
+        t0 = time.perf_counter()
         start = self.tour_start(problem, objective, limit) if first is None else None
         if not full and not dropped and start is None:  # the whole MILP (one solved ahead
             if first is not None and first.result.status in (Status.OPTIMAL,  # had half
@@ -423,9 +422,18 @@ class Composer:
             if out.result.status is not Status.OPTIMAL:
                 break  # stopped unproven: the rest of the time is the whole MILP's
             kept |= _neighbours(full, broken, cfg.separation_reach)
+            if broken and dropped:  # pushed off the others, the plan moves by about the
+                # separation: what it passed that close to comes back as well
+                entered = problem.relaxed(dropped=dropped).broken_avoid(
+                    states, near=self.mission.settings.min_separation)
             dropped = dropped - set(entered)
-        # what is left, but never less than a second (nor more than the limit itself)
-        left = None if limit is None else max(limit - (time.perf_counter() - t0), min(limit, 1.0))
+        # what is left, but never less than a second (nor more than the limit itself); after
+        # a plan that keeps everything, what is left of the whole limit, counted from a first
+        # MILP solved ahead (side by side) too
+        used = time.perf_counter() - t0
+        if clean is not None and first is not None:
+            used += first.result.seconds
+        left = None if limit is None else max(limit - used, min(limit, 1.0))
         if clean is None:
             return done(objective.solve(problem, self.solver.limited(left), milp))
         if milp is None:  # the whole MILP from the plan it has already (a MIP start)

@@ -175,13 +175,14 @@ class SubtaskProblem:
                          if any(segment_meets(P, p0, q) for P in mission.regions[r].pieces
                                 for q in ends))
 
-    def broken_avoid(self, states: np.ndarray) -> list[tuple]:
+    def broken_avoid(self, states: np.ndarray, near: float = 0.0) -> list[tuple]:
         """The dropped avoid items (:meth:`avoid_items`) whose rows in the whole MILP the
         window's ``states`` would break: at each of the item's steps, some free-space cell of
         each group of the region's pieces holds the position by epsilon (rule 4), and with
         `segments safe` the cell of step k holds both ends of the segment to k + 1 by epsilon
         plus how far the path may leave the chord (atoms.FreeSpace._segment). Where that
-        holds, the labels the whole MILP needs exist, so the plan is one of its plans."""
+        holds, the labels the whole MILP needs exist, so the plan is one of its plans.
+        ``near``: also the items the plan keeps out of by less than this many metres more."""
         if not self.dropped:
             return []
         mission, mode = self.mission, self.vehicle.modes[self.task.mode]
@@ -193,8 +194,8 @@ class SubtaskProblem:
         broken = []
         for key, r, lo, hi in self.avoid_items():
             if key in self.dropped and not _kept_out(
-                    self.memo.outside_cells(mission.regions[r], bounds, eps), pos, lo, hi, eps,
-                    chord):
+                    self.memo.outside_cells(mission.regions[r], bounds, eps), pos, lo, hi,
+                    eps + near, chord):
                 broken.append(key)
         return broken
 

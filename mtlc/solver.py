@@ -257,7 +257,9 @@ def complete_start(prob: pulp.LpProblem, pins: list, solver) -> float | None:
             continue  # fixed already (a vehicle's start)
         if var.name not in saved:
             saved[var.name] = (var, var.lowBound, var.upBound)
-        var.lowBound, var.upBound = value - FIX_TOL, value + FIX_TOL
+        lo, hi = value - FIX_TOL, value + FIX_TOL  # within the variable's own bounds
+        var.lowBound = lo if var.lowBound is None else min(max(lo, var.lowBound), value)
+        var.upBound = hi if var.upBound is None else max(min(hi, var.upBound), value)
     try:
         res = solver.solve(prob, "proof", 60.0)
     finally:

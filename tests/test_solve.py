@@ -500,3 +500,18 @@ def test_a_cost_is_proven_to_the_inputs_resolution(monkeypatch):
         assert res.status is Status.OPTIMAL
     assert seen["cbc"]["gapAbs"] == pytest.approx(tol) and f"increment {tol:.6g}" in seen["cbc"]["options"]
     assert seen["highs"]["gapAbs"] == pytest.approx(tol)
+
+
+def test_a_start_is_pinned_within_each_variables_own_bounds():
+    import pulp
+
+    from mtlc.solver import complete_start, make_solver
+    prob = pulp.LpProblem("pins", pulp.LpMinimize)
+    x = pulp.LpVariable("x", 0, 5)
+    y = pulp.LpVariable("y", 0, 1, cat="Binary")
+    prob += x + y
+    prob += x + 3 * y >= 0.5
+    # pinned at 0 with a tolerance, x could go below its own bound: a cost below the plan's
+    cost = complete_start(prob, [(x, 0.0)], make_solver("highs", time_limit=10))
+    assert cost == pytest.approx(1.0) and x.varValue >= 0 and y.varValue == pytest.approx(1)
+    assert (x.lowBound, x.upBound) == (0, 5)
