@@ -11,6 +11,7 @@ import numpy as np
 
 from mtlc import monitor
 from mtlc.errors import NoPlanError, SolverError
+from mtlc.legs import tour
 from mtlc.milp import conjuncts, step0_obligation
 from mtlc.model import Formula, Mission, Op, SubTask, Vehicle
 from mtlc.problem import PLAIN, Handoff, Margin, SubtaskMILP, SubtaskProblem
@@ -34,6 +35,10 @@ def explain(problem: SubtaskProblem, solver: Solver, res: SolveResult, plan,
         msg += f": {reason}"
     if res.status is Status.TIMEOUT:
         hint = "raise `time_limit` or shorten the sub-task's horizon"
+        if tour(task) is not None:  # (its legs found no plan either, or it would have one)
+            hint = ("it must reach several regions in one window, a search over every order "
+                    "and timing: write one sub-task per region, in the order you want, or "
+                    "raise `time_limit`")
     return NoPlanError(msg, task.span, hint, partial=plan, source=mission.source)
 
 

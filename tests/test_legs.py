@@ -83,3 +83,12 @@ def test_the_tour_is_solved_from_its_legs_plan_and_keeps_the_optimum():
     whole = Composer(m, solver="highs", pipeline=False, config=off).plan().vehicles[0].subpaths[0]
     assert sp.result.status.value == whole.result.status.value == "optimal"
     assert sp.result.objective == pytest.approx(whole.result.objective, abs=1e-5)
+
+
+def test_a_tour_out_of_time_is_told_to_split_into_legs():
+    from mtlc.errors import NoPlanError
+    from mtlc.compose import plan_mission
+    with pytest.raises(NoPlanError) as e:
+        plan_mission(mission(TOUR), solver="cbc", time_limit=0.01)
+    assert e.value.exit_code == 3
+    assert "one sub-task per region" in e.value.diagnostics[0].hint

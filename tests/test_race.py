@@ -272,10 +272,11 @@ def _race_in_thread(got, key, rank, *args):
 
 
 def _wait_for(path, seconds=20):
+    """Whether ``path`` holds a pid within ``seconds`` (it exists before it is written)."""
     deadline = time.monotonic() + seconds
-    while not path.exists() and time.monotonic() < deadline:
+    while not (path.exists() and path.read_text()) and time.monotonic() < deadline:
         time.sleep(0.05)
-    return path.exists()
+    return path.exists() and bool(path.read_text())
 
 
 def test_a_higher_priority_race_takes_a_lower_ones_extra_core(tmp_path, monkeypatch):
