@@ -386,7 +386,7 @@ class Composer:
             return objective.solve(problem, solver, milp)
         share = None if limit is None else cfg.separation_share * limit
         kept, built = set(), 0.0
-        spent = time.perf_counter() - t0 if start is not None else 0.0  # the legs' solves
+        spent = time.perf_counter() - t0  # a tour's legs, whether or not they gave a start
 
         def done(out: Outcome) -> Outcome:  # the sub-task's times are all its MILPs'
             out.result = dataclasses.replace(out.result, seconds=out.result.seconds + spent)

@@ -20,7 +20,7 @@ import itertools
 
 import numpy as np
 
-from mtlc.milp import and_all, conjuncts
+from mtlc.milp import and_all, conjuncts, state_only
 from mtlc.model import F, Formula, Op, SubTask
 
 MAX_PERMUTED = 4  # up to this many visits every order is weighed, beyond it the nearest next
@@ -44,19 +44,11 @@ def tour(task: SubTask) -> tuple[list[Visit], list[Formula]] | None:
         a = g.args[0] if g.args else None
         if g.op is Op.EVENTUALLY and a.op is Op.IN and a.vehicle is None:
             visits.append(Visit(a.region, g.lo, N if g.hi is None else min(g.hi, N)))
-        elif g.op is Op.ALWAYS and g.lo == 0 and (g.hi is None or g.hi >= N) and _state_only(a):
+        elif g.op is Op.ALWAYS and g.lo == 0 and (g.hi is None or g.hi >= N) and state_only(a):
             always.append(a)
         else:
             return None
     return (visits, always) if len(visits) >= 2 else None
-
-
-def _state_only(f: Formula) -> bool:
-    if f.op in (Op.EVENTUALLY, Op.ALWAYS, Op.UNTIL, Op.NEXT):
-        return False
-    if f.op is Op.IN:
-        return f.vehicle is None
-    return all(_state_only(a) for a in f.args)
 
 
 def legs(task: SubTask, start: np.ndarray, centre) -> list[SubTask] | None:

@@ -200,7 +200,7 @@ def step0_obligation(f: Formula) -> Formula:
     op = f.op
     if op in (Op.TRUE, Op.FALSE, Op.IN):
         return f
-    if op in (Op.NOT, Op.AND, Op.OR, Op.IMPLIES) and _state_only(f):
+    if op in (Op.NOT, Op.AND, Op.OR, Op.IMPLIES) and state_only(f):
         return f
     if op is Op.AND:
         return F(Op.AND, *(step0_obligation(a) for a in f.args))
@@ -218,7 +218,8 @@ def step0_obligation(f: Formula) -> Formula:
     return F(Op.TRUE)
 
 
-def _state_only(f: Formula) -> bool:
+def state_only(f: Formula) -> bool:
+    """Whether ``f`` reads the state at its own step only (no temporal operator)."""
     return all(n.op not in (Op.NEXT, Op.EVENTUALLY, Op.ALWAYS, Op.UNTIL) for n in f.walk())
 
 
