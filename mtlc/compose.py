@@ -21,8 +21,8 @@ import numpy as np
 
 from mtlc import monitor
 from mtlc.accept import check_margin, measure
-from mtlc.diagnose import (disagreement, explain, explain_clearance, second_opinion,
-                            start_violation)
+from mtlc.diagnose import (disagreement, explain, explain_clearance, out_of_reach,
+                            second_opinion, start_violation)
 from mtlc.errors import InternalError, MtlcError, SolverError
 from mtlc.geometry import Polytope
 from mtlc.legs import legs as legs_of
@@ -335,6 +335,8 @@ class Composer:
         v, task = problem.vehicle, problem.task
         objective = self.objective(task)
         if problem.index == 0 and (err := start_violation(problem, plan)) is not None:
+            raise err
+        if (err := out_of_reach(problem, plan)) is not None:
             raise err
         milp = None
         if self.on_build is not None:

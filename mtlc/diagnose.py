@@ -7,11 +7,14 @@ its hand-off and the other vehicles, without its formula, without one conjunct a
 
 from __future__ import annotations
 
+import itertools
+import math
+
 import numpy as np
 
 from mtlc import monitor
 from mtlc.errors import NoPlanError, SolverError
-from mtlc.legs import tour
+from mtlc.legs import MAX_PERMUTED, tour
 from mtlc.milp import conjuncts, step0_obligation
 from mtlc.model import Formula, Mission, Op, SubTask, Vehicle
 from mtlc.problem import PLAIN, Handoff, Margin, SubtaskMILP, SubtaskProblem
@@ -64,6 +67,26 @@ def start_violation(problem: SubtaskProblem, plan) -> NoPlanError | None:
                 f"is already false at its start {where}", task.span,
                 "move the vehicle's start, or let the formula allow where it starts",
                 partial=plan, source=mission.source)
+    return None
+
+
+def out_of_reach(problem: SubtaskProblem, plan) -> NoPlanError | None:
+    """The error for a sub-task whose deadlines its mode's limits alone rule out, found
+    without a solver (:func:`mtlc.reach.min_steps`, a relaxation of its MILP, is a proof):
+    a top-level `eventually [a, b] in R` that no trajectory can reach by b, or a tour no
+    order of whose visits fits. None when the limits do not rule it out."""
+    mission, v, task = problem.mission, problem.vehicle, problem.task
+    what = f"{v.name}/{task.name} ({task.mode}) is infeasible (its mode's limits rule it out)"
+    toured = _tour_reason(problem)
+    if toured is not None:
+        return NoPlanError(f"{what}: {toured[0]}", task.span, toured[1], partial=plan,
+                           source=mission.source)
+    for part in conjuncts(task.formula):
+        found = _deadline_steps(mission, v, task, part, problem.x0)
+        if found is not None and found[1] > found[2]:
+            hint, _ = _deadline_hint(mission, v, task, part, problem.x0)
+            return NoPlanError(f"{what}: `{_part_text(part, mission)}` cannot be met",
+                               task.span, hint, partial=plan, source=mission.source)
     return None
 
 
@@ -125,6 +148,9 @@ def culprit(problem: SubtaskProblem, solver: Solver) -> tuple[str, str | None]:
     if not _feasible(alone.relaxed(include_formula=False), solver):
         return ("even without its formula, the mode's limits and the obstacles leave no "
                 "trajectory", "check the start state against the mode's limits")
+    toured = _tour_reason(alone)
+    if toured is not None:
+        return toured
     parts = conjuncts(task.formula)
     for j, part in enumerate(parts):
         if len(parts) > 1 and _feasible(alone.relaxed(drop_conjunct=j), solver):
@@ -152,8 +178,43 @@ def _hint(problem: SubtaskProblem, solver: Solver, part: Formula) -> str | None:
         if _feasible(problem.without_region(name), solver):
             return (f"{hint}: the distance is not what fails; every path that meets it in "
                     f"time enters {name}")
-    return (f"{hint}: the distance is not what fails; the mode's other limits or the rest "
-            "of the formula rule it out")
+    return (f"{hint}: the distance is not what fails; the mode's dynamics along the whole "
+            "path (speeding up, turning) or the rest of the formula rule it out")
+
+
+def _tour_reason(problem: SubtaskProblem) -> tuple[str, str] | None:
+    """(reason, hint) for a tour (:func:`mtlc.legs.tour`) that no order of its visits can
+    complete in time at the mode's limits (:func:`_least_steps`, with each visit's
+    deadline); None when some order could, or the bound says nothing."""
+    found = tour(problem.task)
+    if found is None or len(found[0]) > MAX_PERMUTED:
+        return None
+    mission, task = problem.mission, problem.task
+    mode = problem.vehicle.modes[task.mode]
+    quickest = None
+    for order in itertools.permutations(found[0]):
+        regions = [mission.regions[v.region] for v in order]
+        timed = _least_steps(mode, problem.x0, regions, [v.hi for v in order])
+        if timed is None:
+            return None
+        if np.isfinite(timed):
+            return None  # this order fits as far as the limits tell
+        least = _least_steps(mode, problem.x0, regions)
+        if least is not None and (quickest is None or least < quickest[0]):
+            quickest = (least, order)
+    names = [v.region for v in found[0]]
+    listed = ", ".join(names[:-1]) + f" and {names[-1]}"
+    reason = f"no order of visiting {listed} meets their deadlines"
+    if quickest is None or not np.isfinite(quickest[0]):
+        return reason, f"the {task.mode} mode's limits cannot reach every one of them"
+    least, order = quickest
+    route = " → ".join(v.region for v in order)
+    deadlines = sorted({v.hi for v in found[0]})
+    last = ", ".join(f"{d * mission.dt:g}" for d in deadlines)
+    return reason, (f"the quickest order, {route}, takes at least {least * mission.dt:.1f} s "
+                    f"at the {task.mode} mode's limits; the deadline{'s' * (len(deadlines) > 1)} "
+                    f"{'are' if len(deadlines) > 1 else 'is'} {last} s: allow more time, or "
+                    "drop a visit")
 
 
 def _waiting_hint(problem: SubtaskProblem, part: Formula) -> str | None:
@@ -242,28 +303,56 @@ def part_str(f: Formula, dt: float) -> str:
 
 def _deadline_hint(mission: Mission, v: Vehicle, task: SubTask, part: Formula,
                    x0) -> tuple[str | None, bool]:
-    """For `eventually [a, b] in R`: how long reaching R takes at the mode's top speed, and
-    whether that fits in the deadline."""
+    """For `eventually [a, b] in R`: how long reaching R takes at least under the mode's
+    limits (:func:`mtlc.reach.min_steps`, a relaxation of the MILP, so a proof when it
+    exceeds the deadline), and whether that fits in the deadline."""
+    found = _deadline_steps(mission, v, task, part, x0)
+    if found is None:
+        return None, False
+    name, steps, last = found
+    mode = v.modes[task.mode]
+    dist = _distance_to(mission.regions[name], x0[list(mode.dynamics.position)], mission)
+    away = f"{name} is {dist:.2f} m away" if dist is not None else f"{name}"
+    have = last * mission.dt
+    if not np.isfinite(steps):
+        return (f"{away}, and no trajectory within the {task.mode} mode's limits reaches it"
+                ), False
+    need = steps * mission.dt
+    if steps <= last:
+        return (f"{away}; the {task.mode} mode's limits allow reaching it in {need:.1f} s at "
+                f"best, within the {have:g} s deadline"), True
+    return (f"{away}; at the {task.mode} mode's limits that takes at least {need:.1f} s, "
+            f"the deadline is {have:g} s"), False
+
+
+def _deadline_steps(mission: Mission, v: Vehicle, task: SubTask, part: Formula,
+                    x0) -> tuple[str, float, int] | None:
+    """For `eventually [a, b] in R`: (R, the least steps to reach it, b in steps, at most
+    the horizon); None for another part, or when the mode's limits bound nothing."""
     f = part
     if f.op is not Op.EVENTUALLY or f.args[0].op is not Op.IN or f.args[0].vehicle is not None:
-        return None, False
-    region = mission.regions[f.args[0].region]
-    mode = v.modes[task.mode]
-    speed = mode.limits.get("max_speed")
-    if not speed:
-        return None, False
-    p0 = x0[list(mode.dynamics.position)]
-    dist = _distance_to(region, p0, mission)
-    if dist is None or dist <= 0:
-        return None, False
-    need = dist / speed
-    have = (f.hi if f.hi is not None else task.horizon) * mission.dt
-    if need <= have:
-        return (f"{f.args[0].region} is {dist:.2f} m away, {need:.1f} s at the {task.mode} "
-                f"mode's {speed:g} m/s limit, within the {have:g} s deadline"), True
-    return (f"{f.args[0].region} is {dist:.2f} m away; at the {task.mode} mode's "
-            f"{speed:g} m/s limit that takes at least {need:.1f} s, the deadline is "
-            f"{have:g} s"), False
+        return None
+    name = f.args[0].region
+    steps = _least_steps(v.modes[task.mode], x0, [mission.regions[name]])
+    if steps is None or steps <= 0:
+        return None
+    return name, steps, min(f.hi, task.horizon) if f.hi is not None else task.horizon
+
+
+def _least_steps(mode, x0, regions, deadlines=None) -> float | None:
+    """The least whole number of steps :func:`mtlc.reach.min_steps` allows for visiting
+    ``regions`` in order (the best of their convex pieces), None when it bounds nothing."""
+    from mtlc import reach
+    best = None
+    for pieces in itertools.islice(itertools.product(*(r.pieces for r in regions)), 64):
+        got = reach.min_steps(mode.dynamics, mode, x0, [(P.A, P.b) for P in pieces],
+                              deadlines)
+        if got is None:
+            return None
+        best = got if best is None else min(best, got)
+    if best is None or not np.isfinite(best):
+        return best
+    return float(math.ceil(best - 1e-3))  # a solver's tolerances must not make a plan "faster"
 
 
 def _distance_to(region, p, mission) -> float | None:

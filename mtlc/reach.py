@@ -210,3 +210,104 @@ def free_space_reach(model, mode, boxes, cells, cell_boxes, apart, step):
         lo[pos], hi[pos] = plo, phi
         out.append((lo, hi))
     return out, [frozenset(b) for b in back]
+
+
+def min_steps(model, mode, x0, stops, deadlines=None) -> float | None:
+    """A lower bound on the steps a trajectory of the mode needs from the state ``x0`` to
+    visit the polytopes ``stops`` (each ``(A, b)``, ``A p <= b``) in order, or None when
+    the mode's limits bound nothing (a model without speed limits).
+
+    A relaxation of the sub-task's MILP, so sound: the first step is exact from ``x0``
+    (its next state keeps to the invariant); every later step moves the position by a
+    displacement ``p(k+1) - p(k)`` of two states that both keep to it (any phases), a set D,
+    so ``t`` such steps move it by a point of ``t``·conv D, written with the phases' rows
+    scaled by ``t`` (each leg's ``t`` continuous). ``deadlines``: per stop, the latest step
+    by which it must be visited (cumulative); then the result is the least total that
+    meets them all, ``inf`` when none does."""
+    from mtlc import lp
+
+    n, m, d = model.n, model.m, len(model.position)
+    pos = list(model.position)
+    C = np.zeros((d, n)); C[np.arange(d), pos] = 1.0
+    x0 = np.asarray(x0, float)
+    stops = list(stops)
+    start = x0[pos]
+    if stops and np.all(stops[0][0] @ start <= stops[0][1] + 1e-9):
+        # the first stop is visited at step 0 already
+        rest = None if deadlines is None else list(deadlines)[1:]
+        return min_steps(model, mode, x0, stops[1:], rest) if len(stops) > 1 else 0.0
+    if not stops:
+        return 0.0
+    pairs = [(a, b) for a in mode.phases for b in mode.phases]
+    lo_u, hi_u = np.asarray(mode.du_lo, float), np.asarray(mode.du_hi, float)
+    # columns: u0 (m), then per stop: q (d), then per pair: X (n), U (m), t (1)
+    per_pair = n + m + 1
+    per_stop = d + len(pairs) * per_pair
+    ncol = m + len(stops) * per_stop
+    step_D = C @ (model.Ad - np.eye(n)), C @ model.Bd, C @ model.cd
+    best = None
+    for G1, h1 in mode.phases:  # the phase x(1) keeps to
+        eq_rows, eq_rhs, ub_rows, ub_rhs = [], [], [], []
+        def row():
+            return np.zeros(ncol)
+        # x(1) = Ad x0 + Bd u0 + cd keeps to (G1, h1)
+        for g, h in zip(G1 @ model.Bd, h1 - G1 @ (model.Ad @ x0 + model.cd)):
+            r = row(); r[:m] = g; ub_rows.append(r); ub_rhs.append(h)
+        cost = row()
+        steps_of = []  # per stop: its leg's step count as (row over the columns, constant)
+        for s, (A, b) in enumerate(stops):
+            base = m + s * per_stop
+            q = slice(base, base + d)
+            # q_s - q_{s-1} (q_{-1}: the first step's end) = sum of the pairs' displacements
+            for i in range(d):
+                r = row(); r[base + i] = 1.0
+                if s == 0:
+                    r[:m] = -step_D[1][i]
+                    rhs = start[i] + step_D[0][i] @ x0 + step_D[2][i]
+                else:
+                    r[base - per_stop + i] = -1.0
+                    rhs = 0.0
+                for j in range(len(pairs)):
+                    c0 = base + d + j * per_pair
+                    r[c0:c0 + n] -= step_D[0][i]
+                    r[c0 + n:c0 + n + m] -= step_D[1][i]
+                    r[c0 + n + m] -= step_D[2][i]
+                eq_rows.append(r); eq_rhs.append(rhs)
+            for a_row, b_val in zip(A, b):
+                r = row(); r[q] = a_row; ub_rows.append(r); ub_rhs.append(b_val)
+            leg = row()
+            for j, ((Ga, ha), (Gb, hb)) in enumerate(pairs):
+                c0 = base + d + j * per_pair
+                X, U, t = slice(c0, c0 + n), slice(c0 + n, c0 + n + m), c0 + n + m
+                for g, h in zip(Ga, ha):  # x(k) keeps to phase a
+                    r = row(); r[X] = g; r[t] = -h; ub_rows.append(r); ub_rhs.append(0.0)
+                for g_x, g_u, h in zip(Gb @ model.Ad, Gb @ model.Bd, hb - Gb @ model.cd):
+                    r = row(); r[X] = g_x; r[U] = g_u; r[t] = -h  # ... and x(k+1) to b
+                    ub_rows.append(r); ub_rhs.append(0.0)
+                for i in range(m):
+                    if np.isfinite(hi_u[i]):
+                        r = row(); r[c0 + n + i] = 1.0; r[t] = -hi_u[i]
+                        ub_rows.append(r); ub_rhs.append(0.0)
+                    if np.isfinite(lo_u[i]):
+                        r = row(); r[c0 + n + i] = -1.0; r[t] = lo_u[i]
+                        ub_rows.append(r); ub_rhs.append(0.0)
+                leg[t] = 1.0
+            cost += leg
+            steps_of.append((leg, 1.0 if s == 0 else 0.0))
+        if deadlines is not None:
+            total, const = row(), 0.0
+            for (leg, c), dl in zip(steps_of, deadlines):
+                total, const = total + leg, const + c
+                if dl is not None:
+                    ub_rows.append(total.copy()); ub_rhs.append(dl - const)
+        free, t_free = [-np.inf] * (n + m), [0.0]
+        lo = np.array(list(lo_u) + ([-np.inf] * d + (free + t_free) * len(pairs)) * len(stops))
+        hi = np.array(list(hi_u) + [np.inf] * (len(stops) * per_stop))
+        status, value = lp.minimize(cost, ub_rows, ub_rhs, eq_rows, eq_rhs, lo, hi)
+        if status == lp.UNBOUNDED:
+            return None  # t >= 0 bounds the cost below: only a degenerate model gets here
+        if status == lp.OPTIMAL:
+            best = 1.0 + value if best is None else min(best, 1.0 + value)
+    if best is None:
+        return np.inf  # no phase of x(1), or no leg, fits: not reachable at all
+    return best

@@ -196,3 +196,31 @@ def test_a_region_the_vehicle_is_kept_in_cuts_its_boxes(monkeypatch):
     assert cost == pytest.approx(whole_cost, abs=1e-6)
     for k in range(1, cut.N + 1):  # every step's position inside R's box
         assert cut.x[k][0].lowBound >= 3.4 - 1e-9 and cut.x[k][0].upBound <= 5.5 + 1e-9
+
+
+def test_min_steps_never_exceeds_the_solved_rescues_first_visit(rescue_result, rescue):
+    """The least steps to a region (mtlc.reach.min_steps, a relaxation of the MILP) is a
+    lower bound: every sub-task of the solved rescue with a top-level `eventually ... in R`
+    reaches R no sooner than it says (its effort-optimal plans arrive at the last step;
+    the bounds are 9-28 steps), and the bound is not vacuous."""
+    from mtlc.milp import conjuncts
+    from mtlc.model import Op
+    from mtlc.reach import min_steps
+    _, data, _ = rescue_result
+    checked = 0
+    for v, vj in zip(rescue.vehicles, data["vehicles"]):
+        traj = vj["trajectory"]
+        for task, sj in zip(v.tasks, vj["subtasks"]):
+            mode = v.modes[task.mode]
+            a = sj["start_step"]
+            for part in conjuncts(task.formula):
+                if part.op is not Op.EVENTUALLY or part.args[0].op is not Op.IN:
+                    continue
+                (P,) = rescue.regions[part.args[0].region].pieces
+                first = next(k for k in range(sj["end_step"] - a + 1)
+                             if np.all(P.A @ np.array(traj[a + k]["state"])[:3] <= P.b + 1e-6))
+                bound = min_steps(mode.dynamics, mode, np.array(traj[a]["state"]), [(P.A, P.b)])
+                assert bound <= first + 1e-6, (v.name, task.name, bound, first)
+                assert first == 0 or bound >= 1
+                checked += 1
+    assert checked >= 10

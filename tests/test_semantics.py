@@ -160,11 +160,68 @@ def test_an_infeasible_verdict_the_other_solver_refutes_is_a_solver_error():
 
 
 def test_an_agreed_infeasible_verdict_says_so():
+    """The goal is reachable in time (so no bound rules it out before the MILP), but the
+    formula asks for the goal and forbids it: the solvers must say so, and agree."""
     text = PLANE + DI + ("vehicle r : di { start (1, 2)  task reach : move { "
-                         "eventually [0, 3 s] in goal } }")
+                         "eventually [0, 10 s] in goal and always not in goal } }")
     with pytest.raises(NoPlanError) as e:
         plan_mission(mission(text), solver="cbc")
     assert "cbc and highs agree" in str(e.value)
+
+
+def test_a_deadline_the_modes_limits_rule_out_is_reported_without_a_solver():
+    """goal is 7.8 m away at 1 m/s per axis (and 0.5 m/s² from rest): 3 s is out of reach
+    by a relaxation of the MILP, so no solver runs, and the hint gives the least time."""
+    liar = Liar()
+    text = PLANE + DI + ("vehicle r : di { start (1, 2)  task reach : move { "
+                         "eventually [0, 3 s] in goal } }")
+    with pytest.raises(NoPlanError) as e:
+        plan_mission(mission(text), solver=liar)
+    assert liar.calls == 0
+    assert "mode's limits rule it out" in str(e.value) and "`eventually [0, 3 s] in goal`" in str(e.value)
+    assert "takes at least" in e.value.diagnostics[0].hint
+    assert e.value.exit_code == 3
+
+
+def test_a_per_axis_speed_limit_is_not_blamed_for_a_diagonal_the_wall_blocks():
+    """A double integrator's `max_speed` is per axis, so a diagonal goes at √2 times it:
+    goal, 17 m away as the crow flies, is 12 m per axis, reachable in 6.5 s of the 8; what
+    fails is the wall across every fast path, and the hint must say that, not the distance."""
+    text = """
+workspace [0, 20] x [0, 20]
+timestep 0.5 s
+region goal = box [14, 16] x [14, 16]
+region wall = box [6, 10] x [4, 16]
+model cart = double_integrator { max_accel 1 m/s^2  max_speed 2 m/s }
+vehicle c1 : cart {
+  start (2, 2)
+  task go : move { eventually [0, 8 s] in goal and always not in wall }
+}"""
+    with pytest.raises(NoPlanError) as e:
+        plan_mission(mission(text))
+    hint = e.value.diagnostics[0].hint
+    assert "takes at least" not in hint and "6.5 s at best, within the 8 s deadline" in hint
+    assert "enters wall" in hint
+    solved(text.replace(" and always not in wall", ""))  # and without the wall it flies
+
+
+def test_a_tour_no_order_of_which_fits_is_reported_without_a_solver():
+    """Three waypoints 5-7 m apart, all within 6 s at 1 m/s per axis: no order fits (the
+    quickest needs 18 s, and with 18 s the mission plans), known from the limits alone;
+    the hint names the quickest order and its least time."""
+    liar = Liar()
+    text = PLANE + DI + ("region a = box [1, 2] x [8, 9]\nregion b = box [8, 9] x [1, 2]\n"
+                         "vehicle r : di { start (1, 2)  task tour : move { "
+                         "eventually [0, 6 s] in goal and eventually [0, 6 s] in a and "
+                         "eventually [0, 6 s] in b } }")
+    with pytest.raises(NoPlanError) as e:
+        plan_mission(mission(text), solver=liar)
+    assert liar.calls == 0
+    assert "no order of visiting goal, a and b meets their deadlines" in str(e.value)
+    hint = e.value.diagnostics[0].hint
+    assert hint.startswith("the quickest order, ") and "takes at least 18.0 s" in hint
+    assert "the deadline is 6 s" in hint
+    solved(text.replace("6 s", "18 s"))
 
 
 def test_a_start_that_breaks_step_0_is_reported_without_a_solver():

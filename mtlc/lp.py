@@ -1,0 +1,57 @@
+"""Small linear programs solved by HiGHS in process.
+
+highspy is loaded with PuLP already, where scipy.optimize would cost 0.3-0.7 s to import:
+the checks that run before every sub-task's MILP (mtlc.diagnose.out_of_reach) use this.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+OPTIMAL, INFEASIBLE, UNBOUNDED, OTHER = "optimal", "infeasible", "unbounded", "other"
+
+
+def minimize(c, A_ub=None, b_ub=None, A_eq=None, b_eq=None, lo=None, hi=None):
+    """min c·x subject to A_ub x <= b_ub, A_eq x = b_eq, lo <= x <= hi (None or ±inf: no
+    bound; default x >= 0 as scipy's linprog). Returns (status, value), value None unless
+    optimal."""
+    import highspy
+
+    c = np.asarray(c, float)
+    n = len(c)
+    blocks, row_lo, row_hi = [], [], []
+    if A_ub is not None and len(A_ub):
+        blocks.append(np.asarray(A_ub, float))
+        row_lo.append(np.full(len(A_ub), -np.inf)); row_hi.append(np.asarray(b_ub, float))
+    if A_eq is not None and len(A_eq):
+        blocks.append(np.asarray(A_eq, float))
+        row_lo.append(np.asarray(b_eq, float)); row_hi.append(np.asarray(b_eq, float))
+    A = np.vstack(blocks) if blocks else np.zeros((0, n))
+    lp = highspy.HighsLp()
+    lp.num_col_, lp.num_row_ = n, len(A)
+    lp.col_cost_ = c
+    lp.col_lower_ = np.zeros(n) if lo is None else np.where(np.isfinite(lo), lo, -highspy.kHighsInf)
+    lp.col_upper_ = (np.full(n, highspy.kHighsInf) if hi is None
+                     else np.where(np.isfinite(hi), hi, highspy.kHighsInf))
+    lp.row_lower_ = np.where(np.isfinite(np.concatenate(row_lo or [[]])),
+                             np.concatenate(row_lo or [[]]), -highspy.kHighsInf)
+    lp.row_upper_ = np.where(np.isfinite(np.concatenate(row_hi or [[]])),
+                             np.concatenate(row_hi or [[]]), highspy.kHighsInf)
+    cols, rows = np.nonzero(A.T)  # column-wise: by column, then row
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_ = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=n))])
+    lp.a_matrix_.index_ = rows
+    lp.a_matrix_.value_ = A[rows, cols]
+    h = highspy.Highs()
+    h.setOptionValue("output_flag", False)
+    h.passModel(lp)
+    h.run()
+    status = h.getModelStatus()
+    if status == highspy.HighsModelStatus.kOptimal:
+        return OPTIMAL, float(h.getInfo().objective_function_value)
+    if status == highspy.HighsModelStatus.kInfeasible:
+        return INFEASIBLE, None
+    if status in (highspy.HighsModelStatus.kUnbounded,
+                  highspy.HighsModelStatus.kUnboundedOrInfeasible):
+        return UNBOUNDED, None
+    return OTHER, None
