@@ -118,9 +118,11 @@ class Composer:
                  threads: int | None = None, progress=None, on_build=None,
                  objective: str | None = None, clearance: float | None = None, config=None,
                  segments: str | None = None, pipeline: bool | None = None):
-        if objective is not None or clearance is not None or segments is not None:
+        if any(a is not None for a in (objective, clearance, segments, threads)):
+            # the mission's settings are what the run uses (threads: mtlc.lp.minimize too)
             changes = {k: v for k, v in (("objective", objective), ("clearance", clearance),
-                                         ("segments", segments)) if v is not None}
+                                         ("segments", segments), ("threads", threads))
+                       if v is not None}
             mission = dataclasses.replace(
                 mission, settings=dataclasses.replace(mission.settings, **changes))
         s = mission.settings

@@ -194,12 +194,12 @@ def _tour_reason(problem: SubtaskProblem) -> tuple[str, str] | None:
     quickest = None
     for order in itertools.permutations(found[0]):
         regions = [mission.regions[v.region] for v in order]
-        timed = _least_steps(mode, problem.x0, regions, [v.hi for v in order])
+        timed = _least_steps(mission, mode, problem.x0, regions, [v.hi for v in order])
         if timed is None:
             return None
         if np.isfinite(timed):
             return None  # this order fits as far as the limits tell
-        least = _least_steps(mode, problem.x0, regions)
+        least = _least_steps(mission, mode, problem.x0, regions)
         if least is not None and (quickest is None or least < quickest[0]):
             quickest = (least, order)
     names = [v.region for v in found[0]]
@@ -333,20 +333,20 @@ def _deadline_steps(mission: Mission, v: Vehicle, task: SubTask, part: Formula,
     if f.op is not Op.EVENTUALLY or f.args[0].op is not Op.IN or f.args[0].vehicle is not None:
         return None
     name = f.args[0].region
-    steps = _least_steps(v.modes[task.mode], x0, [mission.regions[name]])
+    steps = _least_steps(mission, v.modes[task.mode], x0, [mission.regions[name]])
     if steps is None or steps <= 0:
         return None
     return name, steps, min(f.hi, task.horizon) if f.hi is not None else task.horizon
 
 
-def _least_steps(mode, x0, regions, deadlines=None) -> float | None:
+def _least_steps(mission: Mission, mode, x0, regions, deadlines=None) -> float | None:
     """The least whole number of steps :func:`mtlc.reach.min_steps` allows for visiting
     ``regions`` in order (the best of their convex pieces), None when it bounds nothing."""
     from mtlc import reach
     best = None
     for pieces in itertools.islice(itertools.product(*(r.pieces for r in regions)), 64):
         got = reach.min_steps(mode.dynamics, mode, x0, [(P.A, P.b) for P in pieces],
-                              deadlines)
+                              deadlines, mission.settings.threads)
         if got is None:
             return None
         best = got if best is None else min(best, got)

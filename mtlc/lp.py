@@ -11,10 +11,17 @@ import numpy as np
 OPTIMAL, INFEASIBLE, UNBOUNDED, OTHER = "optimal", "infeasible", "unbounded", "other"
 
 
-def minimize(c, A_ub=None, b_ub=None, A_eq=None, b_eq=None, lo=None, hi=None):
+def minimize(c, A_ub=None, b_ub=None, A_eq=None, b_eq=None, lo=None, hi=None,
+             threads: int = 1):
     """min c·x subject to A_ub x <= b_ub, A_eq x = b_eq, lo <= x <= hi (None or ±inf: no
     bound; default x >= 0 as scipy's linprog). Returns (status, value), value None unless
-    optimal."""
+    optimal.
+
+    ``threads``: the count the mission's solver runs use (mtlc's default: 1). HiGHS's thread
+    pool is process-wide and made by the first run; a later run that asks for another
+    count gets no answer (mtlc.solver.HiGHS), and a pool with worker threads does not
+    survive mtlc.race's fork. So this run asks for exactly that count: one thread makes no
+    workers, and with more the race is told to start its entrants from a fork server."""
     import highspy
 
     c = np.asarray(c, float)
@@ -44,8 +51,12 @@ def minimize(c, A_ub=None, b_ub=None, A_eq=None, b_eq=None, lo=None, hi=None):
     lp.a_matrix_.value_ = A[rows, cols]
     h = highspy.Highs()
     h.setOptionValue("output_flag", False)
+    h.setOptionValue("threads", max(1, threads))
     h.passModel(lp)
     h.run()
+    if threads > 1:
+        from mtlc import solver
+        solver.highs_ran_here = True
     status = h.getModelStatus()
     if status == highspy.HighsModelStatus.kOptimal:
         return OPTIMAL, float(h.getInfo().objective_function_value)

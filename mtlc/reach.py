@@ -212,7 +212,7 @@ def free_space_reach(model, mode, boxes, cells, cell_boxes, apart, step):
     return out, [frozenset(b) for b in back]
 
 
-def min_steps(model, mode, x0, stops, deadlines=None) -> float | None:
+def min_steps(model, mode, x0, stops, deadlines=None, threads: int = 1) -> float | None:
     """A lower bound on the steps a trajectory of the mode needs from the state ``x0`` to
     visit the polytopes ``stops`` (each ``(A, b)``, ``A p <= b``) in order, or None when
     the mode's limits bound nothing (a model without speed limits).
@@ -223,7 +223,7 @@ def min_steps(model, mode, x0, stops, deadlines=None) -> float | None:
     so ``t`` such steps move it by a point of ``t``·conv D, written with the phases' rows
     scaled by ``t`` (each leg's ``t`` continuous). ``deadlines``: per stop, the latest step
     by which it must be visited (cumulative); then the result is the least total that
-    meets them all, ``inf`` when none does."""
+    meets them all, ``inf`` when none does. ``threads``: as :func:`mtlc.lp.minimize`."""
     from mtlc import lp
 
     n, m, d = model.n, model.m, len(model.position)
@@ -235,7 +235,7 @@ def min_steps(model, mode, x0, stops, deadlines=None) -> float | None:
     if stops and np.all(stops[0][0] @ start <= stops[0][1] + 1e-9):
         # the first stop is visited at step 0 already
         rest = None if deadlines is None else list(deadlines)[1:]
-        return min_steps(model, mode, x0, stops[1:], rest) if len(stops) > 1 else 0.0
+        return min_steps(model, mode, x0, stops[1:], rest, threads) if len(stops) > 1 else 0.0
     if not stops:
         return 0.0
     pairs = [(a, b) for a in mode.phases for b in mode.phases]
@@ -303,7 +303,7 @@ def min_steps(model, mode, x0, stops, deadlines=None) -> float | None:
         free, t_free = [-np.inf] * (n + m), [0.0]
         lo = np.array(list(lo_u) + ([-np.inf] * d + (free + t_free) * len(pairs)) * len(stops))
         hi = np.array(list(hi_u) + [np.inf] * (len(stops) * per_stop))
-        status, value = lp.minimize(cost, ub_rows, ub_rhs, eq_rows, eq_rhs, lo, hi)
+        status, value = lp.minimize(cost, ub_rows, ub_rhs, eq_rows, eq_rhs, lo, hi, threads)
         if status == lp.UNBOUNDED:
             return None  # t >= 0 bounds the cost below: only a degenerate model gets here
         if status == lp.OPTIMAL:

@@ -138,6 +138,35 @@ def test_after_highs_ran_in_process_the_race_still_works():
     assert r.status is Status.OPTIMAL
 
 
+_AFTER_AN_LP = """
+import pulp, sys
+from mtlc import lp
+from mtlc.solver import HiGHS, SolveSettings, Status
+from mtlc.race import race
+assert lp.minimize([1.0, 1.0], [[-1.0, -1.0]], [-1.0], threads=int(sys.argv[1]))[0] == lp.OPTIMAL
+prob = pulp.LpProblem("knap", pulp.LpMaximize)
+x = [prob.add_variable(f"x{i}", 0, 1, cat="Binary") for i in range(12)]
+prob += pulp.lpSum((i % 5 + 3) * x[i] for i in range(12))
+prob += pulp.lpSum((i % 7 + 2) * x[i] for i in range(12)) <= 36
+highs = HiGHS(SolveSettings(threads=int(sys.argv[1])))
+print((race(prob, (highs,), "effort", 60.0) if sys.argv[1] == "1" else highs.solve(prob)).status.value)
+"""
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_an_lp_in_process_leaves_the_race_and_highs_threads_working(threads):
+    """mtlc.lp runs HiGHS in the main process before any MILP (the deadline bound): its
+    thread pool must not break a forked race entrant (a race after it once never
+    answered) nor a later HiGHS run asking for the user's thread count. A fresh process:
+    the pool is made once per process. The race has HiGHS alone, so only HiGHS can answer."""
+    import subprocess
+    import sys
+    out = subprocess.run([sys.executable, "-c", _AFTER_AN_LP, str(threads)],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split()[-1] == "optimal", out.stdout
+
+
 def test_make_solver_knows_the_race():
     assert make_solver("race").name == "race"
 
