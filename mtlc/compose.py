@@ -366,40 +366,53 @@ class Composer:
                ahead: "_Ahead | None" = None, limit: float | None = None) -> Outcome:
         """The objective's search, with the separation from higher-priority vehicles and
         the regions kept out of added as plans break them (docs/composition.md, "On
-        demand"): first none of the separation and, for the effort objective, none of the
-        obstacles and `always not in R` conjuncts (:meth:`on_demand`); then the broken
-        separation steps with their neighbours and the regions entered, until a plan keeps
-        all of it. Each MILP is a relaxation of the sub-task's, so the first plan that keeps
-        everything is optimal for it (and a stopped one's bound holds for it). After the
-        config's rounds, or its share of the time limit, one MILP with all of it.
+        demand"), in three stages: a first MILP with none of the separation and, for the
+        effort objective, none of the obstacles and `always not in R` conjuncts
+        (:meth:`on_demand`; a tour's from the plan of its legs, :meth:`tour_start`); rounds
+        that add the broken separation steps with their neighbours and the regions entered,
+        until a plan keeps all of it (:meth:`_rounds`); and, when they end without a
+        verdict, the whole MILP with the time left (:meth:`_whole`). Each MILP of the
+        rounds is a relaxation of the sub-task's, so the first plan that keeps everything
+        is optimal for it (and a stopped one's bound holds for it).
         ``milp``: the sub-task's whole MILP if it is already built (e.g. for export);
         ``ahead``: the outcome of the first MILP (none of either), if solved already;
-        ``limit``: seconds in all, instead of the solver's time limit.
-        A tour (mtlc.legs) has its first MILP solved from the plan of its legs."""
-        full, cfg = problem.separation, self.solver.config
-        dropped = self.on_demand(problem, objective)
+        ``limit``: seconds in all, instead of the solver's time limit."""
         first = ahead.outcome if ahead is not None and ahead.fits(problem) else None
         limit = self.solver.time_limit if limit is None else limit
-        t0 = time.perf_counter()
+        dropped = self.on_demand(problem, objective)
+        clock = _Clock()
         start = self.tour_start(problem, objective, limit) if first is None else None
-        if not full and not dropped and start is None:  # the whole MILP (one solved ahead
-            if first is not None and first.result.status in (Status.OPTIMAL,  # had half
-                                                             Status.INFEASIBLE):  # the time)
+        if not problem.separation and not dropped and start is None:
+            # nothing to leave out: the whole MILP (one solved ahead had half the time)
+            if first is not None and first.result.status in (Status.OPTIMAL, Status.INFEASIBLE):
                 return first
             solver = self.solver if limit == self.solver.time_limit else self.solver.limited(limit)
             return objective.solve(problem, solver, milp)
+        tally = _Tally(seconds=clock.elapsed())  # a tour's legs, whether or not they gave a start
+        rounds = self._rounds(problem, objective, dropped, first, start, limit, clock, tally)
+        if rounds.final is not None:
+            return tally.onto(rounds.final)
+        # what is left, but never less than a second (nor more than the limit itself); after
+        # a plan that keeps everything, what is left of the whole limit, counted from a first
+        # MILP solved ahead (side by side) too
+        used = clock.elapsed()
+        if rounds.clean is not None and first is not None:
+            used += first.result.seconds
+        left = None if limit is None else max(limit - used, min(limit, 1.0))
+        return tally.onto(self._whole(problem, objective, milp, rounds.clean, left, tally))
+
+    def _rounds(self, problem: SubtaskProblem, objective: Effort, dropped: frozenset,
+                first: Outcome | None, start, limit: float | None, clock: "_Clock",
+                tally: "_Tally") -> "_Rounds":
+        """The search's relaxations, within the config's rounds (one more per region left
+        out) and its share of ``limit``: the first is ``first`` if solved already, or solved
+        from ``start``; each next one keeps what the last plan broke. Every outcome not
+        returned is counted in ``tally``."""
+        full, cfg = problem.separation, self.solver.config
         share = None if limit is None else cfg.separation_share * limit
-        kept, built = set(), 0.0
-        spent = time.perf_counter() - t0  # a tour's legs, whether or not they gave a start
-
-        def done(out: Outcome) -> Outcome:  # the sub-task's times are all its MILPs'
-            out.result = dataclasses.replace(out.result, seconds=out.result.seconds + spent)
-            out.milp.build_seconds += built
-            return out
-
-        clean = None  # a plan that keeps everything, from a relaxation stopped unproven
+        kept: set = set()
         for r in range(cfg.separation_rounds + len(dropped)):
-            left = None if share is None else share - (time.perf_counter() - t0)
+            left = None if share is None else share - clock.elapsed()
             if left is not None and left <= 0:
                 break
             if r == 0 and first is not None:
@@ -411,18 +424,17 @@ class Composer:
                 out = objective.solve(trial, self.solver.limited(left), None)
             if not out.result.status.has_solution:
                 if out.result.status is Status.INFEASIBLE:
-                    return done(out)  # the relaxation has no plan, nor has the sub-task
-                spent, built = spent + out.result.seconds, built + out.milp.build_seconds
+                    return _Rounds(final=out)  # the relaxation has no plan, nor has the sub-task
+                tally.add(out)
                 break
             states = out.milp.states()
             broken = problem.broken_separation(states)
             entered = problem.relaxed(dropped=dropped).broken_avoid(states)
             if not broken and not entered:
                 if out.result.status is Status.OPTIMAL or objective.kind == "robustness":
-                    return done(out)
-                clean = out  # a plan of the sub-task; the rest of the time may find a better
-                break
-            spent, built = spent + out.result.seconds, built + out.milp.build_seconds
+                    return _Rounds(final=out)
+                return _Rounds(clean=out)  # a plan of the sub-task; the rest of the time may find a better
+            tally.add(out)
             if out.result.status is not Status.OPTIMAL:
                 break  # stopped unproven: the rest of the time is the whole MILP's
             kept |= _neighbours(full, broken, cfg.separation_reach)
@@ -431,24 +443,23 @@ class Composer:
                 entered = problem.relaxed(dropped=dropped).broken_avoid(
                     states, near=self.mission.settings.min_separation)
             dropped = dropped - set(entered)
-        # what is left, but never less than a second (nor more than the limit itself); after
-        # a plan that keeps everything, what is left of the whole limit, counted from a first
-        # MILP solved ahead (side by side) too
-        used = time.perf_counter() - t0
-        if clean is not None and first is not None:
-            used += first.result.seconds
-        left = None if limit is None else max(limit - used, min(limit, 1.0))
+        return _Rounds()
+
+    def _whole(self, problem: SubtaskProblem, objective: Effort, milp, clean: Outcome | None,
+               left: float | None, tally: "_Tally") -> Outcome:
+        """The sub-task's whole MILP in ``left`` seconds; after a plan that keeps everything
+        (``clean``, from a relaxation stopped unproven), from that plan (a MIP start), and
+        the better plan of the two with the better bound (both hold for the sub-task)."""
         if clean is None:
-            return done(objective.solve(problem, self.solver.limited(left), milp))
-        if milp is None:  # the whole MILP from the plan it has already (a MIP start)
+            return objective.solve(problem, self.solver.limited(left), milp)
+        if milp is None:
             whole = self._from_start(problem, objective,
                                      (clean.milp.states(), clean.milp.inputs()), left)
         else:
             whole = objective.solve(problem, self.solver.limited(left), milp)
-        # the better plan of the two, with the better bound (both hold for the sub-task)
         better = whole.result.status.has_solution and whole.result.objective <= clean.result.objective
         chosen, other = (whole, clean) if better else (clean, whole)
-        spent, built = spent + other.result.seconds, built + other.milp.build_seconds
+        tally.add(other)
         bounds = [b for b in (whole.result.bound, clean.result.bound) if b is not None]
         if whole.result.status is Status.OPTIMAL:
             status = Status.OPTIMAL  # what it proves, the one no worse than it has too
@@ -456,7 +467,7 @@ class Composer:
             status = chosen.result.status
         bound = min(max(bounds), chosen.result.objective) if bounds else None
         chosen.result = dataclasses.replace(chosen.result, status=status, bound=bound)
-        return done(chosen)
+        return chosen
 
     def tour_start(self, problem: SubtaskProblem, objective: Effort,
                    limit: float | None) -> tuple[np.ndarray, np.ndarray] | None:
@@ -587,6 +598,44 @@ class _Ahead:
         a = self.problem
         return (a.vehicle is problem.vehicle and a.index == problem.index
                 and a.start == problem.start and np.array_equal(a.x0, problem.x0))
+
+
+class _Clock:
+    """Seconds since the search began (wall clock: the budget is the user's time)."""
+
+    def __init__(self):
+        self.t0 = time.perf_counter()
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.t0
+
+
+@dataclass
+class _Tally:
+    """The solve and build seconds of a search's MILPs other than the one it returns:
+    a sub-task's times are all of its MILPs'."""
+
+    seconds: float = 0.0
+    built: float = 0.0
+
+    def add(self, out: Outcome) -> None:
+        self.seconds += out.result.seconds
+        self.built += out.milp.build_seconds
+
+    def onto(self, out: Outcome) -> Outcome:
+        out.result = dataclasses.replace(out.result, seconds=out.result.seconds + self.seconds)
+        out.milp.build_seconds += self.built
+        return out
+
+
+@dataclass
+class _Rounds:
+    """How the rounds of a search ended: ``final``, its outcome (a proven plan, or no plan
+    of a relaxation); ``clean``, a plan that keeps everything but is unproven; neither:
+    no verdict (out of rounds or time, or a relaxation stopped without one)."""
+
+    final: Outcome | None = None
+    clean: Outcome | None = None
 
 
 def _entries(separation: dict, kept: set) -> dict:
