@@ -54,12 +54,23 @@ def _run(fn, *args, passthrough: tuple = (), **kw):
 
 @app.command()
 def check(mission: MissionArg):
-    """Parse and check a mission; print a summary. Exit 0 when clean, 1 on spec errors."""
+    """Parse and check a mission; print a summary. Exit 0 when clean, 1 on spec errors,
+    3 on deadlines the modes' limits rule out (no plan can meet them)."""
     from mtlc.checker import load
     from mtlc.report import print_summary
 
     m = _run(load, mission)
+    _run(_deadlines_met, m)
     print_summary(m, out)
+
+
+def _deadlines_met(m) -> None:
+    from mtlc.deadlines import unmeetable
+    from mtlc.errors import NoPlanError
+
+    errors = unmeetable(m)
+    if errors:
+        raise NoPlanError(errors[0].message, source=m.source, diagnostics=errors)
 
 
 Encoding = Annotated[Optional[str], typer.Option(

@@ -23,7 +23,8 @@ from mtlc import monitor
 from mtlc.accept import check_margin, measure
 from mtlc.diagnose import (disagreement, explain, explain_clearance, out_of_reach,
                             second_opinion, start_violation)
-from mtlc.errors import InternalError, MtlcError, SolverError
+from mtlc.deadlines import unmeetable
+from mtlc.errors import InternalError, MtlcError, NoPlanError, SolverError
 from mtlc.geometry import Polytope
 from mtlc.legs import legs as legs_of
 from mtlc.memo import Memo
@@ -155,6 +156,7 @@ class Composer:
                 self.memo.max_step(mode.dynamics, mode)
 
     def plan(self) -> Plan:
+        self.check_deadlines()
         if self.pipeline:
             return self.plan_pipelined()
         t0 = time.perf_counter()
@@ -172,6 +174,17 @@ class Composer:
                 x, step = sp.states[-1], sp.end_step
         plan.wall_seconds = time.perf_counter() - t0
         return plan
+
+    def check_deadlines(self) -> None:
+        """Stop before any MILP on every deadline the modes' limits rule out from where its
+        sub-task is known to start (mtlc.deadlines): a NoPlanError naming all of them, with
+        nothing planned."""
+        errors = unmeetable(self.mission)
+        if errors:
+            empty = Plan(self.mission, [VehiclePlan(v) for v in self.mission.vehicles],
+                         self.encoding, self.solver.name)
+            raise NoPlanError(errors[0].message, partial=empty, source=self.mission.source,
+                              diagnostics=errors)
 
     def plan_pipelined(self) -> Plan:
         """:meth:`plan`, each vehicle in a thread of its own: a sub-task starts as soon as

@@ -184,22 +184,29 @@ def _hint(problem: SubtaskProblem, solver: Solver, part: Formula) -> str | None:
 
 def _tour_reason(problem: SubtaskProblem) -> tuple[str, str] | None:
     """(reason, hint) for a tour (:func:`mtlc.legs.tour`) that no order of its visits can
-    complete in time at the mode's limits (:func:`_least_steps`, with each visit's
-    deadline); None when some order could, or the bound says nothing."""
-    found = tour(problem.task)
+    complete in time at the mode's limits; None when some order could, or the bound says
+    nothing."""
+    return tour_reason(problem.mission, problem.vehicle, problem.task, problem.x0)
+
+
+def tour_reason(mission: Mission, vehicle: Vehicle, task: SubTask, x0,
+                start_in=None) -> tuple[str, str] | None:
+    """:func:`_tour_reason` from the state ``x0`` (``start_in``: its position anywhere in
+    that polytope, as :func:`mtlc.reach.min_steps`), by :func:`_least_steps` with each
+    visit's deadline, for every order."""
+    found = tour(task)
     if found is None or len(found[0]) > MAX_PERMUTED:
         return None
-    mission, task = problem.mission, problem.task
-    mode = problem.vehicle.modes[task.mode]
+    mode = vehicle.modes[task.mode]
     quickest = None
     for order in itertools.permutations(found[0]):
         regions = [mission.regions[v.region] for v in order]
-        timed = _least_steps(mission, mode, problem.x0, regions, [v.hi for v in order])
+        timed = _least_steps(mission, mode, x0, regions, [v.hi for v in order], start_in)
         if timed is None:
             return None
         if np.isfinite(timed):
             return None  # this order fits as far as the limits tell
-        least = _least_steps(mission, mode, problem.x0, regions)
+        least = _least_steps(mission, mode, x0, regions, start_in=start_in)
         if least is not None and (quickest is None or least < quickest[0]):
             quickest = (least, order)
     names = [v.region for v in found[0]]
@@ -326,27 +333,30 @@ def _deadline_hint(mission: Mission, v: Vehicle, task: SubTask, part: Formula,
 
 
 def _deadline_steps(mission: Mission, v: Vehicle, task: SubTask, part: Formula,
-                    x0) -> tuple[str, float, int] | None:
+                    x0, start_in=None) -> tuple[str, float, int] | None:
     """For `eventually [a, b] in R`: (R, the least steps to reach it, b in steps, at most
     the horizon); None for another part, or when the mode's limits bound nothing."""
     f = part
     if f.op is not Op.EVENTUALLY or f.args[0].op is not Op.IN or f.args[0].vehicle is not None:
         return None
     name = f.args[0].region
-    steps = _least_steps(mission, v.modes[task.mode], x0, [mission.regions[name]])
+    steps = _least_steps(mission, v.modes[task.mode], x0, [mission.regions[name]],
+                         start_in=start_in)
     if steps is None or steps <= 0:
         return None
     return name, steps, min(f.hi, task.horizon) if f.hi is not None else task.horizon
 
 
-def _least_steps(mission: Mission, mode, x0, regions, deadlines=None) -> float | None:
+def _least_steps(mission: Mission, mode, x0, regions, deadlines=None,
+                 start_in=None) -> float | None:
     """The least whole number of steps :func:`mtlc.reach.min_steps` allows for visiting
-    ``regions`` in order (the best of their convex pieces), None when it bounds nothing."""
+    ``regions`` in order (the best of their convex pieces), None when it bounds nothing;
+    ``start_in``: as there."""
     from mtlc import reach
     best = None
     for pieces in itertools.islice(itertools.product(*(r.pieces for r in regions)), 64):
         got = reach.min_steps(mode.dynamics, mode, x0, [(P.A, P.b) for P in pieces],
-                              deadlines, mission.settings.threads)
+                              deadlines, mission.settings.threads, start_in)
         if got is None:
             return None
         best = got if best is None else min(best, got)

@@ -93,8 +93,9 @@ class NoPlanError(MtlcError):
     exit_code = ExitCode.NO_PLAN
 
     def __init__(self, message: str, span: Span | None = None, hint: str | None = None, *,
-                 partial=None, source: Source | None = None):
-        super().__init__(message, span, hint, source=source)
+                 partial=None, source: Source | None = None,
+                 diagnostics: list[Diagnostic] | None = None):
+        super().__init__(message, span, hint, source=source, diagnostics=diagnostics)
         self.partial = partial  # the plan of everything solved before the failure
 
 

@@ -101,6 +101,19 @@ def max_step(model, mode) -> np.ndarray:
     return out
 
 
+def _visited_at_start(p0, start_in, stop) -> bool:
+    """Whether the start (the point ``p0``, or some point of the polytope ``start_in``)
+    lies in the polytope ``stop``: then it is visited at step 0."""
+    A, b = stop
+    if start_in is None:
+        return bool(np.all(A @ p0 <= b + 1e-9))
+    from mtlc import lp
+    status, _ = lp.minimize(np.zeros(len(p0)), np.vstack([start_in[0], A]),
+                            np.concatenate([start_in[1], b]),
+                            lo=np.full(len(p0), -np.inf), hi=np.full(len(p0), np.inf))
+    return status == lp.OPTIMAL
+
+
 def backward_tighten(boxes, target, step: np.ndarray):
     """p(k) lies within (N - k) steps of the target box: intersect with that."""
     N = len(boxes) - 1
@@ -212,7 +225,8 @@ def free_space_reach(model, mode, boxes, cells, cell_boxes, apart, step):
     return out, [frozenset(b) for b in back]
 
 
-def min_steps(model, mode, x0, stops, deadlines=None, threads: int = 1) -> float | None:
+def min_steps(model, mode, x0, stops, deadlines=None, threads: int = 1,
+              start_in=None) -> float | None:
     """A lower bound on the steps a trajectory of the mode needs from the state ``x0`` to
     visit the polytopes ``stops`` (each ``(A, b)``, ``A p <= b``) in order, or None when
     the mode's limits bound nothing (a model without speed limits).
@@ -223,7 +237,9 @@ def min_steps(model, mode, x0, stops, deadlines=None, threads: int = 1) -> float
     so ``t`` such steps move it by a point of ``t``·conv D, written with the phases' rows
     scaled by ``t`` (each leg's ``t`` continuous). ``deadlines``: per stop, the latest step
     by which it must be visited (cumulative); then the result is the least total that
-    meets them all, ``inf`` when none does. ``threads``: as :func:`mtlc.lp.minimize`."""
+    meets them all, ``inf`` when none does. ``threads``: as :func:`mtlc.lp.minimize`.
+    ``start_in``: a polytope ``(A, b)`` the start position may be anywhere in (the state's
+    other components as ``x0`` gives them): the bound from the best point of it."""
     from mtlc import lp
 
     n, m, d = model.n, model.m, len(model.position)
@@ -231,39 +247,52 @@ def min_steps(model, mode, x0, stops, deadlines=None, threads: int = 1) -> float
     C = np.zeros((d, n)); C[np.arange(d), pos] = 1.0
     x0 = np.asarray(x0, float)
     stops = list(stops)
-    start = x0[pos]
-    if stops and np.all(stops[0][0] @ start <= stops[0][1] + 1e-9):
-        # the first stop is visited at step 0 already
-        rest = None if deadlines is None else list(deadlines)[1:]
-        return min_steps(model, mode, x0, stops[1:], rest, threads) if len(stops) > 1 else 0.0
     if not stops:
         return 0.0
+    if _visited_at_start(x0[pos], start_in, stops[0]):  # the first stop, at step 0 already
+        rest = None if deadlines is None else list(deadlines)[1:]
+        return (min_steps(model, mode, x0, stops[1:], rest, threads, start_in)
+                if len(stops) > 1 else 0.0)
     pairs = [(a, b) for a in mode.phases for b in mode.phases]
     lo_u, hi_u = np.asarray(mode.du_lo, float), np.asarray(mode.du_hi, float)
-    # columns: u0 (m), then per stop: q (d), then per pair: X (n), U (m), t (1)
+    # columns: u0 (m), the start position if free (d), then per stop: q (d), then per
+    # pair: X (n), U (m), t (1)
+    free = start_in is not None
+    if free:
+        x0 = x0.copy(); x0[pos] = 0.0  # the position is the p0 columns'
+    off = m + (d if free else 0)
     per_pair = n + m + 1
     per_stop = d + len(pairs) * per_pair
-    ncol = m + len(stops) * per_stop
+    ncol = off + len(stops) * per_stop
     step_D = C @ (model.Ad - np.eye(n)), C @ model.Bd, C @ model.cd
+    ad_p0 = model.Ad @ C.T  # x(1) over the start position
     best = None
     for G1, h1 in mode.phases:  # the phase x(1) keeps to
         eq_rows, eq_rhs, ub_rows, ub_rhs = [], [], [], []
         def row():
             return np.zeros(ncol)
         # x(1) = Ad x0 + Bd u0 + cd keeps to (G1, h1)
-        for g, h in zip(G1 @ model.Bd, h1 - G1 @ (model.Ad @ x0 + model.cd)):
-            r = row(); r[:m] = g; ub_rows.append(r); ub_rhs.append(h)
+        for g, g_p, h in zip(G1 @ model.Bd, G1 @ ad_p0, h1 - G1 @ (model.Ad @ x0 + model.cd)):
+            r = row(); r[:m] = g
+            if free:
+                r[m:off] = g_p
+            ub_rows.append(r); ub_rhs.append(h)
+        if free:
+            for a_row, b_val in zip(*start_in):
+                r = row(); r[m:off] = a_row; ub_rows.append(r); ub_rhs.append(b_val)
         cost = row()
         steps_of = []  # per stop: its leg's step count as (row over the columns, constant)
         for s, (A, b) in enumerate(stops):
-            base = m + s * per_stop
+            base = off + s * per_stop
             q = slice(base, base + d)
             # q_s - q_{s-1} (q_{-1}: the first step's end) = sum of the pairs' displacements
             for i in range(d):
                 r = row(); r[base + i] = 1.0
                 if s == 0:
                     r[:m] = -step_D[1][i]
-                    rhs = start[i] + step_D[0][i] @ x0 + step_D[2][i]
+                    if free:
+                        r[m:off] = -(C @ ad_p0)[i]
+                    rhs = (C @ model.Ad @ x0)[i] + step_D[2][i]
                 else:
                     r[base - per_stop + i] = -1.0
                     rhs = 0.0
@@ -300,9 +329,10 @@ def min_steps(model, mode, x0, stops, deadlines=None, threads: int = 1) -> float
                 total, const = total + leg, const + c
                 if dl is not None:
                     ub_rows.append(total.copy()); ub_rhs.append(dl - const)
-        free, t_free = [-np.inf] * (n + m), [0.0]
-        lo = np.array(list(lo_u) + ([-np.inf] * d + (free + t_free) * len(pairs)) * len(stops))
-        hi = np.array(list(hi_u) + [np.inf] * (len(stops) * per_stop))
+        any_x, t_free = [-np.inf] * (n + m), [0.0]
+        lo = np.array(list(lo_u) + [-np.inf] * (off - m)
+                      + ([-np.inf] * d + (any_x + t_free) * len(pairs)) * len(stops))
+        hi = np.array(list(hi_u) + [np.inf] * (off - m + len(stops) * per_stop))
         status, value = lp.minimize(cost, ub_rows, ub_rhs, eq_rows, eq_rhs, lo, hi, threads)
         if status == lp.UNBOUNDED:
             return None  # t >= 0 bounds the cost below: only a degenerate model gets here

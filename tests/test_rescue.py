@@ -126,4 +126,8 @@ def test_infeasible_rescue_subtask_exits_3(tmp_path):
     import json
     partial = json.loads((tmp_path / "p.json").read_text())
     assert partial["status"] == "no_plan"
-    assert [s["name"] for s in partial["vehicles"][0]["subtasks"]] == ["AA'"]
+    # AC starts at rest in A (AA' keeps to it): out of reach before anything is solved
+    assert [s["name"] for s in partial["vehicles"][0]["subtasks"]] == []
+    res = CliRunner().invoke(app, ["check", str(bad)])  # and `mtlc check` says so too
+    assert res.exit_code == 3, res.output
+    assert "q1/AC (steer) is infeasible" in res.output and "from A, where q1/AA'" in res.output

@@ -219,7 +219,8 @@ def test_a_tour_no_order_of_which_fits_is_reported_without_a_solver():
     assert liar.calls == 0
     assert "no order of visiting goal, a and b meets their deadlines" in str(e.value)
     hint = e.value.diagnostics[0].hint
-    assert hint.startswith("the quickest order, ") and "takes at least 18.0 s" in hint
+    assert hint.startswith("from its start (1, 2), the quickest order, ")
+    assert "takes at least 18.0 s" in hint
     assert "the deadline is 6 s" in hint
     solved(text.replace("6 s", "18 s"))
 

@@ -73,16 +73,30 @@ vehicle q : quad {
 
 
 def test_impossible_deadline_is_reported_not_crashed():
+    """`go` starts at rest in pad (`up` keeps to it), from where goal is out of reach in
+    2 s: known before anything is solved (mtlc.deadlines), so nothing is planned."""
     m = mission(BODY_GO)
     with pytest.raises(NoPlanError) as e:
         plan_mission(m)
     msg = e.value.message
     assert "q/go" in msg and "infeasible" in msg and "eventually [0, 2 s] in goal" in msg
     assert "takes at least" in (e.value.diagnostics[0].hint or "")
-    assert e.value.partial.vehicles[0].subpaths[0].task.name == "up"  # what was planned
+    assert "from pad, where q/up hands over at rest" in e.value.diagnostics[0].hint
+    assert e.value.partial.vehicles[0].subpaths == []
     with pytest.raises(NoPlanError) as e:  # without the source text, printed from the model
         plan_mission(mission(BODY_GO, with_source=False))
     assert "eventually [0, 2 s] in goal" in e.value.message
+
+
+def test_a_sub_task_found_infeasible_while_planning_keeps_what_was_planned():
+    """A contradiction no bound sees (the goal required and forbidden) is found by the
+    solvers once `up` is planned: the error carries that plan (for `--json`)."""
+    body = BODY_GO.replace("eventually [0, 2 s] in goal and always not in wall",
+                           "eventually [0, 9 s] in goal and always not in goal")
+    with pytest.raises(NoPlanError) as e:
+        plan_mission(mission(body))
+    assert "q/go" in e.value.message and "infeasible" in e.value.message
+    assert e.value.partial.vehicles[0].subpaths[0].task.name == "up"  # what was planned
 
 
 def test_highs_gives_the_same_optimum_as_cbc():

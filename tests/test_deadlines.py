@@ -1,0 +1,98 @@
+"""Deadlines the modes' limits rule out before anything is solved (mtlc.deadlines): every
+one reported, from where each sub-task is known to start, and none for missions that plan."""
+
+from pathlib import Path
+
+import pytest
+
+from mtlc.checker import check, load
+from mtlc.compose import plan_mission
+from mtlc.deadlines import unmeetable
+from mtlc.errors import NoPlanError, Source
+from mtlc.parser import parse
+
+from conftest import MISSIONS, ROOT
+
+
+def mission(text: str):
+    return check(parse(text, "t.mtl"), Source("t.mtl", text))
+
+
+SHIPPED = sorted(MISSIONS.glob("*.mtl")) + sorted((MISSIONS / "stlpy").glob("*.mtl"))
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
+def test_no_shipped_mission_is_ruled_out(path: Path):
+    """Each of these plans (the suite and the benchmarks solve them): a bound that flagged
+    one would be wrong."""
+    assert unmeetable(load(path)) == []
+
+
+def test_every_fixture_that_checks_is_not_ruled_out():
+    for path in sorted((ROOT / "tests" / "fixtures").rglob("*.mtl")):
+        try:
+            m = load(path)
+        except Exception:  # noqa: BLE001 - fixtures of errors the checker reports
+            continue
+        assert unmeetable(m) == [], path
+
+
+class NoSolver:
+    """A solver that must not be asked."""
+
+    name, time_limit, gap = "cbc", None, None
+
+    def __init__(self):
+        from mtlc.solver import CBC
+        real = CBC()
+        self.config, self.settings = real.config, real.settings
+
+    def limited(self, seconds):
+        return self
+
+    def solve(self, *a, **k):
+        raise AssertionError("a solver ran")
+
+
+CARTS = """
+workspace [0, 20] x [0, 20]
+timestep 0.5 s
+region dock = box [1, 2] x [1, 2]
+region far = box [17, 18] x [17, 18]
+region mid = box [9, 10] x [1, 2]
+model cart = double_integrator { max_accel 1 m/s^2  max_speed 2 m/s }
+vehicle c : cart {
+  start (1.5, 1.5)
+  task out : move { eventually [0, 3 s] in mid }
+  task stay : move { always [0, 1 s] in mid }
+  task on : move { eventually [0, 4 s] in far }
+}
+"""
+
+
+def test_every_ruled_out_deadline_is_reported_before_any_solver():
+    """`out`: 7.5 m at 2 m/s from rest does not fit 3 s; `on` starts at rest in mid
+    (`stay` keeps to it), 15 m along y from far: not in 4 s. Both at once, at their
+    formulas, and no solver asked."""
+    with pytest.raises(NoPlanError) as e:
+        plan_mission(mission(CARTS), solver=NoSolver())
+    diags = e.value.diagnostics
+    assert [d.message.split(" ")[0] for d in diags] == ["c/out", "c/on"]
+    assert all("its mode's limits rule it out" in d.message for d in diags)
+    assert diags[0].span.line == 10 and diags[1].span.line == 12
+    assert "from its start (1.5, 1.5)" not in diags[0].hint  # the first: its distance
+    assert "m away" in diags[0].hint
+    assert diags[1].hint.startswith("from mid, where c/stay hands over at rest, reaching far")
+    assert e.value.exit_code == 3
+
+
+def test_a_start_known_only_as_a_region_is_bounded_from_its_best_point():
+    """From the best point of mid, far is 15 m along y: 8 s at least with the
+    acceleration, so 10 s is not ruled out and 4 s is; a start no region pins is not
+    bounded."""
+    ok = CARTS.replace("eventually [0, 3 s] in mid", "eventually [0, 9 s] in mid")
+    assert [d.message.split(" ")[0] for d in unmeetable(mission(ok))] == ["c/on"]
+    assert unmeetable(mission(ok.replace("[0, 4 s] in far", "[0, 10 s] in far"))) == []
+    free = ok.replace("task stay : move { always [0, 1 s] in mid }",
+                      "task stay : move { eventually [0, 1 s] in mid }")
+    assert unmeetable(mission(free)) == []  # `stay` may end anywhere within reach
