@@ -179,7 +179,7 @@ class Composer:
         """Stop before any MILP on every deadline the modes' limits rule out from where its
         sub-task is known to start (mtlc.deadlines): a NoPlanError naming all of them, with
         nothing planned."""
-        errors = unmeetable(self.mission)
+        errors = unmeetable(self.mission, self.memo)
         if errors:
             empty = Plan(self.mission, [VehiclePlan(v) for v in self.mission.vehicles],
                          self.encoding, self.solver.name)

@@ -2,9 +2,11 @@
 
 A sub-task's start is known before the plan for its first sub-task (the vehicle's start
 state), and for a later one up to where it lies: every switch is at rest
-(docs/composition.md, "The hand-off rule"), in every region its own formula requires at
-step 0 (`always in F and ...` starts in F) and every region the sub-task before it must
-end in (its `end in C`, or an `always [a, b] in R` whose window reaches its last step).
+(docs/composition.md, "The hand-off rule"), within the box of positions the sub-task
+before can end at (mtlc.reach's boxes, chained from the vehicle's start), in every region
+its own formula requires at step 0 (`always in F and ...` starts in F) and every region
+the sub-task before it must end in (its `end in C`, or an `always [a, b] in R` whose
+window reaches its last step).
 From there, :func:`mtlc.reach.min_steps` bounds the steps to each top-level
 `eventually [a, b] in R` and to a tour's visits in any order; a deadline below the bound
 cannot be met by any plan, whatever the earlier sub-tasks do. `mtlc check` reports them
@@ -16,44 +18,101 @@ from __future__ import annotations
 
 import numpy as np
 
+from mtlc import lp
 from mtlc.diagnose import _deadline_hint, _deadline_steps, _part_text, tour_reason
 from mtlc.errors import Diagnostic
+from mtlc.memo import Memo
 from mtlc.milp import conjuncts, step0_obligation
 from mtlc.model import Mission, Op, SubTask, Vehicle
+from mtlc.reach import reachable_boxes
 
 
-def unmeetable(mission: Mission) -> list[Diagnostic]:
+def unmeetable(mission: Mission, memo: Memo | None = None) -> list[Diagnostic]:
     """Every top-level deadline of every sub-task that its mode's limits rule out, from the
-    start it is known to have, as diagnostics at the deadline's formula."""
+    start it is known to have, as diagnostics at the deadline's formula. ``memo``: the
+    mission's (the Composer's), for the modes' one-step bounds."""
+    memo = memo or Memo()
     out = []
     for v in mission.vehicles:
+        ends = None  # the box of positions the sub-task before can end at
         for i, task in enumerate(v.tasks):
-            start = _known_start(mission, v, i)
+            start = _known_start(mission, v, i, ends)
+            ends = None
             if start is not None:
                 out += _task_errors(mission, v, task, *start)
+                ends = _end_box(mission, v, i, start, memo)
     return out
 
 
-def _known_start(mission: Mission, v: Vehicle, i: int):
+def _known_start(mission: Mission, v: Vehicle, i: int, ends):
     """(x0, start_in, where) for sub-task ``i``: the state it starts in, with its position
     anywhere in the polytope ``start_in`` when that is not None; ``where`` says so in
-    words. None when nothing bounds the start (a later sub-task of a `linear` model, whose
-    switches keep no rest state, or one no region is required at)."""
+    words. ``ends``: the box the sub-task before can end at (mtlc.reach's boxes, sound).
+    None when nothing bounds the start (a later sub-task of a `linear` model, whose
+    switches keep no rest state) or no position is left."""
     if i == 0:
         where = "its start (" + ", ".join(f"{c:g}" for c in v.x0[list(v.position)]) + ")"
         return v.x0, None, where
     if v.kind not in ("quadrotor", "double_integrator"):
         return None
-    names = _start_regions(mission, v, i)
-    rows = [(P.A, P.b) for n in names for P in mission.regions[n].pieces
-            if len(mission.regions[n].pieces) == 1]  # a union bounds nothing as one polytope
-    if not rows:
-        return None
-    A = np.vstack([a for a, _ in rows])
-    b = np.concatenate([b for _, b in rows])
-    named = [n for n in names if len(mission.regions[n].pieces) == 1]
-    where = " and ".join(named) + f", where {v.name}/{v.tasks[i - 1].name} hands over at rest"
-    return np.zeros(v.modes[v.tasks[i].mode].dynamics.n), (A, b), where
+    names = [n for n in _start_regions(mission, v, i) if len(mission.regions[n].pieces) == 1]
+    rows = [(P.A, P.b) for n in names for P in mission.regions[n].pieces]  # (a union
+    # bounds nothing as one polytope)
+    prev = f"{v.name}/{v.tasks[i - 1].name}"
+    where = (" and ".join(names) + f", where {prev} hands over at rest" if names
+             else f"where {prev} can end, at rest")
+    d = len(v.position)
+    # within the box the sub-task before can end at; without it when that box misses the
+    # regions (the sub-task before is then out of reach itself, and reported)
+    for box in ([ends] if ends is not None else []) + [None]:
+        parts = list(rows)
+        if box is not None:
+            lo, hi = box
+            parts.append((np.vstack([np.eye(d), -np.eye(d)]), np.concatenate([hi, -lo])))
+        if not parts:
+            return None
+        A, b = np.vstack([a for a, _ in parts]), np.concatenate([c for _, c in parts])
+        if lp.minimize(np.zeros(d), A, b, lo=np.full(d, -np.inf), hi=np.full(d, np.inf),
+                       threads=mission.settings.threads)[0] == lp.OPTIMAL:
+            return np.zeros(v.modes[v.tasks[i].mode].dynamics.n), (A, b), where
+    return None  # it cannot start where it must: the solve says why, as a hand-off's failure
+
+
+def _end_box(mission: Mission, v: Vehicle, i: int, start, memo: Memo):
+    """The box of positions sub-task ``i`` can end at (mtlc.reach.reachable_boxes from its
+    start: the state, or rest anywhere in the start's bounding box)."""
+    x0, start_in, _ = start
+    mode = v.modes[v.tasks[i].mode]
+    model = mode.dynamics
+    pos = list(model.position)
+    if start_in is None:
+        first = x0
+    else:
+        lo, hi = np.array(x0, float), np.array(x0, float)
+        lo[pos], hi[pos] = _bounding_box(start_in, mission)
+        first = (lo, hi)
+    boxes = reachable_boxes(model, first, mode, v.tasks[i].horizon, mission.workspace_lo,
+                            mission.workspace_hi, memo.max_step(model, mode))
+    lo, hi = boxes[-1]
+    return lo[pos], hi[pos]
+
+
+def _bounding_box(poly, mission: Mission):
+    """The box of the polytope ``(A, b)`` (2·d small LPs)."""
+    A, b = poly
+    d = A.shape[1]
+    lo, hi = mission.workspace_lo.astype(float).copy(), mission.workspace_hi.astype(float).copy()
+    for j in range(d):
+        for sign in (1.0, -1.0):
+            c = np.zeros(d); c[j] = sign
+            status, value = lp.minimize(c, A, b, lo=np.full(d, -np.inf), hi=np.full(d, np.inf),
+                                        threads=mission.settings.threads)
+            if status == lp.OPTIMAL:
+                if sign > 0:
+                    lo[j] = max(lo[j], value)
+                else:
+                    hi[j] = min(hi[j], -value)
+    return lo, hi
 
 
 def _start_regions(mission: Mission, v: Vehicle, i: int) -> list[str]:

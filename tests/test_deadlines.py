@@ -96,3 +96,15 @@ def test_a_start_known_only_as_a_region_is_bounded_from_its_best_point():
     free = ok.replace("task stay : move { always [0, 1 s] in mid }",
                       "task stay : move { eventually [0, 1 s] in mid }")
     assert unmeetable(mission(free)) == []  # `stay` may end anywhere within reach
+
+
+def test_a_start_bounded_by_where_the_sub_task_before_can_end():
+    """The patrol's tour follows a take-off that may end anywhere it can reach in 4 s
+    (mtlc.reach's boxes, chained from the start): given 12 s for visits that need at least
+    12.6 s from there, it is ruled out by `mtlc check`, with no region pinning its start.
+    The patrol as written (25 s) is not."""
+    text = (MISSIONS / "patrol.mtl").read_text()
+    assert unmeetable(mission(text)) == []
+    (d,) = unmeetable(mission(text.replace("[0, 25 s]", "[0, 12 s]")))
+    assert d.message.startswith("u1/tour (steer) is infeasible (its mode's limits rule it out)")
+    assert d.hint.startswith("from where u1/up can end, at rest, the quickest order")
