@@ -24,6 +24,7 @@ from mtlc.errors import Diagnostic
 from mtlc.memo import Memo
 from mtlc.milp import conjuncts, step0_obligation
 from mtlc.model import Mission, Op, SubTask, Vehicle
+from mtlc.reach import min_steps as reach_min_steps
 from mtlc.reach import reachable_boxes
 
 
@@ -39,7 +40,9 @@ def unmeetable(mission: Mission, memo: Memo | None = None) -> list[Diagnostic]:
             start = _known_start(mission, v, i, ends)
             ends = None
             if start is not None:
-                out += _task_errors(mission, v, task, *start)
+                # one error a sub-task: a deadline out of reach, or else its hand-off
+                out += (_task_errors(mission, v, task, *start)
+                        or _handoff_errors(mission, v, i, *start))
                 ends = _end_box(mission, v, i, start, memo)
     return out
 
@@ -151,3 +154,39 @@ def _task_errors(mission: Mission, v: Vehicle, task: SubTask, x0, start_in,
         out.append(Diagnostic(f"{what}: `{_part_text(part, mission)}` cannot be met",
                               part.span or task.span, hint))
     return out
+
+
+def _handoff_errors(mission: Mission, v: Vehicle, i: int, x0, start_in,
+                    where: str) -> list[Diagnostic]:
+    """Sub-task ``i`` must end in every region the next one requires at its step 0 and its
+    own `end` asks for (the hand-off rule): when its mode's limits cannot get there within
+    its window, no plan of it can hand over."""
+    if i + 1 >= len(v.tasks):
+        return []
+    task, nxt = v.tasks[i], v.tasks[i + 1]
+    names = [c.region for part in conjuncts(nxt.formula)
+             for c in conjuncts(step0_obligation(part)) if c.op is Op.IN and c.vehicle is None]
+    if task.end is not None:
+        names += [c.region for c in conjuncts(task.end) if c.op is Op.IN and c.vehicle is None]
+    names = [n for n in dict.fromkeys(names) if len(mission.regions[n].pieces) == 1]
+    if not names:
+        return []
+    A = np.vstack([mission.regions[n].pieces[0].A for n in names])
+    b = np.concatenate([mission.regions[n].pieces[0].b for n in names])
+    mode = v.modes[task.mode]
+    steps = reach_min_steps(mode.dynamics, mode, x0, [(A, b)], None, mission.settings.threads,
+                            start_in)
+    if steps is None or steps <= 0:
+        return []
+    steps = float(np.ceil(steps - 1e-3)) if np.isfinite(steps) else steps
+    if steps <= task.horizon:
+        return []
+    target = " and ".join(names)
+    need = ("cannot reach it" if not np.isfinite(steps)
+            else f"takes at least {steps * mission.dt:.1f} s at the {task.mode} mode's limits")
+    return [Diagnostic(
+        f"{v.name}/{task.name} ({task.mode}) is infeasible (its mode's limits rule it out): it "
+        f"cannot end in {target}, where {v.name}/{nxt.name} must start", task.span,
+        f"from {where}, reaching {target} {need}; the sub-task's window is "
+        f"{task.horizon * mission.dt:g} s: give it a later deadline or a longer `horizon`, or "
+        "let the next sub-task start where this one can end")]

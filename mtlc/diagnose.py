@@ -73,8 +73,9 @@ def start_violation(problem: SubtaskProblem, plan) -> NoPlanError | None:
 def out_of_reach(problem: SubtaskProblem, plan) -> NoPlanError | None:
     """The error for a sub-task whose deadlines its mode's limits alone rule out, found
     without a solver (:func:`mtlc.reach.min_steps`, a relaxation of its MILP, is a proof):
-    a top-level `eventually [a, b] in R` that no trajectory can reach by b, or a tour no
-    order of whose visits fits. None when the limits do not rule it out."""
+    a top-level `eventually [a, b] in R` that no trajectory can reach by b, a tour no
+    order of whose visits fits, or a hand-off region (where the next sub-task must start)
+    out of reach in the window. None when the limits do not rule it out."""
     mission, v, task = problem.mission, problem.vehicle, problem.task
     what = f"{v.name}/{task.name} ({task.mode}) is infeasible (its mode's limits rule it out)"
     toured = _tour_reason(problem)
@@ -87,6 +88,11 @@ def out_of_reach(problem: SubtaskProblem, plan) -> NoPlanError | None:
             hint, _ = _deadline_hint(mission, v, task, part, problem.x0)
             return NoPlanError(f"{what}: `{_part_text(part, mission)}` cannot be met",
                                task.span, hint, partial=plan, source=mission.source)
+    from mtlc.deadlines import _handoff_errors  # (it builds on this module)
+    pos = problem.x0[list(v.modes[task.mode].dynamics.position)]
+    where = "where it starts (" + ", ".join(f"{c:.3g}" for c in pos) + ")"
+    for d in _handoff_errors(mission, v, problem.index, problem.x0, None, where):
+        return NoPlanError(d.message, d.span, d.hint, partial=plan, source=mission.source)
     return None
 
 

@@ -108,3 +108,34 @@ def test_a_start_bounded_by_where_the_sub_task_before_can_end():
     (d,) = unmeetable(mission(text.replace("[0, 25 s]", "[0, 12 s]")))
     assert d.message.startswith("u1/tour (steer) is infeasible (its mode's limits rule it out)")
     assert d.hint.startswith("from where u1/up can end, at rest, the quickest order")
+
+
+HANDOFF = """
+workspace [0, 20] x [0, 20]
+timestep 0.5 s
+region C = box [4, 5] x [1, 2]
+region F = box [15, 16] x [15, 16]
+model cart = double_integrator { max_accel 1 m/s^2  max_speed 2 m/s }
+vehicle c : cart {
+  start (1.5, 1.5)
+  task go : move { eventually [0, 5 s] in C }
+  task grab : move { always [0, 2 s] in F }
+}
+"""
+
+
+def test_a_hand_off_region_out_of_reach_in_the_window_is_reported(monkeypatch):
+    """`grab` must start in F, so `go` must end there: 13.5 m per axis at 2 m/s needs at
+    least 7.5 s of its 5 s window. Reported by the check pass, and, where it knows no
+    start (here made to know none), before the sub-task's MILP from its exact start."""
+    (d,) = unmeetable(mission(HANDOFF))
+    assert d.message == ("c/go (move) is infeasible (its mode's limits rule it out): it "
+                         "cannot end in F, where c/grab must start")
+    assert "reaching F takes at least 7.5 s" in d.hint and "window is 5 s" in d.hint
+    assert unmeetable(mission(HANDOFF.replace("[0, 5 s] in C", "[0, 9 s] in C"))) == []
+    import mtlc.compose
+    monkeypatch.setattr(mtlc.compose, "unmeetable", lambda m, memo=None: [])
+    with pytest.raises(NoPlanError) as e:
+        plan_mission(mission(HANDOFF), solver=NoSolver())
+    assert e.value.message == d.message
+    assert e.value.diagnostics[0].hint.startswith("from where it starts (1.5, 1.5), reaching F")
