@@ -316,7 +316,8 @@ _AFTER = {
 KEYWORDS = ("eventually", "always", "until", "next", "not", "and", "or", "implies", "true",
             "false", "region", "vehicle", "task", "model", "mission", "workspace", "timestep",
             "origin", "settings", "obstacle", "exclusive", "priority", "polytope", "altitude", "horizon",
-            "weights", "objective", "clearance", "mode", "edge", "guard")
+            "weights", "objective", "clearance", "mode", "edge", "guard", "box", "quadrotor",
+            "double_integrator", "linear", "automaton", "start", "velocity", "state")
 
 
 def _describe(expected: set[str]) -> str:
@@ -367,11 +368,53 @@ def _to_parse_error(e: UnexpectedInput, source: Source) -> ParseError:
         message = found
     hint = None
     close = difflib.get_close_matches(prev, KEYWORDS, n=1, cutoff=0.75) if prev not in KEYWORDS else []
+    at_end = found == "unexpected end of file"
+    unclosed = _unclosed(source.text, pos)
+    declaring = (isinstance(e, UnexpectedToken) and not at_end
+                 and str(e.token) in _DECLARATIONS)
     if close:
         hint = f"`{prev}` is not a keyword; did you mean `{close[0]}`?"
+    elif unclosed is not None and prev not in _AFTER and (at_end or declaring):
+        char, ln, opener = unclosed
+        hint = (f"the `{char}` on line {ln} ({opener}) is never closed: end it with "
+                f"`{_CLOSING[char]}`")
     elif "UNIT" in expected and prev not in _AFTER:
         hint = "quantities take a unit after the number, e.g. `0.5 m/s`, `5 s`, `10 steps`"
     return ParseError(message, span, hint, source=source)
+
+
+_CLOSING = {"{": "}", "(": ")", "[": "]"}
+_DECLARATIONS = {"mission", "workspace", "timestep", "origin", "settings", "region",
+                 "obstacle", "exclusive", "model", "vehicle", "priority"}
+
+
+def _unclosed(text: str, pos: int):
+    """The innermost bracket still open at ``pos`` (comments skipped), as (bracket, line,
+    the start of its line, stripped), or None when every one is closed."""
+    stack = []
+    line, i = 1, 0
+    starts = [0]
+    while i < min(pos, len(text)):
+        c = text[i]
+        if c == "#":
+            while i < len(text) and text[i] != "\n":
+                i += 1
+            continue
+        if c == "\n":
+            line += 1
+            starts.append(i + 1)
+        elif c in _CLOSING:
+            stack.append((c, line))
+        elif c in _CLOSING.values() and stack and _CLOSING[stack[-1][0]] == c:
+            stack.pop()
+        i += 1
+    if not stack:
+        return None
+    char, ln = stack[-1]
+    opener = text[starts[ln - 1]:].split("\n", 1)[0].strip()
+    if len(opener) > 40:
+        opener = opener[:37] + "..."
+    return char, ln, f"`{opener}`"
 
 
 def _end_span(source: Source) -> Span:
