@@ -21,9 +21,9 @@ import numpy as np
 
 from mtlc import monitor
 from mtlc.accept import check_margin, measure
-from mtlc.diagnose import (disagreement, explain, explain_clearance, out_of_reach,
-                            second_opinion, start_violation)
-from mtlc.deadlines import unmeetable
+from mtlc.deadlines import out_of_reach, unmeetable
+from mtlc.diagnose import (disagreement, explain, explain_clearance, second_opinion,
+                            start_violation)
 from mtlc.errors import InternalError, MtlcError, NoPlanError, SolverError
 from mtlc.geometry import Polytope
 from mtlc.legs import legs as legs_of

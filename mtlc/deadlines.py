@@ -10,22 +10,31 @@ window reaches its last step).
 From there, :func:`mtlc.reach.min_steps` bounds the steps to each top-level
 `eventually [a, b] in R` and to a tour's visits in any order; a deadline below the bound
 cannot be met by any plan, whatever the earlier sub-tasks do. `mtlc check` reports them
-and `mtlc solve` stops on them before its first MILP; the solve-time check
-(:func:`mtlc.diagnose.out_of_reach`) repeats them from each sub-task's exact start state.
+and `mtlc solve` stops on them before its first MILP; :func:`out_of_reach` repeats them
+from each sub-task's exact start state before its MILP, and mtlc.diagnose's hints use the
+same bound (:func:`deadline_hint`).
 """
 
 from __future__ import annotations
 
+import itertools
+import math
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from mtlc import lp
-from mtlc.diagnose import _deadline_hint, _deadline_steps, _part_text, tour_reason
-from mtlc.errors import Diagnostic
+from mtlc.errors import Diagnostic, NoPlanError
+from mtlc.formula_text import part_text
+from mtlc.legs import MAX_PERMUTED, tour
 from mtlc.memo import Memo
 from mtlc.milp import conjuncts, step0_obligation
-from mtlc.model import Mission, Op, SubTask, Vehicle
+from mtlc.model import Formula, Mission, Op, SubTask, Vehicle
 from mtlc.reach import min_steps as reach_min_steps
 from mtlc.reach import reachable_boxes
+
+if TYPE_CHECKING:
+    from mtlc.problem import SubtaskProblem
 
 
 def unmeetable(mission: Mission, memo: Memo | None = None) -> list[Diagnostic]:
@@ -42,7 +51,7 @@ def unmeetable(mission: Mission, memo: Memo | None = None) -> list[Diagnostic]:
             if start is not None:
                 # one error a sub-task: a deadline out of reach, or else its hand-off
                 out += (_task_errors(mission, v, task, *start)
-                        or _handoff_errors(mission, v, i, *start))
+                        or handoff_errors(mission, v, i, *start))
                 ends = _end_box(mission, v, i, start, memo)
     return out
 
@@ -142,21 +151,21 @@ def _task_errors(mission: Mission, v: Vehicle, task: SubTask, x0, start_in,
         return [Diagnostic(f"{what}: {toured[0]}", task.span, f"from {where}, {toured[1]}")]
     out = []
     for part in conjuncts(task.formula):
-        found = _deadline_steps(mission, v, task, part, x0, start_in)
+        found = deadline_steps(mission, v, task, part, x0, start_in)
         if found is None or found[1] <= found[2]:
             continue
         name, steps, last = found
         if start_in is None:
-            hint, _ = _deadline_hint(mission, v, task, part, x0)
+            hint, _ = deadline_hint(mission, v, task, part, x0)
         else:
             hint = (f"from {where}, reaching {name} takes at least {steps * mission.dt:.1f} s "
                     f"at the {task.mode} mode's limits; the deadline is {last * mission.dt:g} s")
-        out.append(Diagnostic(f"{what}: `{_part_text(part, mission)}` cannot be met",
+        out.append(Diagnostic(f"{what}: `{part_text(part, mission)}` cannot be met",
                               part.span or task.span, hint))
     return out
 
 
-def _handoff_errors(mission: Mission, v: Vehicle, i: int, x0, start_in,
+def handoff_errors(mission: Mission, v: Vehicle, i: int, x0, start_in,
                     where: str) -> list[Diagnostic]:
     """Sub-task ``i`` must end in every region the next one requires at its step 0 and its
     own `end` asks for (the hand-off rule): when its mode's limits cannot get there within
@@ -190,3 +199,132 @@ def _handoff_errors(mission: Mission, v: Vehicle, i: int, x0, start_in,
         f"from {where}, reaching {target} {need}; the sub-task's window is "
         f"{task.horizon * mission.dt:g} s: give it a later deadline or a longer `horizon`, or "
         "let the next sub-task start where this one can end")]
+
+
+def out_of_reach(problem: SubtaskProblem, plan) -> NoPlanError | None:
+    """The error for a sub-task whose deadlines its mode's limits alone rule out, found
+    without a solver (:func:`mtlc.reach.min_steps`, a relaxation of its MILP, is a proof):
+    a top-level `eventually [a, b] in R` that no trajectory can reach by b, a tour no
+    order of whose visits fits, or a hand-off region (where the next sub-task must start)
+    out of reach in the window. None when the limits do not rule it out."""
+    mission, v, task = problem.mission, problem.vehicle, problem.task
+    what = f"{v.name}/{task.name} ({task.mode}) is infeasible (its mode's limits rule it out)"
+    toured = tour_reason(mission, v, task, problem.x0)
+    if toured is not None:
+        return NoPlanError(f"{what}: {toured[0]}", task.span, toured[1], partial=plan,
+                           source=mission.source)
+    for part in conjuncts(task.formula):
+        found = deadline_steps(mission, v, task, part, problem.x0)
+        if found is not None and found[1] > found[2]:
+            hint, _ = deadline_hint(mission, v, task, part, problem.x0)
+            return NoPlanError(f"{what}: `{part_text(part, mission)}` cannot be met",
+                               task.span, hint, partial=plan, source=mission.source)
+    pos = problem.x0[list(v.modes[task.mode].dynamics.position)]
+    where = "where it starts (" + ", ".join(f"{c:.3g}" for c in pos) + ")"
+    for d in handoff_errors(mission, v, problem.index, problem.x0, None, where):
+        return NoPlanError(d.message, d.span, d.hint, partial=plan, source=mission.source)
+    return None
+
+
+def tour_reason(mission: Mission, vehicle: Vehicle, task: SubTask, x0,
+                start_in=None) -> tuple[str, str] | None:
+    """:func:`out_of_reach`'s tour check from the state ``x0`` (``start_in``: its position anywhere in
+    that polytope, as :func:`mtlc.reach.min_steps`), by :func:`least_steps` with each
+    visit's deadline, for every order."""
+    found = tour(task)
+    if found is None or len(found[0]) > MAX_PERMUTED:
+        return None
+    mode = vehicle.modes[task.mode]
+    quickest = None
+    for order in itertools.permutations(found[0]):
+        regions = [mission.regions[v.region] for v in order]
+        timed = least_steps(mission, mode, x0, regions, [v.hi for v in order], start_in)
+        if timed is None:
+            return None
+        if np.isfinite(timed):
+            return None  # this order fits as far as the limits tell
+        least = least_steps(mission, mode, x0, regions, start_in=start_in)
+        if least is not None and (quickest is None or least < quickest[0]):
+            quickest = (least, order)
+    names = [v.region for v in found[0]]
+    listed = ", ".join(names[:-1]) + f" and {names[-1]}"
+    reason = f"no order of visiting {listed} meets their deadlines"
+    if quickest is None or not np.isfinite(quickest[0]):
+        return reason, f"the {task.mode} mode's limits cannot reach every one of them"
+    least, order = quickest
+    route = " → ".join(v.region for v in order)
+    deadlines = sorted({v.hi for v in found[0]})
+    last = ", ".join(f"{d * mission.dt:g}" for d in deadlines)
+    return reason, (f"the quickest order, {route}, takes at least {least * mission.dt:.1f} s "
+                    f"at the {task.mode} mode's limits; the deadline{'s' * (len(deadlines) > 1)} "
+                    f"{'are' if len(deadlines) > 1 else 'is'} {last} s: allow more time, or "
+                    "drop a visit")
+
+
+def deadline_hint(mission: Mission, v: Vehicle, task: SubTask, part: Formula,
+                   x0) -> tuple[str | None, bool]:
+    """For `eventually [a, b] in R`: how long reaching R takes at least under the mode's
+    limits (:func:`mtlc.reach.min_steps`, a relaxation of the MILP, so a proof when it
+    exceeds the deadline), and whether that fits in the deadline."""
+    found = deadline_steps(mission, v, task, part, x0)
+    if found is None:
+        return None, False
+    name, steps, last = found
+    mode = v.modes[task.mode]
+    dist = _distance_to(mission.regions[name], x0[list(mode.dynamics.position)], mission)
+    away = f"{name} is {dist:.2f} m away" if dist is not None else f"{name}"
+    have = last * mission.dt
+    if not np.isfinite(steps):
+        return (f"{away}, and no trajectory within the {task.mode} mode's limits reaches it"
+                ), False
+    need = steps * mission.dt
+    if steps <= last:
+        return (f"{away}; the {task.mode} mode's limits allow reaching it in {need:.1f} s at "
+                f"best, within the {have:g} s deadline"), True
+    return (f"{away}; at the {task.mode} mode's limits that takes at least {need:.1f} s, "
+            f"the deadline is {have:g} s"), False
+
+
+def deadline_steps(mission: Mission, v: Vehicle, task: SubTask, part: Formula,
+                    x0, start_in=None) -> tuple[str, float, int] | None:
+    """For `eventually [a, b] in R`: (R, the least steps to reach it, b in steps, at most
+    the horizon); None for another part, or when the mode's limits bound nothing."""
+    f = part
+    if f.op is not Op.EVENTUALLY or f.args[0].op is not Op.IN or f.args[0].vehicle is not None:
+        return None
+    name = f.args[0].region
+    steps = least_steps(mission, v.modes[task.mode], x0, [mission.regions[name]],
+                         start_in=start_in)
+    if steps is None or steps <= 0:
+        return None
+    return name, steps, min(f.hi, task.horizon) if f.hi is not None else task.horizon
+
+
+def least_steps(mission: Mission, mode, x0, regions, deadlines=None,
+                 start_in=None) -> float | None:
+    """The least whole number of steps :func:`mtlc.reach.min_steps` allows for visiting
+    ``regions`` in order (the best of their convex pieces), None when it bounds nothing;
+    ``start_in``: as there."""
+    from mtlc import reach
+    best = None
+    for pieces in itertools.islice(itertools.product(*(r.pieces for r in regions)), 64):
+        got = reach.min_steps(mode.dynamics, mode, x0, [(P.A, P.b) for P in pieces],
+                              deadlines, mission.settings.threads, start_in)
+        if got is None:
+            return None
+        best = got if best is None else min(best, got)
+    if best is None or not np.isfinite(best):
+        return best
+    return float(math.ceil(best - 1e-3))  # a solver's tolerances must not make a plan "faster"
+
+
+def _distance_to(region, p, mission) -> float | None:
+    from scipy.optimize import minimize  # small QP per piece; only on the failure path
+    best = None
+    for P in region.pieces:
+        cons = [{"type": "ineq", "fun": (lambda q, a=a, b=b: b - a @ q)} for a, b in zip(P.A, P.b)]
+        r = minimize(lambda q: float(np.sum((q - p) ** 2)), p, constraints=cons, method="SLSQP")
+        if r.success:
+            d = float(np.sqrt(r.fun))
+            best = d if best is None else min(best, d)
+    return best

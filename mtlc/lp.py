@@ -1,7 +1,7 @@
 """Small linear programs solved by HiGHS in process.
 
 highspy is loaded with PuLP already, where scipy.optimize would cost 0.3-0.7 s to import:
-the checks that run before every sub-task's MILP (mtlc.diagnose.out_of_reach) use this.
+the checks that run before every sub-task's MILP (mtlc.deadlines) use this.
 """
 
 from __future__ import annotations
