@@ -12,7 +12,7 @@ import numpy as np
 from mtlc import monitor
 from mtlc.deadlines import deadline_hint, tour_reason
 from mtlc.errors import NoPlanError, SolverError
-from mtlc.formula_text import part_text
+from mtlc.formula_text import part_str, part_text
 from mtlc.legs import tour
 from mtlc.milp import conjuncts, step0_obligation
 from mtlc.model import Formula, Op
@@ -96,16 +96,19 @@ def disagreement(problem: SubtaskProblem, res: SolveResult, other: SolveResult) 
 
 def explain_clearance(problem: SubtaskProblem, solver: Solver, clearance: float,
                       plan) -> NoPlanError:
-    """The error for a clearance that cannot be kept, with the best robustness there is."""
-    task = problem.task
+    """The error for a clearance that cannot be kept, with the best robustness there is;
+    when not even epsilon can be kept, the sub-task has no plan at all, and the error says
+    why as :func:`culprit` finds it."""
+    task, who = problem.task, f"{problem.vehicle.name}/{problem.task.name} ({problem.task.mode})"
     milp = problem.build(Margin(robust=True))
     res = solver.solve(milp.prob, search="robustness")
-    best = float(milp.rho.value()) if res.status.has_solution else None
-    hint = (f"the best achievable robustness is {best:.3g} m" if best is not None else
-            "even the smallest margin (epsilon) cannot be met; see the sub-task without "
-            "a clearance")
-    return NoPlanError(f"{problem.vehicle.name}/{task.name} ({task.mode}) cannot keep a "
-                       f"clearance of {clearance:g} m", task.span, hint, partial=plan,
+    if not res.status.has_solution:
+        reason, hint = culprit(problem, solver)
+        return NoPlanError(f"{who} is infeasible, with or without a clearance: {reason}",
+                           task.span, hint, partial=plan, source=problem.mission.source)
+    best = float(milp.rho.value())
+    return NoPlanError(f"{who} cannot keep a clearance of {clearance:g} m", task.span,
+                       f"the best achievable robustness is {best:.3g} m", partial=plan,
                        source=problem.mission.source)
 
 
@@ -198,9 +201,18 @@ def _end_reason(problem: SubtaskProblem) -> tuple[str, str]:
     """(reason, hint) when the sub-task can meet its formula but not end as it must."""
     v, task, h = problem.vehicle, problem.task, problem.handoff
     if problem.index + 1 < len(v.tasks):
-        return ("it cannot end in a state that the next sub-task can start from "
-                "(mode-switch guard, next mode's limits or next formula)",
-                "lengthen this sub-task or relax the next one's requirements at its start")
+        nxt = v.tasks[problem.index + 1]
+        needs = ["at rest"] if h.rest else []
+        needs += [label for *_, label in h.linear]  # its guard, the next mode's limits
+        first = step0_obligation(nxt.formula)
+        if first.op is not Op.TRUE:
+            needs.append(f"with `{part_str(first, problem.mission.dt)}` (what "
+                         f"`{part_text(nxt.formula, problem.mission)}` asks at its start)")
+        if task.end is not None:
+            needs.append(f"with `end {part_text(task.end, problem.mission)}`")
+        return (f"it cannot end as {v.name}/{nxt.name} must start: " + "; ".join(needs),
+                "lengthen this sub-task (its `horizon`, or a later deadline), or relax what "
+                "the next one asks at its start")
     needs = []
     if task.mode in v.automaton.final:
         needs.append(f"on the ground ({task.mode} ends the mission there)")

@@ -297,3 +297,40 @@ def test_a_stopped_sub_task_reports_its_bound_gap_and_the_count():
     print_plan(plan, [], Console(file=out, width=250))
     text = out.getvalue()
     assert "gap 25.0%" in text and "1 of 1 sub-tasks stopped at the time limit" in text
+
+
+END_TOO_LATE = """
+workspace [0, 10] x [0, 10]
+timestep 0.5 s
+region home = box [0, 2] x [0, 2]
+region C = box [4, 5] x [0, 3]
+model di = double_integrator { max_accel 0.5 m/s^2  max_speed 1 m/s }
+vehicle r : di {
+  start (1, 1)
+  task a : move { eventually [0, 4 s] in C }
+  task b : move { not in C until [0, 5 s] in home }
+}
+"""
+
+
+def test_a_hand_off_that_cannot_be_met_names_what_the_next_sub_task_asks():
+    """C is reached at 4 s at the earliest, still at speed: `a` cannot also end at rest
+    outside C, as `b`'s `not in C until ...` needs at its start. The message says which
+    sub-task must start and every requirement, the formula's in its own words."""
+    with pytest.raises(NoPlanError) as e:
+        plan_mission(mission(END_TOO_LATE))
+    msg = str(e.value)
+    assert "r/a (move) is infeasible" in msg and "it cannot end as r/b must start: at rest" in msg
+    assert "with `(not in C) or in home` (what `not in C until [0, 5 s] in home` asks" in msg
+    assert "later deadline" in e.value.diagnostics[0].hint
+
+
+def test_a_clearance_on_a_sub_task_with_no_plan_at_all_says_why():
+    """With a clearance, when not even epsilon can be kept, the sub-task has no plan with or
+    without one: the error is the plain verdict's, not 'cannot keep a clearance'."""
+    text = END_TOO_LATE.replace("eventually [0, 4 s] in C }",
+                                "eventually [0, 4 s] in C  clearance 0.1 m }")
+    with pytest.raises(NoPlanError) as e:
+        plan_mission(mission(text))
+    msg = str(e.value)
+    assert "r/a (move) is infeasible, with or without a clearance: it cannot end as r/b" in msg
