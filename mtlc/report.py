@@ -10,6 +10,7 @@ from rich.console import Console
 from rich.table import Table
 
 from mtlc.model import Mission
+from mtlc.monitor import TOL
 
 
 def print_summary(m: Mission, console: Console) -> None:
@@ -43,7 +44,11 @@ def _fmt_rho(r) -> str:
         return "+inf"
     if r == float("-inf"):
         return "-inf"
-    return f"{r + 0.0:+.3f}"
+    if abs(r) < TOL:  # within the monitor's tolerance: on a region's face, not past it
+        return "0.000"
+    if abs(r) < 5e-4:  # would print as ±0.000: show how far, with its sign
+        return f"{r:+.1e}"
+    return f"{r:+.3f}"
 
 
 def print_plan(plan, checks, console: Console) -> None:
