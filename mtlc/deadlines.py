@@ -166,7 +166,7 @@ def _task_errors(mission: Mission, v: Vehicle, task: SubTask, x0, start_in,
 
 
 def handoff_errors(mission: Mission, v: Vehicle, i: int, x0, start_in,
-                    where: str) -> list[Diagnostic]:
+                   where: str) -> list[Diagnostic]:
     """Sub-task ``i`` must end in every region the next one requires at its step 0 and its
     own `end` asks for (the hand-off rule): when its mode's limits cannot get there within
     its window, no plan of it can hand over."""
