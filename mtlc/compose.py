@@ -446,7 +446,8 @@ class Composer:
             if not broken and not entered:
                 if out.result.status is Status.OPTIMAL or objective.kind == "robustness":
                     return _Rounds(final=out)
-                return _Rounds(clean=out)  # a plan of the sub-task; the rest of the time may find a better
+                # a plan of the sub-task; the rest of the time may find a better one
+                return _Rounds(clean=out)
             tally.add(out)
             if out.result.status is not Status.OPTIMAL:
                 break  # stopped unproven: the rest of the time is the whole MILP's
@@ -470,7 +471,8 @@ class Composer:
                                      (clean.milp.states(), clean.milp.inputs()), left)
         else:
             whole = objective.solve(problem, self.solver.limited(left), milp)
-        better = whole.result.status.has_solution and whole.result.objective <= clean.result.objective
+        better = (whole.result.status.has_solution
+                  and whole.result.objective <= clean.result.objective)
         chosen, other = (whole, clean) if better else (clean, whole)
         tally.add(other)
         bounds = [b for b in (whole.result.bound, clean.result.bound) if b is not None]
@@ -488,7 +490,8 @@ class Composer:
         its legs, each solved as a sub-task of its own (with its own search), within
         ``tour_share`` of ``limit``: (states, inputs) on the window, or None when the
         sub-task is no tour or a leg has no plan."""
-        if objective.kind == "robustness" or self.encoding != "fast" or not self.solver.config.tour_share:
+        if (objective.kind == "robustness" or self.encoding != "fast"
+                or not self.solver.config.tour_share):
             return None
         mission, v, i = self.mission, problem.vehicle, problem.index
         model = v.modes[problem.task.mode].dynamics
@@ -514,7 +517,8 @@ class Composer:
                 problem.handoff if last else Handoff(),
                 {k - begin: polys for k, polys in problem.separation.items()
                  if begin < k <= begin + T}, self.encoding, self.memo)
-            left = None if budget is None else (budget - (time.perf_counter() - t0)) / (len(tasks) - j)
+            left = (None if budget is None
+                    else (budget - (time.perf_counter() - t0)) / (len(tasks) - j))
             if left is not None and left <= 0:
                 return None
             try:

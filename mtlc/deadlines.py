@@ -23,14 +23,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from mtlc import lp
 from mtlc.errors import Diagnostic, NoPlanError
 from mtlc.formula_text import part_text
+from mtlc.geometry import Polytope, Region
 from mtlc.legs import MAX_PERMUTED, tour
 from mtlc.memo import Memo
 from mtlc.milp import conjuncts, step0_obligation
 from mtlc.model import Formula, Mission, Op, SubTask, Vehicle
-from mtlc.reach import min_steps as reach_min_steps
 from mtlc.reach import reachable_boxes
 
 if TYPE_CHECKING:
@@ -84,8 +83,7 @@ def _known_start(mission: Mission, v: Vehicle, i: int, ends):
         if not parts:
             return None
         A, b = np.vstack([a for a, _ in parts]), np.concatenate([c for _, c in parts])
-        if lp.minimize(np.zeros(d), A, b, lo=np.full(d, -np.inf), hi=np.full(d, np.inf),
-                       threads=mission.settings.threads)[0] == lp.OPTIMAL:
+        if not np.isnan(_start_box((A, b), mission)[0]).any():  # (nan: empty)
             return np.zeros(v.modes[v.tasks[i].mode].dynamics.n), (A, b), where
     return None  # it cannot start where it must: the solve says why, as a hand-off's failure
 
@@ -101,7 +99,7 @@ def _end_box(mission: Mission, v: Vehicle, i: int, start, memo: Memo):
         first = x0
     else:
         lo, hi = np.array(x0, float), np.array(x0, float)
-        lo[pos], hi[pos] = _bounding_box(start_in, mission)
+        lo[pos], hi[pos] = _start_box(start_in, mission)
         first = (lo, hi)
     boxes = reachable_boxes(model, first, mode, v.tasks[i].horizon, mission.workspace_lo,
                             mission.workspace_hi, memo.max_step(model, mode))
@@ -109,22 +107,9 @@ def _end_box(mission: Mission, v: Vehicle, i: int, start, memo: Memo):
     return lo[pos], hi[pos]
 
 
-def _bounding_box(poly, mission: Mission):
-    """The box of the polytope ``(A, b)`` (2·d small LPs)."""
-    A, b = poly
-    d = A.shape[1]
-    lo, hi = mission.workspace_lo.astype(float).copy(), mission.workspace_hi.astype(float).copy()
-    for j in range(d):
-        for sign in (1.0, -1.0):
-            c = np.zeros(d); c[j] = sign
-            status, value = lp.minimize(c, A, b, lo=np.full(d, -np.inf), hi=np.full(d, np.inf),
-                                        threads=mission.settings.threads)
-            if status == lp.OPTIMAL:
-                if sign > 0:
-                    lo[j] = max(lo[j], value)
-                else:
-                    hi[j] = min(hi[j], -value)
-    return lo, hi
+def _start_box(poly, mission: Mission):
+    """The box of the polytope ``(A, b)`` within the workspace (nan where it is empty)."""
+    return Polytope(*poly).bounding_box(Polytope.box(mission.workspace_lo, mission.workspace_hi))
 
 
 def _start_regions(mission: Mission, v: Vehicle, i: int) -> list[str]:
@@ -180,15 +165,11 @@ def handoff_errors(mission: Mission, v: Vehicle, i: int, x0, start_in,
     names = [n for n in dict.fromkeys(names) if len(mission.regions[n].pieces) == 1]
     if not names:
         return []
-    A = np.vstack([mission.regions[n].pieces[0].A for n in names])
-    b = np.concatenate([mission.regions[n].pieces[0].b for n in names])
-    mode = v.modes[task.mode]
-    steps = reach_min_steps(mode.dynamics, mode, x0, [(A, b)], None, mission.settings.threads,
-                            start_in)
-    if steps is None or steps <= 0:
-        return []
-    steps = float(np.ceil(steps - 1e-3)) if np.isfinite(steps) else steps
-    if steps <= task.horizon:
+    pieces = [mission.regions[n].pieces[0] for n in names]
+    where_to = Region.convex(Polytope(np.vstack([P.A for P in pieces]),
+                                      np.concatenate([P.b for P in pieces])))
+    steps = least_steps(mission, v.modes[task.mode], x0, [where_to], start_in=start_in)
+    if steps is None or steps <= task.horizon:
         return []
     target = " and ".join(names)
     need = ("cannot reach it" if not np.isfinite(steps)
@@ -228,9 +209,10 @@ def out_of_reach(problem: SubtaskProblem, plan) -> NoPlanError | None:
 
 def tour_reason(mission: Mission, vehicle: Vehicle, task: SubTask, x0,
                 start_in=None) -> tuple[str, str] | None:
-    """:func:`out_of_reach`'s tour check from the state ``x0`` (``start_in``: its position anywhere in
-    that polytope, as :func:`mtlc.reach.min_steps`), by :func:`least_steps` with each
-    visit's deadline, for every order."""
+    """(reason, hint) for a tour (:func:`mtlc.legs.tour`) from the state ``x0`` that no order
+    of its visits can complete in time at the mode's limits (``start_in``: the position
+    anywhere in that polytope, as :func:`mtlc.reach.min_steps`), by :func:`least_steps`
+    with each visit's deadline; None when some order could, or the bound says nothing."""
     found = tour(task)
     if found is None or len(found[0]) > MAX_PERMUTED:
         return None
