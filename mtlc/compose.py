@@ -366,7 +366,7 @@ class Composer:
         if not res.status.has_solution:
             confirmed = None
             if res.status is Status.INFEASIBLE:  # one solver's word is not a proof
-                confirmed = second_opinion(problem, objective.model(problem), self.solver, res)
+                confirmed = second_opinion(out.milp, self.solver, res)
                 if confirmed is not None and confirmed.status is not Status.INFEASIBLE and (
                         confirmed.status.has_solution or confirmed.status is Status.ERROR):
                     raise disagreement(problem, res, confirmed)

@@ -25,11 +25,17 @@ from dataclasses import dataclass, field
 #    poor one, so the second leg is the plain effort search.
 #  proof: a plain enumeration (no heuristics, preprocessing or strong branching), which
 #    settles the small MILPs of a robustness descent and the least-effort stage.
+#  feasibility: whether a MILP has any plan at all (a second opinion on "infeasible", the
+#    diagnosis's relaxations; the objective dropped): CBC's defaults without its
+#    heuristics, whose preprocessing and cuts prove a conflict with another vehicle's plan
+#    infeasible where the plain enumeration runs to its limit (docs/performance.md,
+#    session 16).
 _EFFORT = ("cuts off", "strong 5", "trust 1", "heur off", "node fewest")
 CBC_LEGS = {
     "effort": (_EFFORT, ("cuts root", "strong 5", "trust 1", "heur off", "node fewest")),
     "robustness": (("cuts off", "strong 5", "trust 1", "node fewest"), _EFFORT),
     "proof": (("cuts off", "heur off", "preprocess off", "strong 0", "node fewest"), _EFFORT),
+    "feasibility": (("heur off",), _EFFORT),
 }
 
 

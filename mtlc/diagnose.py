@@ -8,6 +8,7 @@ its hand-off and the other vehicles, without its formula, without one conjunct a
 from __future__ import annotations
 
 import numpy as np
+import pulp
 
 from mtlc import monitor
 from mtlc.deadlines import deadline_hint, tour_reason
@@ -69,18 +70,22 @@ def start_violation(problem: SubtaskProblem, plan) -> NoPlanError | None:
     return None
 
 
-def second_opinion(problem: SubtaskProblem, milp: SubtaskMILP, first: Solver,
-                   res: SolveResult) -> SolveResult | None:
-    """Ask a solver other than the one that answered ``res`` (infeasible) whether the
-    sub-task's MILP has any plan: its feasibility alone, the objective dropped. None when
-    no other solver is installed."""
+def second_opinion(milp: SubtaskMILP, first: Solver, res: SolveResult) -> SolveResult | None:
+    """Ask a solver other than the one that answered ``res`` (infeasible) whether ``milp``,
+    the MILP it proved infeasible (the sub-task's, or a relaxation of it), has any plan:
+    its feasibility alone, the objective dropped. None when no other solver is installed."""
     other = HiGHS if res.solver == "cbc" else CBC
-    solver = other(first.settings)
-    milp.prob.setObjective(0 * milp.x[0][0])
     try:
-        return solver.solve(milp.prob, search="proof")
+        return _any_plan(milp.prob, other(first.settings))
     except SolverError:
         return None
+
+
+def _any_plan(prob, solver: Solver) -> SolveResult:
+    """Whether ``prob`` has a plan, asked as such: the objective dropped, so the first plan
+    found ends the search."""
+    prob.setObjective(pulp.LpAffineExpression())
+    return solver.solve(prob, search="feasibility")
 
 
 def disagreement(problem: SubtaskProblem, res: SolveResult, other: SolveResult) -> SolverError:
@@ -113,7 +118,7 @@ def explain_clearance(problem: SubtaskProblem, solver: Solver, clearance: float,
 
 
 def _feasible(problem: SubtaskProblem, solver: Solver) -> bool:
-    return solver.solve(problem.build(PLAIN).prob).status.has_solution
+    return _any_plan(problem.build(PLAIN).prob, solver).status.has_solution
 
 
 def culprit(problem: SubtaskProblem, solver: Solver) -> tuple[str, str | None]:

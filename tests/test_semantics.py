@@ -169,6 +169,33 @@ def test_an_agreed_infeasible_verdict_says_so():
     assert "cbc and highs agree" in str(e.value)
 
 
+def test_the_second_opinion_is_asked_of_the_milp_proven_infeasible(monkeypatch):
+    """a parks in the exclusive goal for good, so b cannot reach it: the round of b's
+    search that keeps clear of a is what CBC proves infeasible, and HiGHS is asked about
+    that MILP, as a feasibility question (no objective), as are the diagnosis's
+    relaxations."""
+    from mtlc.solver import CBC, HiGHS
+    calls = []
+    for cls in (CBC, HiGHS):
+        def recorded(self, prob, search="effort", time_limit=None, _solve=cls.solve, **kw):
+            res = _solve(self, prob, search, time_limit, **kw)
+            terms = [c for c in prob.objective.values() if c]
+            calls.append((self.name, search, len(prob.constraints), len(terms), res.status))
+            return res
+        monkeypatch.setattr(cls, "solve", recorded)
+    text = PLANE + "exclusive goal\n" + DI + """
+vehicle a : di { start (8, 2)  task park : move { eventually [0, 8 s] in goal } }
+vehicle b : di { start (1, 2)  task reach : move { eventually [0, 12 s] in goal } }
+priority a > b"""
+    with pytest.raises(NoPlanError) as e:
+        plan_mission(mission(text), solver="cbc")
+    assert "cbc and highs agree" in str(e.value) and "higher-priority a" in str(e.value)
+    proven = next(i for i, c in enumerate(calls) if c[0] == "cbc" and c[4].value == "infeasible")
+    second = calls[proven + 1]
+    assert second[:2] == ("highs", "feasibility") and second[2] == calls[proven][2]
+    assert all(c[1] == "feasibility" and c[3] == 0 for c in calls[proven + 1:])
+
+
 def test_a_deadline_the_modes_limits_rule_out_is_reported_without_a_solver():
     """goal is 7.8 m away at 1 m/s per axis (and 0.5 m/s² from rest): 3 s is out of reach
     by a relaxation of the MILP, so no solver runs, and the hint gives the least time."""
