@@ -358,6 +358,15 @@ def _to_parse_error(e: UnexpectedInput, source: Source) -> ParseError:
         pos = len(source.text)
         expected = set(getattr(e, "expected", ()) or ())
     prev = _previous_word(source.text, pos)
+    at = source.text.rfind(prev, 0, pos)
+    if prev in ("box", "polytope") and _previous_word(source.text, at) == "in":
+        # `in box [..]`: the region written out where its name goes
+        line = source.text.count("\n", 0, at) + 1
+        column = at - source.text.rfind("\n", 0, at)
+        span = Span(line, column, line, column + len(prev))
+        return ParseError(f"`in` takes a region's name, not a `{prev}`", span,
+                          f"declare it first, e.g. `region goal = {prev} ...`, and write "
+                          "`in goal`", source=source)
     if {"REGION", "VEHICLE", "MODEL"} <= expected and prev not in _AFTER:
         message = f"{found}; expected a declaration (`region`, `model`, `vehicle`, `priority`, ...)"
     elif prev in _AFTER:
