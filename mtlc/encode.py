@@ -36,6 +36,13 @@ class FormulaEncoder(FreeSpace):
 
     def __init__(self, *args, **kw):
         self._atoms: dict = {}
+        # When set, the disjuncts of each disjunction required at step 0 (an eventually's
+        # steps, an or's arguments, an until's witnesses) are kept in `witnesses`, one
+        # list of indicators each, for the effort objective's witness cuts (mtlc.witness,
+        # docs/encoding.md rule 8); the MILP itself is written as without them
+        self.witnessed = False
+        self.witnesses: list[list] = []
+        self._captured: list | None = None  # the items of each disj() while encoding one
         super().__init__(*args, **kw)
 
     def conj(self, items, pol: int):
@@ -57,6 +64,8 @@ class FormulaEncoder(FreeSpace):
 
     def disj(self, items, pol: int):
         """K = OR(items) (paper eq. for disjunction)."""
+        if self._captured is not None:  # the last one is the outermost (post-order)
+            self._captured.append(items)
         if any(_is_const(i) and i == 1 for i in items):
             return 1
         items = [i for i in items if not _is_const(i)]
@@ -120,6 +129,15 @@ class FormulaEncoder(FreeSpace):
         elif (op is Op.EVENTUALLY and f.args[0].op is Op.IN and f.args[0].vehicle is None
               and any((f.args[0].region, k) in self.required for k in self.window(f, t))):
             return  # already met: the region is required at a step inside the window
+        elif self.witnessed and t == 0 and op in _DISJUNCTS:
+            self._captured = []
+            K = self.indicator(f, t, POS)
+            items, self._captured = self._captured[-1] if self._captured else [], None
+            self._fix(K, 1, f)
+            if not any(_is_const(i) and i == 1 for i in items):
+                items = [i for i in items if not _is_const(i)]
+                if len(items) > 1:
+                    self.witnesses.append(items)
         else:
             self._fix(self.indicator(f, t, POS), 1, f)
 
@@ -302,6 +320,9 @@ def _enc_until(enc, f, t, pol):
         terms.append(enc.conj(parts, pol))
     return enc.disj(terms, pol)
 
+
+# what a disjunction required at step 0 is (FormulaEncoder.require keeps its disjuncts)
+_DISJUNCTS = (Op.EVENTUALLY, Op.OR, Op.IMPLIES, Op.UNTIL)
 
 _ENCODE = {
     Op.TRUE: _enc_true, Op.FALSE: _enc_false, Op.IN: _enc_in, Op.NOT: _enc_not,

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 OPTIMAL, INFEASIBLE, UNBOUNDED, OTHER = "optimal", "infeasible", "unbounded", "other"
+INF = float("inf")  # HiGHS's infinity (kHighsInf) for a missing bound
 
 
 def minimize(c, A_ub=None, b_ub=None, A_eq=None, b_eq=None, lo=None, hi=None,
@@ -49,14 +50,33 @@ def minimize(c, A_ub=None, b_ub=None, A_eq=None, b_eq=None, lo=None, hi=None,
     lp.a_matrix_.start_ = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=n))])
     lp.a_matrix_.index_ = rows
     lp.a_matrix_.value_ = A[rows, cols]
+    h = _highs(lp, threads)
+    return outcome(h)
+
+
+def _highs(lp, threads: int, iterations: int | None = None):
+    """A HiGHS instance holding ``lp``, quiet, with the thread count :func:`minimize`
+    explains, and run once (within ``iterations`` simplex iterations, if given)."""
+    import highspy
+
     h = highspy.Highs()
     h.setOptionValue("output_flag", False)
     h.setOptionValue("threads", max(1, threads))
+    if iterations is not None:
+        h.setOptionValue("solver", "simplex")
+        h.setOptionValue("simplex_iteration_limit", int(iterations))
     h.passModel(lp)
     h.run()
     if threads > 1:
         from mtlc import solver
         solver.highs_ran_here = True
+    return h
+
+
+def outcome(h) -> tuple[str, float | None]:
+    """(status, value) of the last run of ``h``, as :func:`minimize` returns them."""
+    import highspy
+
     status = h.getModelStatus()
     if status == highspy.HighsModelStatus.kOptimal:
         return OPTIMAL, float(h.getInfo().objective_function_value)
@@ -66,3 +86,37 @@ def minimize(c, A_ub=None, b_ub=None, A_eq=None, b_eq=None, lo=None, hi=None,
                   highspy.HighsModelStatus.kUnboundedOrInfeasible):
         return UNBOUNDED, None
     return OTHER, None
+
+
+def relaxation(prob, threads: int = 1, iterations: int | None = None):
+    """The LP relaxation of the PuLP problem ``prob`` (every variable continuous within its
+    bounds), solved once by HiGHS in process, by simplex within ``iterations`` if given:
+    (the HiGHS instance, to re-solve with other bounds from its basis, and each variable's
+    column index by name)."""
+    import highspy
+
+    inf = highspy.kHighsInf
+    variables = prob.variables()
+    index = {v.name: j for j, v in enumerate(variables)}
+    n = len(variables)
+    starts, rows, values, row_lo, row_hi = [0], [], [], [], []
+    for c in prob.constraints.values():
+        for var, coef in c.items():
+            if coef:
+                rows.append(index[var.name]); values.append(coef)
+        starts.append(len(rows))
+        lo, hi = c.getLb(), c.getUb()
+        row_lo.append(-inf if lo is None else lo)
+        row_hi.append(inf if hi is None else hi)
+    lp = highspy.HighsLp()
+    lp.num_col_, lp.num_row_ = n, len(row_lo)
+    lp.col_cost_ = np.array([prob.objective.get(v, 0.0) for v in variables], float)
+    lp.col_lower_ = np.array([-inf if v.lowBound is None else v.lowBound for v in variables], float)
+    lp.col_upper_ = np.array([inf if v.upBound is None else v.upBound for v in variables], float)
+    lp.row_lower_, lp.row_upper_ = np.array(row_lo, float), np.array(row_hi, float)
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kRowwise
+    lp.a_matrix_.start_ = np.array(starts, np.int32)
+    lp.a_matrix_.index_ = np.array(rows, np.int32)
+    lp.a_matrix_.value_ = np.array(values, float)
+    lp.offset_ = float(prob.objective.constant)
+    return _highs(lp, threads, iterations), index

@@ -20,6 +20,7 @@ import numpy as np
 import pulp
 
 from mtlc.bound import robustness_top
+from mtlc.config import SearchConfig
 from mtlc.atoms import DECIDE_TOL, StepMotion
 from mtlc.encode import ENCODERS, FormulaEncoder
 from mtlc.geometry import Polytope, Region, segment_meets
@@ -28,6 +29,8 @@ from mtlc.milp import (add_end_rows, add_motion, add_rest, and_all, conjuncts, i
                        obstacle_formulas, state_variables, target_box)
 from mtlc.model import F, Formula, Mission, Op, SubTask, Vehicle
 from mtlc.reach import backward_tighten, free_space_reach, reachable_boxes
+from mtlc import witness
+from mtlc.solver import cost_tolerance
 
 
 @dataclass(frozen=True)
@@ -257,6 +260,7 @@ class SubtaskProblem:
         if not give_up:
             add_motion(prob, mode, x, du, N)
         enc = self._encoder(prob, x, boxes, step, margin)
+        enc.witnessed = witness.CUTS and not margin.robust
         if mission.settings.segments == "safe":  # required regions along every step too
             enc.motion = StepMotion(x, du, model, mission.dt, self.memo)
         h = self.handoff
@@ -284,6 +288,10 @@ class SubtaskProblem:
         for P, label in h.parked_clear:
             enc.forbid_polytope(P, N, label)
         enc.finish()
+        if enc.witnesses and not give_up:
+            witness.add_witness_cuts(prob, effort, enc.witnesses,
+                             cost_tolerance(prob, SearchConfig.input_resolution),
+                             mission.settings.threads or 1)
         ints = sum(1 for v in prob.variables() if v.cat == pulp.const.LpInteger)
         return SubtaskMILP(prob, x, du, N, ints, prob.numConstraints(), len(prob.variables()),
                            time.perf_counter() - t0, enc, effort, rho, margin.rho_lo)

@@ -1,0 +1,119 @@
+"""Witness cuts: a least effort for each way a required disjunction can hold.
+
+A sub-task that must reach a region at *some* step of a window (`eventually [a, b] in R`),
+meet one of several parts (`or`) or end a wait (`until`) has, in the MILP's LP relaxation,
+a disjunction `sum item_i >= 1` that any fractional spread satisfies: with 1/N at every
+step of an eventually, no position need come near the region, and the effort bound is 0
+whatever the distance (stlpy-like reach missions, a fetch in a warehouse aisle). The
+encoder keeps the disjuncts (indicators item_i) of each disjunction required at step 0;
+here, for each disjunct i, c_i is the LP relaxation's least effort with item_i = 1 (the
+disjunct holds), and with witness weights 0 <= w_i <= item_i, sum w_i = 1,
+
+    effort >= sum_i (c_i - tol) w_i
+
+is added. It is valid: a plan in which disjunct i holds costs at least c_i, and in a plan
+the weights can sit on disjuncts that hold, where every c_i they average is a bound
+(docs/encoding.md, rule 8). A disjunct whose LP is infeasible holds in no plan and gets no
+weight. The LP relaxation's bound becomes the least c_i at least.
+"""
+
+from __future__ import annotations
+
+import pulp
+
+from mtlc import lp
+
+# Off only to measure what the cuts do (benchmarks/run.py --parts witness, tests): the
+# encoder then writes required disjunctions as `sum items >= 1`, as before them.
+CUTS = True
+
+
+# A disjunction of fewer disjuncts gets no cut: the relaxation spreads over few, branching
+# settles them, and the cut's dense row made HiGHS slower on stlpy's SteppingStones (7:
+# 0.87 -> 1.47 s) where it was neutral on EitherOr (10 and 13) and a gain from 20 up
+# (NarrowPassage 4.6 -> 3.3 s; docs/performance.md, session 16)
+MIN_DISJUNCTS = 20
+
+# The work the cuts of one MILP may take, in simplex iterations times the LP's rows (~0.2 s
+# here): deterministic, unlike seconds, so the MILP that comes out is the same on every
+# machine
+WORK = 4_000_000
+
+
+def add_witness_cuts(prob: pulp.LpProblem, effort, witnesses: list[list], tolerance: float,
+                     threads: int = 1, work: int = WORK) -> int:
+    """Add one cut per set of ``witnesses`` (lists of indicators, the disjuncts of one
+    disjunction) on the cost expression ``effort`` of ``prob``, each least cost lowered by
+    ``tolerance`` (the absolute gap the cost is proven optimal to). Returns the count of
+    cuts added; a set of fewer than MIN_DISJUNCTS disjuncts, or with a disjunct whose c_i
+    is within ``tolerance`` of the root LP's bound (the cut would not raise it), adds
+    nothing, and ``prob`` is then unchanged.
+
+    The root LP and each c_i (re-solved from the last basis with one bound changed)
+    share a budget of ``work`` simplex iterations times the LP's rows: a set not finished
+    within it adds nothing (a tour over a long window's quadrotor MILP, 10 000 rows, needs
+    ~1000 iterations a disjunct)."""
+    witnesses = [items for items in witnesses if len(items) >= MIN_DISJUNCTS]
+    if not witnesses:
+        return 0
+    iterations = max(1, work // max(1, len(prob.constraints)))
+    # per set, weights 0 <= w_i <= item_i summing to 1, as in the cut, so that fixing
+    # w_i = 1 (a column bound) asks for item_i = 1
+    exprs = [[_expression(item) for item in items] for items in witnesses]
+    h, index = lp.relaxation(prob, threads, iterations)
+    status, root = lp.outcome(h)
+    if status != lp.OPTIMAL:
+        return 0  # infeasible, or past the budget: the MILP's search has the last word
+    used = h.getInfo().simplex_iteration_count
+    at_root = h.getSolution().col_value
+    columns = []
+    for es in exprs:
+        first = h.getNumCol()
+        h.addCols(len(es), [0.0] * len(es), [0.0] * len(es), [1.0] * len(es), 0, [], [], [])
+        for i, e in enumerate(es):
+            coefs = {index[v.name]: -c for v, c in e.items() if c}
+            h.addRow(-lp.INF, float(e.constant), len(coefs) + 1, [first + i, *coefs],
+                     [1.0, *coefs.values()])
+        h.addRow(1.0, 1.0, len(es), list(range(first, first + len(es))), [1.0] * len(es))
+        columns.append(first)
+    added = 0
+    for s, items in enumerate(witnesses):
+        def weight(i):
+            return float(exprs[s][i].constant) + sum(c * at_root[index[v.name]]
+                                                     for v, c in exprs[s][i].items())
+        # the disjunct the relaxation leans on most first: when it costs no more than the
+        # root's bound, the cut cannot raise that bound, and the rest are not solved
+        order = sorted(range(len(items)), key=lambda i: -weight(i))
+        least: dict = {}
+        for i in order:
+            if used >= iterations:
+                return added
+            j = columns[s] + i
+            h.setOptionValue("simplex_iteration_limit", iterations - used)
+            h.changeColBounds(j, 1.0, 1.0)
+            h.run()
+            used += h.getInfo().simplex_iteration_count
+            status, value = lp.outcome(h)
+            h.changeColBounds(j, 0.0, 1.0)
+            if status not in (lp.OPTIMAL, lp.INFEASIBLE):
+                return added  # the budget ran out: this set and the rest add nothing
+            least[i] = value if status == lp.OPTIMAL else float("inf")
+            if least[i] - tolerance <= root:
+                break
+        else:
+            weights = []
+            for i, c in sorted(least.items()):
+                if c == float("inf"):
+                    continue  # this disjunct holds in no plan
+                w = pulp.LpVariable(f"witness{s}_{i}", 0, 1)
+                prob += w <= items[i], f"witness{s}_{i}"
+                weights.append((w, c - tolerance))
+            prob += pulp.lpSum(w for w, _ in weights) == 1, f"witness{s}"
+            prob += (effort >= pulp.lpSum(c * w for w, c in weights if c > 0),
+                     f"witness{s}_cut")
+            added += 1
+    return added
+
+
+def _expression(item) -> pulp.LpAffineExpression:
+    return item if isinstance(item, pulp.LpAffineExpression) else pulp.LpAffineExpression(item)
