@@ -30,11 +30,10 @@ from mtlc.legs import legs as legs_of
 from mtlc.memo import Memo
 from mtlc.milp import end_rows, ends_at_rest, step0_obligation
 from mtlc.model import F, Mission, Op, SubTask, Vehicle
-from mtlc.objectives import Clearance, Effort, Outcome, objective_for
+from mtlc.objectives import Clearance, Effort, Outcome, objective_for, solve_from
 from mtlc.problem import Handoff, SubtaskProblem
 from mtlc.race import Race, planning_rank
-from mtlc.solver import (CBC, SolveResult, Status, complete_start, cost_tolerance, make_solver,
-                         plan_pins, restore, snapshot, usable_cores)
+from mtlc.solver import CBC, SolveResult, Status, cost_tolerance, make_solver, usable_cores
 
 
 @dataclass
@@ -535,26 +534,9 @@ class Composer:
 
     def _from_start(self, problem: SubtaskProblem, objective: Effort, start, left) -> Outcome:
         """``problem``'s MILP solved from the plan ``start`` (states, inputs) as a MIP start
-        (completed by HiGHS, solver.complete_start); if the solver ends with nothing better,
-        the start is the plan (feasible: it keeps every row), with the solver's bound."""
+        (mtlc.objectives.solve_from)."""
         milp = objective.model(problem)
-        t0 = time.perf_counter()
-        pins = plan_pins(milp.x, milp.du, *start)
-        cost = complete_start(milp.prob, pins, make_solver("highs", time_limit=60.0))
-        completing = time.perf_counter() - t0
-        if left is not None:
-            left = max(left - completing, min(left, 1.0))
-        if cost is None:  # the legs' plan is no point of this MILP: solve it from nothing
-            res = self.solver.limited(left).solve(milp.prob)
-        else:
-            values = snapshot(milp.prob)
-            res = self.solver.limited(left).solve(milp.prob, warm_start=True)
-            if not res.status.has_solution or res.objective > cost:
-                restore(milp.prob, values)  # (an optimum above the start is one to tolerance)
-                status = Status.OPTIMAL if res.status is Status.OPTIMAL else Status.FEASIBLE
-                bound = None if res.bound is None else min(res.bound, cost)
-                res = dataclasses.replace(res, status=status, objective=cost, bound=bound)
-        return Outcome(milp, dataclasses.replace(res, seconds=res.seconds + completing))
+        return Outcome(milp, solve_from(milp, self.solver, start, None, left))
 
     def on_demand(self, problem: SubtaskProblem, objective: Effort) -> frozenset:
         """The avoid items (:meth:`SubtaskProblem.avoid_items`) the search starts without:

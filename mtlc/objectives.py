@@ -10,6 +10,8 @@ so a test can hand them a fake one.
 
 from __future__ import annotations
 
+import dataclasses
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,7 +21,8 @@ from mtlc.config import Budget
 from mtlc.errors import UsageError
 from mtlc.model import Settings, SubTask
 from mtlc.problem import PLAIN, Margin, SubtaskMILP, SubtaskProblem
-from mtlc.solver import SolveResult, Solver, Status, restore, snapshot
+from mtlc.solver import (SolveResult, Solver, Status, complete_start, cost_tolerance,
+                         make_solver, plan_pins, restore, snapshot)
 
 
 @dataclass
@@ -45,7 +48,41 @@ class Effort:
     def solve(self, problem: SubtaskProblem, solver: Solver,
               milp: SubtaskMILP | None = None) -> Outcome:
         milp = milp or self.model(problem)
+        if milp.start is not None:
+            return Outcome(milp, solve_from(milp, solver, milp.start, milp.start_bound))
         return Outcome(milp, solver.solve(milp.prob))
+
+
+def solve_from(milp: SubtaskMILP, solver: Solver, start, bound: float | None = None,
+               left: float | None = None) -> SolveResult:
+    """``milp`` solved from the plan ``start`` (states, inputs) as a MIP start, completed
+    by HiGHS (solver.complete_start); ``left``: seconds for the solve after it (None: the
+    solver's limit). When the completed start costs no more than ``bound`` (a lower bound
+    on the optimum) plus the cost's tolerance, it is optimal and no solver runs; when the
+    solver ends with nothing better, the start is the plan (feasible: it keeps every row),
+    with the solver's bound. A start that is no point of the MILP is dropped."""
+    t0 = time.perf_counter()
+    pins = plan_pins(milp.x, milp.du, *start)
+    cost = complete_start(milp.prob, pins,
+                          make_solver("highs", time_limit=60.0, threads=solver.settings.threads))
+    completing = time.perf_counter() - t0
+    if left is not None:
+        left = max(left - completing, min(left, 1.0))
+    run = solver if left is None else solver.limited(left)
+    if cost is None:  # no point of this MILP: solve it from nothing
+        res = run.solve(milp.prob)
+        return dataclasses.replace(res, seconds=res.seconds + completing)
+    tolerance = cost_tolerance(milp.prob, solver.config.input_resolution) or 0.0
+    if bound is not None and cost <= bound + tolerance:
+        return SolveResult(Status.OPTIMAL, cost, completing, "highs", bound=min(bound, cost))
+    values = snapshot(milp.prob)
+    res = run.solve(milp.prob, warm_start=True)
+    if not res.status.has_solution or res.objective > cost:
+        restore(milp.prob, values)  # (an optimum above the start is one to tolerance)
+        status = Status.OPTIMAL if res.status is Status.OPTIMAL else Status.FEASIBLE
+        bound = None if res.bound is None else min(res.bound, cost)
+        res = dataclasses.replace(res, status=status, objective=cost, bound=bound)
+    return dataclasses.replace(res, seconds=res.seconds + completing)
 
 
 class Clearance(Effort):
@@ -59,7 +96,8 @@ class Clearance(Effort):
 
     def solve(self, problem, solver, milp=None) -> Outcome:
         milp = milp or self.model(problem)
-        res = solver.solve(milp.prob)
+        res = (solver.solve(milp.prob) if milp.start is None
+               else solve_from(milp, solver, milp.start, milp.start_bound))
         if res.status.has_solution:
             res = settle(solver, milp.prob, res)
         return Outcome(milp, res)

@@ -83,6 +83,10 @@ class SubtaskMILP:
     effort: object = None  # the cost expression sum w |du|
     rho: object = None  # the robustness variable, when maximizing it
     level: float | None = None  # the rho >= level it was built with (robust margins)
+    # a plan to start from, (states, inputs), if one came out of the build (the witness
+    # cuts' cheapest LP: mtlc.witness.Cuts), with a lower bound on the MILP's optimum
+    start: tuple | None = None
+    start_bound: float | None = None
 
     def states(self) -> np.ndarray:
         """The state trajectory of the current solution, (N+1) x n."""
@@ -288,13 +292,15 @@ class SubtaskProblem:
         for P, label in h.parked_clear:
             enc.forbid_polytope(P, N, label)
         enc.finish()
+        cuts = witness.Cuts()
         if enc.witnesses and not give_up:
-            witness.add_witness_cuts(prob, effort, enc.witnesses,
-                             cost_tolerance(prob, SearchConfig.input_resolution),
-                             mission.settings.threads or 1)
+            cuts = witness.add_witness_cuts(prob, effort, enc.witnesses,
+                                            cost_tolerance(prob, SearchConfig.input_resolution),
+                                            mission.settings.threads or 1)
         ints = sum(1 for v in prob.variables() if v.cat == pulp.const.LpInteger)
         return SubtaskMILP(prob, x, du, N, ints, prob.numConstraints(), len(prob.variables()),
-                           time.perf_counter() - t0, enc, effort, rho, margin.rho_lo)
+                           time.perf_counter() - t0, enc, effort, rho, margin.rho_lo,
+                           start=_plan_of(cuts.plan, x, du), start_bound=cuts.bound)
 
     def _obstacle_formulas(self) -> list[Formula]:
         return [f for f in obstacle_formulas(self.mission)
@@ -376,6 +382,17 @@ class SubtaskProblem:
         if margin.clearance is not None:
             enc.set_margin(float(margin.clearance), float(margin.clearance))
         return None
+
+
+def _plan_of(values: dict | None, x, du) -> tuple | None:
+    """(states, inputs) of a window from its variables' ``values`` by name, or None."""
+    if values is None:
+        return None
+    states = np.array([[values[v.name] if isinstance(v, pulp.LpVariable) else float(v)
+                        for v in row] for row in x], float)
+    inputs = np.array([[sum(c * values[v.name] for v, c in e.items()) for e in row]
+                       for row in du], float).reshape(len(du), -1)
+    return states, inputs
 
 
 def _without(f: Formula, names: frozenset) -> Formula:

@@ -19,6 +19,8 @@ weight. The LP relaxation's bound becomes the least c_i at least.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import pulp
 
 from mtlc import lp
@@ -38,24 +40,42 @@ MIN_DISJUNCTS = 20
 # here): deterministic, unlike seconds, so the MILP that comes out is the same on every
 # machine
 WORK = 4_000_000
+WORK_PER_DISJUNCT = 300_000
+
+
+@dataclass
+class Cuts:
+    """What :func:`add_witness_cuts` did and found: the cuts it added; the cheapest of the
+    LPs it solved with a disjunct required, as its values by variable name (a plan for the
+    MILP wherever every other row holds with those values, e.g. with no obstacle in the
+    way), or None; and a lower bound on the MILP's optimum (the root LP's, or a finished
+    set's least c_i), or None."""
+
+    added: int = 0
+    plan: dict | None = None
+    plan_cost: float | None = None
+    bound: float | None = None
 
 
 def add_witness_cuts(prob: pulp.LpProblem, effort, witnesses: list[list], tolerance: float,
-                     threads: int = 1, work: int = WORK) -> int:
+                     threads: int = 1, work: int | None = None) -> Cuts:
     """Add one cut per set of ``witnesses`` (lists of indicators, the disjuncts of one
     disjunction) on the cost expression ``effort`` of ``prob``, each least cost lowered by
-    ``tolerance`` (the absolute gap the cost is proven optimal to). Returns the count of
-    cuts added; a set of fewer than MIN_DISJUNCTS disjuncts, or with a disjunct whose c_i
-    is within ``tolerance`` of the root LP's bound (the cut would not raise it), adds
-    nothing, and ``prob`` is then unchanged.
+    ``tolerance`` (the absolute gap the cost is proven optimal to); returns :class:`Cuts`.
+    A set of fewer than MIN_DISJUNCTS disjuncts, or with a disjunct whose c_i is within
+    ``tolerance`` of the root LP's bound (the cut would not raise it), adds nothing, and
+    ``prob`` is then unchanged.
 
     The root LP and each c_i (re-solved from the last basis with one bound changed)
     share a budget of ``work`` simplex iterations times the LP's rows: a set not finished
     within it adds nothing (a tour over a long window's quadrotor MILP, 10 000 rows, needs
     ~1000 iterations a disjunct)."""
     witnesses = [items for items in witnesses if len(items) >= MIN_DISJUNCTS]
+    out = Cuts()
     if not witnesses:
-        return 0
+        return out
+    if work is None:
+        work = WORK + WORK_PER_DISJUNCT * sum(len(items) for items in witnesses)
     iterations = max(1, work // max(1, len(prob.constraints)))
     # per set, weights 0 <= w_i <= item_i summing to 1, as in the cut, so that fixing
     # w_i = 1 (a column bound) asks for item_i = 1
@@ -63,7 +83,11 @@ def add_witness_cuts(prob: pulp.LpProblem, effort, witnesses: list[list], tolera
     h, index = lp.relaxation(prob, threads, iterations)
     status, root = lp.outcome(h)
     if status != lp.OPTIMAL:
-        return 0  # infeasible, or past the budget: the MILP's search has the last word
+        return out  # infeasible, or past the budget: the MILP's search has the last word
+    out.bound = root
+    names = [None] * h.getNumCol()
+    for name, j in index.items():
+        names[j] = name
     used = h.getInfo().simplex_iteration_count
     at_root = h.getSolution().col_value
     columns = []
@@ -76,18 +100,18 @@ def add_witness_cuts(prob: pulp.LpProblem, effort, witnesses: list[list], tolera
                      [1.0, *coefs.values()])
         h.addRow(1.0, 1.0, len(es), list(range(first, first + len(es))), [1.0] * len(es))
         columns.append(first)
-    added = 0
     for s, items in enumerate(witnesses):
         def weight(i):
             return float(exprs[s][i].constant) + sum(c * at_root[index[v.name]]
                                                      for v, c in exprs[s][i].items())
-        # the disjunct the relaxation leans on most first: when it costs no more than the
+        # the disjunct the relaxation leans on most first, the later of two (an eventually's
+        # last steps are its cheapest when waiting is free): when it costs no more than the
         # root's bound, the cut cannot raise that bound, and the rest are not solved
-        order = sorted(range(len(items)), key=lambda i: -weight(i))
+        order = sorted(range(len(items)), key=lambda i: (-round(weight(i), 9), -i))
         least: dict = {}
         for i in order:
             if used >= iterations:
-                return added
+                return out
             j = columns[s] + i
             h.setOptionValue("simplex_iteration_limit", iterations - used)
             h.changeColBounds(j, 1.0, 1.0)
@@ -96,11 +120,18 @@ def add_witness_cuts(prob: pulp.LpProblem, effort, witnesses: list[list], tolera
             status, value = lp.outcome(h)
             h.changeColBounds(j, 0.0, 1.0)
             if status not in (lp.OPTIMAL, lp.INFEASIBLE):
-                return added  # the budget ran out: this set and the rest add nothing
+                return out  # the budget ran out: this set and the rest add nothing
             least[i] = value if status == lp.OPTIMAL else float("inf")
+            if status == lp.OPTIMAL and (out.plan_cost is None or value < out.plan_cost):
+                values = h.getSolution().col_value
+                out.plan = {n: values[j] for j, n in enumerate(names) if n is not None}
+                out.plan_cost = value
             if least[i] - tolerance <= root:
                 break
         else:
+            held = [c for c in least.values() if c != float("inf")]
+            if held:  # (with none, no disjunct can hold: the MILP is infeasible)
+                out.bound = max(out.bound, min(held))
             weights = []
             for i, c in sorted(least.items()):
                 if c == float("inf"):
@@ -111,8 +142,8 @@ def add_witness_cuts(prob: pulp.LpProblem, effort, witnesses: list[list], tolera
             prob += pulp.lpSum(w for w, _ in weights) == 1, f"witness{s}"
             prob += (effort >= pulp.lpSum(c * w for w, c in weights if c > 0),
                      f"witness{s}_cut")
-            added += 1
-    return added
+            out.added += 1
+    return out
 
 
 def _expression(item) -> pulp.LpAffineExpression:

@@ -194,9 +194,10 @@ def test_ctrl_c_leaves_no_solver_behind(tmp_path):
                          # its children with it: Ctrl-C is the terminal's, give it back
                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 20
-    while time.monotonic() < deadline and not _running(str(mission), p.pid):
-        time.sleep(0.1)  # until an entrant runs
-    assert _running(str(mission), p.pid), "no entrant started"
+    while time.monotonic() < deadline and not _running(str(tmp), p.pid):
+        time.sleep(0.1)  # until an entrant runs (CBC names the race's files; entrants
+        # started from the race's fork server do not name the mission)
+    assert _running(str(tmp), p.pid), "no entrant started"
     time.sleep(0.5)
     p.send_signal(signal.SIGINT)
     p.wait(timeout=60)

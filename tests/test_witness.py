@@ -71,14 +71,38 @@ def test_the_work_has_a_budget(monkeypatch):
     """Within a budget of 5 simplex iterations times rows the root LP is not solved: no cut, the MILP as it was;
     with the default budget, the cut."""
     kept = []
-    monkeypatch.setattr(witness, "add_witness_cuts", lambda *a, **k: kept.append(a) or 0)
+    monkeypatch.setattr(witness, "add_witness_cuts",
+                        lambda *a, **k: kept.append(a) or witness.Cuts())
     text = FETCH + "vehicle r : bot { start (9, 1)  task fetch : move { eventually [0, 30 s] in pick } }"
     milp = first_milp(text)
     monkeypatch.undo()
     (prob, effort, witnesses, tol, _threads), = kept
     assert prob is milp.prob and len(witnesses) == 1 and len(witnesses[0]) > 40
     rows = len(prob.constraints)
-    assert witness.add_witness_cuts(prob, effort, witnesses, tol, work=5) == 0
+    assert witness.add_witness_cuts(prob, effort, witnesses, tol, work=5).added == 0
     assert len(prob.constraints) == rows
-    assert witness.add_witness_cuts(prob, effort, witnesses, tol) == 1
+    assert witness.add_witness_cuts(prob, effort, witnesses, tol).added == 1
     assert len(prob.constraints) > rows
+
+
+def test_a_loose_window_in_free_space_is_proven_from_the_witness_plan(monkeypatch):
+    """A quadrotor's 30 s steer with nothing in the way: its optimum lies below the cost's
+    tolerance, so the search is a hunt for any plan (HiGHS: 2-37 s by its seed). The LP
+    with the goal required at the last step is one, within the tolerance of the root's
+    bound: it is the plan, proven, and no MILP search runs."""
+    from mtlc.solver import HiGHS
+    searches = []
+    solve = HiGHS.solve
+    monkeypatch.setattr(HiGHS, "solve", lambda self, prob, search="effort", *a, **k: (
+        searches.append(search), solve(self, prob, search, *a, **k))[1])
+    text = """
+workspace [0, 12] x [0, 8] x [0, 3]
+timestep 5 Hz
+region goal = box [9, 10] x [5, 6] x [1, 2]
+model quad = quadrotor { mode steer { max_speed 1 m/s } }
+vehicle q : quad { start (1.5, 1.5, 1.5)  velocity (0, 0, 0)
+  task go : steer { eventually [0, 30 s] in goal } }"""
+    plan = plan_mission(mission(text), solver="highs")
+    sp = plan.vehicles[0].subpaths[0]
+    assert sp.result.status.value == "optimal" and sp.result.objective <= sp.tolerance
+    assert searches == ["proof"]  # the start's completion, and no effort search
