@@ -111,8 +111,10 @@ def relaxation(prob, threads: int = 1, iterations: int | None = None):
     lp = highspy.HighsLp()
     lp.num_col_, lp.num_row_ = n, len(row_lo)
     lp.col_cost_ = np.array([prob.objective.get(v, 0.0) for v in variables], float)
-    lp.col_lower_ = np.array([-inf if v.lowBound is None else v.lowBound for v in variables], float)
-    lp.col_upper_ = np.array([inf if v.upBound is None else v.upBound for v in variables], float)
+    lp.col_lower_ = np.array([-inf if v.lowBound is None else v.lowBound for v in variables],
+                             float)
+    lp.col_upper_ = np.array([inf if v.upBound is None else v.upBound for v in variables],
+                             float)
     lp.row_lower_, lp.row_upper_ = np.array(row_lo, float), np.array(row_hi, float)
     lp.a_matrix_.format_ = highspy.MatrixFormat.kRowwise
     lp.a_matrix_.start_ = np.array(starts, np.int32)

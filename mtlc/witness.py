@@ -36,9 +36,10 @@ CUTS = True
 # (NarrowPassage 4.6 -> 3.3 s; docs/performance.md, session 16)
 MIN_DISJUNCTS = 20
 
-# The work the cuts of one MILP may take, in simplex iterations times the LP's rows (~0.2 s
-# here): deterministic, unlike seconds, so the MILP that comes out is the same on every
-# machine
+# The work the cuts of one MILP may take, in simplex iterations times the LP's rows, WORK
+# plus WORK_PER_DISJUNCT for each disjunct (a longer window has more to gain, and its root
+# LP is larger: a quadrotor's 30 s window, 5005 iterations over 4862 rows): deterministic,
+# unlike seconds, so the MILP that comes out is the same on every machine
 WORK = 4_000_000
 WORK_PER_DISJUNCT = 300_000
 
@@ -67,8 +68,8 @@ def add_witness_cuts(prob: pulp.LpProblem, effort, witnesses: list[list], tolera
     ``prob`` is then unchanged.
 
     The root LP and each c_i (re-solved from the last basis with one bound changed)
-    share a budget of ``work`` simplex iterations times the LP's rows: a set not finished
-    within it adds nothing (a tour over a long window's quadrotor MILP, 10 000 rows, needs
+    share a budget of ``work`` simplex iterations times the LP's rows (None: WORK plus
+    WORK_PER_DISJUNCT per disjunct): a set not finished within it adds nothing (a tour over a long window's quadrotor MILP, 10 000 rows, needs
     ~1000 iterations a disjunct)."""
     witnesses = [items for items in witnesses if len(items) >= MIN_DISJUNCTS]
     out = Cuts()
