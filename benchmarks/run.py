@@ -8,7 +8,7 @@ the objectives side by side, and the robustness search under other deadlines.
 Writes to benchmarks/results/ (or --out): summary.md (every part measured so far, from
 part_<name>.md), subtasks.csv,
 composed_vs_monolithic.csv, scaling.csv, objectives.csv, memory.csv, deadlines.csv, peers.csv,
-export.csv, simulate.csv, undesigned.csv, machine.txt, and the plots
+export.csv, simulate.csv, undesigned.csv, witness.csv, machine.txt, and the plots
 subtasks.png and scaling.png. Times are wall clock around each solver call (for CBC that
 includes writing the model and starting the process), medians over the repeats. Not part
 of the test suite: nothing here asserts a time.
@@ -643,6 +643,56 @@ def part_undesigned(say, out: Path, limit: float) -> None:
     say()
 
 
+# A reach with nothing in the way, its window growing: what the eventually's relaxation
+# costs with and without the witness cuts and start (docs/encoding.md, rule 8)
+REACH = {
+    "double integrator": ("workspace [0, 10] x [0, 8]\ntimestep 0.5 s\n"
+                          "region goal = box [4.6, 5.4] x [3, 4]\n"
+                          "model bot = double_integrator { max_accel 0.5 m/s^2  max_speed 1 m/s }\n"
+                          "vehicle r : bot { start (9, 1)  task go : move { "
+                          "eventually [0, W s] in goal } }\n"),
+    "quadrotor": ("workspace [0, 12] x [0, 8] x [0, 3]\ntimestep 5 Hz\n"
+                  "region goal = box [9, 10] x [5, 6] x [1, 2]\n"
+                  "model quad = quadrotor { mode steer { max_speed 1 m/s } }\n"
+                  "vehicle q : quad { start (1.5, 1.5, 1.5)  velocity (0, 0, 0)\n"
+                  "  task go : steer { eventually [0, W s] in goal } }\n"),
+}
+
+
+def part_witness(say, out: Path, windows, limit: float) -> None:
+    """One sub-task `eventually [0, W] in goal` with no obstacle, HiGHS, W growing: with
+    the witness cuts and start, and without (mtlc.witness.CUTS), interleaved, one run each."""
+    from mtlc import witness
+
+    say("## A reach against its window, with and without the witness cuts (HiGHS, one run each)")
+    say(f"{limit:g} s limit; seconds of the sub-task's search, builds included; the ratio is "
+        "without / with.")
+    say()
+    say("| vehicle | window s | binaries | with s | without s | ratio | cost with | cost without |")
+    say("|---|---:|---:|---:|---:|---:|---:|---:|")
+    rows = []
+    for name, text in REACH.items():
+        for w in windows:
+            got = {}
+            for on in (True, False):
+                witness.CUTS = on
+                m = load_text(text.replace("W s", f"{w} s"), "reach.mtl")
+                t0 = time.perf_counter()
+                sp = Composer(m, solver="highs", time_limit=limit,
+                              pipeline=False).plan().vehicles[0].subpaths[0]
+                got[on] = (time.perf_counter() - t0, sp)
+            witness.CUTS = True
+            (t_on, on), (t_off, off) = got[True], got[False]
+            say(f"| {name} | {w} | {on.binaries} | {t_on:.2f} | {t_off:.2f} | "
+                f"{t_off / t_on:.1f} | {on.result.objective:.4g} | {off.result.objective:.4g} |")
+            rows.append({"vehicle": name, "window_s": w, "binaries": on.binaries,
+                         "with_s": round(t_on, 3), "without_s": round(t_off, 3),
+                         "with_status": on.result.status.value,
+                         "without_status": off.result.status.value})
+    write_csv(out / "witness.csv", rows)
+    say()
+
+
 # ------------------------------------------------------------------ 4. memory
 
 STLPY = ROOT / "missions" / "stlpy"
@@ -951,7 +1001,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
     ap.add_argument("--parts",
                     default="subtasks,monolithic,scaling,objectives,memory,deadlines,peers,export,"
-                            "simulate,loose,fleets,undesigned")
+                            "simulate,loose,fleets,undesigned,witness")
     ap.add_argument("--quick", action="store_true", help="one repeat, short limits")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--peer-python", default=_default_peer_python(),
@@ -982,6 +1032,8 @@ def main() -> None:
         "fleets": lambda: part_fleets(say, args.out, [2] if quick else [2, 4], 25.0,
                                       20.0 if quick else 60.0),
         "undesigned": lambda: part_undesigned(say, args.out, 20.0 if quick else 60.0),
+        "witness": lambda: part_witness(say, args.out, [10, 20] if quick else [10, 20, 30, 60],
+                                        20.0 if quick else 60.0),
     }
     unknown = set(args.parts.split(",")) - set(runs)
     if unknown:
