@@ -31,10 +31,11 @@ CUTS = True
 
 
 # A disjunction of fewer disjuncts gets no cut: the relaxation spreads over few, branching
-# settles them, and the cut's dense row made HiGHS slower on stlpy's SteppingStones (7:
-# 0.87 -> 1.47 s) where it was neutral on EitherOr (10 and 13) and a gain from 20 up
-# (NarrowPassage 4.6 -> 3.3 s; docs/performance.md, session 16)
-MIN_DISJUNCTS = 20
+# settles them. Set from measurements, not derived (docs/performance.md, session 16): the
+# cut's dense row made HiGHS slower on stlpy's SteppingStones (7 disjuncts: 0.90 -> 1.06 s)
+# where EitherOr (10 and 13) went 1.46 -> 1.00 s and the rescue's take-offs (17) are
+# proven from the witness plan with no MILP search
+MIN_DISJUNCTS = 8
 
 # The work the cuts of one MILP may take, in simplex iterations times the LP's rows, WORK
 # plus WORK_PER_DISJUNCT for each disjunct (a longer window has more to gain, and its root
