@@ -155,6 +155,7 @@ class Composer:
                 self.memo.max_step(mode.dynamics, mode)
 
     def plan(self) -> Plan:
+        self.solver.require()
         self.check_deadlines()
         if self.pipeline:
             return self.plan_pipelined()

@@ -81,6 +81,18 @@ class Solver:
     def gap(self) -> float | None:
         return self.settings.gap
 
+    def available(self) -> bool:
+        """Whether the solver can run here."""
+        return True
+
+    def require(self) -> None:
+        """A SolverError with the install hint unless the solver can run here: asked
+        before planning, so a missing solver is reported whether or not a sub-task needs
+        it (one proven from its witness plan runs none)."""
+        if not self.available():
+            raise SolverError(f"the {self.name.upper() if self.name == 'cbc' else 'HiGHS'} "
+                              "solver is not available", hint=self.install_hint)
+
     def limited(self, seconds: float | None) -> "Solver":
         """The same solver with a time limit of ``seconds`` per run (None: its own)."""
         if seconds is None:
@@ -148,6 +160,11 @@ class CBC(Solver):
     install_hint = ("mtlc uses the CBC binary bundled with PuLP 3.x; reinstall with "
                     "`pip install 'pulp>=3.3,<4'`")
     stops_infeasible = True
+
+    def available(self) -> bool:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return pulp.PULP_CBC_CMD(msg=False).available()
 
     def solve(self, prob, search: str = "effort", time_limit: float | None = None,
               warm_start: bool = False):
@@ -315,6 +332,9 @@ highs_ran_here = False
 
 class HiGHS(Solver):
     name = "highs"
+
+    def available(self) -> bool:
+        return pulp.HiGHS(msg=False).available()
     install_hint = "install HiGHS's Python bindings: `pip install highspy`"
 
     @contextmanager

@@ -59,8 +59,11 @@ def test_fast_and_paper_encodings_reach_the_same_optimum():
     cbc = plan_mission(m, encoding="fast")
     for a, b, c in zip(fast.vehicles[0].subpaths, paper.vehicles[0].subpaths,
                        cbc.vehicles[0].subpaths):
-        assert a.result.objective == pytest.approx(b.result.objective, rel=1e-6, abs=1e-9)
-        assert c.result.objective == pytest.approx(b.result.objective, rel=1e-6, abs=1e-9)
+        # optimal to the cost's tolerance (docs/encoding.md, "Optimal, to what"): a plan
+        # proven from its witness plan may be another optimum within it
+        tol = 2 * max(a.tolerance, b.tolerance, 1e-9)
+        assert a.result.objective == pytest.approx(b.result.objective, rel=1e-6, abs=tol)
+        assert c.result.objective == pytest.approx(b.result.objective, rel=1e-6, abs=tol)
         assert a.binaries < b.binaries
 
 
