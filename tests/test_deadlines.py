@@ -47,6 +47,9 @@ class NoSolver:
         real = CBC()
         self.config, self.settings = real.config, real.settings
 
+    def require(self):
+        pass  # (asking whether it is installed runs nothing)
+
     def limited(self, seconds):
         return self
 

@@ -133,6 +133,9 @@ class StopsFirst:
         self.name, self.config, self.settings = self.real.name, self.real.config, self.real.settings
         self.time_limit, self.gap, self.calls = 30, None, []
 
+    def require(self):
+        self.real.require()
+
     def limited(self, seconds):
         return self
 

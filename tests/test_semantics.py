@@ -140,6 +140,9 @@ class Liar:
         self.name, self.config, self.settings = real.name, real.config, real.settings
         self.time_limit, self.gap, self.calls = None, None, 0
 
+    def require(self):
+        pass
+
     def limited(self, seconds):
         return self
 
