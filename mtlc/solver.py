@@ -13,6 +13,7 @@ import dataclasses
 import os
 import sys
 import tempfile
+import threading
 import time
 import warnings
 from contextlib import contextmanager
@@ -373,23 +374,39 @@ class _HiGHSFromStart(pulp.HiGHS):
         lp.solverModel.run()
 
 
+_stdout_lock = threading.Lock()
+_stdout_users = 0  # runs inside _silenced_stdout now (the pipelined plan's vehicles' threads)
+_stdout_saved: int | None = None  # the real file descriptor 1 while they run
+
+
 @contextmanager
 def _silenced_stdout(silence: bool):
     """File descriptor 1 to /dev/null while HiGHS runs: its first run in a process prints
     a banner from C++ ("Running HiGHS ... Copyright ...") whatever `output_flag` says, and
-    `mtlc solve -q` promises a quiet stdout."""
+    `mtlc solve -q` promises a quiet stdout. Counted, for runs in several threads at once:
+    the first saves the real descriptor and the last puts it back (each saving and putting
+    back its own could leave stdout on /dev/null for the rest of the process: the report
+    of a pipelined plan went nowhere, with exit 0)."""
+    global _stdout_users, _stdout_saved
     if not silence:
         yield
         return
-    sys.stdout.flush()
-    saved = os.dup(1)
+    with _stdout_lock:
+        if _stdout_users == 0:
+            sys.stdout.flush()
+            _stdout_saved = os.dup(1)
+            with open(os.devnull, "w") as null:
+                os.dup2(null.fileno(), 1)
+        _stdout_users += 1
     try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), 1)
-            yield
+        yield
     finally:
-        os.dup2(saved, 1)
-        os.close(saved)
+        with _stdout_lock:
+            _stdout_users -= 1
+            if _stdout_users == 0:
+                os.dup2(_stdout_saved, 1)
+                os.close(_stdout_saved)
+                _stdout_saved = None
 
 
 def _highs_bound(prob) -> float | None:

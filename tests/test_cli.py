@@ -89,3 +89,43 @@ def test_quiet_solve_with_highs_prints_no_solver_banner(tmp_path):
     assert run.returncode == 0, run.stdout + run.stderr
     assert "Running HiGHS" not in run.stdout and "Copyright" not in run.stdout
     assert "2 sub-tasks (highs" in run.stdout
+
+
+def test_stdout_comes_back_after_hiding_from_two_threads_at_once():
+    """The pipelined plan's vehicles run HiGHS in two threads; stdout is hidden from the
+    first run's start to the last one's end. The interleaving that lost the report (in,
+    in, out, out) is forced with events."""
+    import os
+    import threading
+
+    from mtlc.solver import _silenced_stdout
+
+    def where():
+        st = os.fstat(1)
+        return st.st_dev, st.st_ino
+
+    before = where()
+    first_in, second_in, first_out = threading.Event(), threading.Event(), threading.Event()
+    seen = []
+
+    def first():
+        with _silenced_stdout(True):
+            first_in.set()
+            second_in.wait(5)
+        first_out.set()
+
+    def second():
+        first_in.wait(5)
+        with _silenced_stdout(True):
+            second_in.set()
+            first_out.wait(5)
+            seen.append(where())  # still hidden: the first has left, this one has not
+
+    threads = [threading.Thread(target=f) for f in (first, second)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(10)
+    null = os.stat(os.devnull)
+    assert seen == [(null.st_dev, null.st_ino)]
+    assert where() == before
