@@ -49,22 +49,30 @@ class Effort:
               milp: SubtaskMILP | None = None) -> Outcome:
         milp = milp or self.model(problem)
         if milp.start is not None:
-            return Outcome(milp, solve_from(milp, solver, milp.start, milp.start_bound))
+            return Outcome(milp, solve_from(milp, solver, milp.start, milp.start_bound,
+                                             point=milp.start_point))
         return Outcome(milp, solver.solve(milp.prob))
 
 
 def solve_from(milp: SubtaskMILP, solver: Solver, start, bound: float | None = None,
-               left: float | None = None) -> SolveResult:
+               left: float | None = None, point: dict | None = None) -> SolveResult:
     """``milp`` solved from the plan ``start`` (states, inputs) as a MIP start, completed
     by HiGHS (solver.complete_start); ``left``: seconds for the solve after it (None: the
     solver's limit). When the completed start costs no more than ``bound`` (a lower bound
     on the optimum) plus the cost's tolerance, it is optimal and no solver runs; when the
     solver ends with nothing better, the start is the plan (feasible: it keeps every row),
-    with the solver's bound. A start that is no point of the MILP is dropped."""
+    with the solver's bound. A start that is no point of the MILP is dropped. ``point``:
+    the start as every variable's value, when it is known to be a point of the MILP (the
+    witness LP's plan with whole binaries, mtlc.witness.Cuts.point): no completion then."""
     t0 = time.perf_counter()
-    pins = plan_pins(milp.x, milp.du, *start)
-    cost = complete_start(milp.prob, pins,
-                          make_solver("highs", time_limit=60.0, threads=solver.settings.threads))
+    if point is not None:
+        for var in milp.prob.variables():
+            var.varValue = point[var.name]
+        cost = float(pulp.value(milp.prob.objective))
+    else:
+        pins = plan_pins(milp.x, milp.du, *start)
+        cost = complete_start(milp.prob, pins, make_solver(
+            "highs", time_limit=60.0, threads=solver.settings.threads))
     completing = time.perf_counter() - t0
     if left is not None:
         left = max(left - completing, min(left, 1.0))
@@ -97,7 +105,8 @@ class Clearance(Effort):
     def solve(self, problem, solver, milp=None) -> Outcome:
         milp = milp or self.model(problem)
         res = (solver.solve(milp.prob) if milp.start is None
-               else solve_from(milp, solver, milp.start, milp.start_bound))
+               else solve_from(milp, solver, milp.start, milp.start_bound,
+                               point=milp.start_point))
         if res.status.has_solution:
             res = settle(solver, milp.prob, res)
         return Outcome(milp, res)

@@ -87,6 +87,7 @@ class SubtaskMILP:
     # cuts' cheapest LP: mtlc.witness.Cuts), with a lower bound on the MILP's optimum
     start: tuple | None = None
     start_bound: float | None = None
+    start_point: dict | None = None  # every variable's value in that plan, if it is one
 
     def states(self) -> np.ndarray:
         """The state trajectory of the current solution, (N+1) x n."""
@@ -300,7 +301,8 @@ class SubtaskProblem:
         ints = sum(1 for v in prob.variables() if v.cat == pulp.const.LpInteger)
         return SubtaskMILP(prob, x, du, N, ints, prob.numConstraints(), len(prob.variables()),
                            time.perf_counter() - t0, enc, effort, rho, margin.rho_lo,
-                           start=_plan_of(cuts.plan, x, du), start_bound=cuts.bound)
+                           start=_plan_of(cuts.plan, x, du), start_bound=cuts.bound,
+                           start_point=cuts.point)
 
     def _obstacle_formulas(self) -> list[Formula]:
         return [f for f in obstacle_formulas(self.mission)

@@ -19,7 +19,7 @@ weight. The LP relaxation's bound becomes the least c_i at least.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import pulp
 
@@ -44,6 +44,10 @@ MIN_DISJUNCTS = 8
 WORK = 4_000_000
 WORK_PER_DISJUNCT = 300_000
 
+# how far from a whole number a binary of the witness LP's plan may be and still be taken
+# as one (SearchConfig.integral's: times a big-M of 10 m, 1e-8 m)
+INTEGRAL = 1e-9
+
 
 @dataclass
 class Cuts:
@@ -57,13 +61,19 @@ class Cuts:
     plan: dict | None = None
     plan_cost: float | None = None
     bound: float | None = None
+    # the plan as a point of the MILP with the cuts, every variable's value by name, when
+    # its binaries came out whole (nothing in the way of the disjunct it requires): then
+    # it needs no completion by a solver (objectives.solve_from)
+    point: dict | None = None
+    sets: list = field(default_factory=list)  # per cut added: [(weight, c_i - tol, item)]
 
 
 def add_witness_cuts(prob: pulp.LpProblem, effort, witnesses: list[list], tolerance: float,
                      threads: int = 1, work: int | None = None) -> Cuts:
     """Add one cut per set of ``witnesses`` (lists of indicators, the disjuncts of one
     disjunction) on the cost expression ``effort`` of ``prob``, each least cost lowered by
-    ``tolerance`` (the absolute gap the cost is proven optimal to); returns :class:`Cuts`.
+    ``tolerance`` (the absolute gap the cost is proven optimal to); returns :class:`Cuts`,
+    with the cheapest LP's plan as a point of the MILP when it is one (:attr:`Cuts.point`).
     A set of fewer than MIN_DISJUNCTS disjuncts, or with a disjunct whose c_i is within
     ``tolerance`` of the root LP's bound (the cut would not raise it), adds nothing, and
     ``prob`` is then unchanged.
@@ -72,6 +82,48 @@ def add_witness_cuts(prob: pulp.LpProblem, effort, witnesses: list[list], tolera
     share a budget of ``work`` simplex iterations times the LP's rows (None: WORK plus
     WORK_PER_DISJUNCT per disjunct): a set not finished within it adds nothing (a tour over a long window's quadrotor MILP, 10 000 rows, needs
     ~1000 iterations a disjunct)."""
+    out = _add_cuts(prob, effort, witnesses, tolerance, threads, work)
+    if out.plan is not None:
+        out.point = _point(prob, out)
+    return out
+
+
+def _point(prob: pulp.LpProblem, cuts: Cuts) -> dict | None:
+    """The values of every variable of ``prob`` at the cheapest witness LP's optimum, the
+    binaries rounded, with each cut's weight on the cheapest disjunct that holds there;
+    None when a binary is fractional (the plan then needs its binaries found: a start
+    through an obstacle, or a spread over a tour's disjuncts). The LP kept every row of
+    the MILP, and a plan in which disjunct i holds costs at least c_i, so the cut rows
+    hold too."""
+    values = dict(cuts.plan)
+    for var in prob.variables():
+        if var.cat == pulp.const.LpInteger and var.name in values:
+            whole = round(values[var.name])
+            if abs(values[var.name] - whole) > INTEGRAL:
+                return None
+            values[var.name] = float(whole)
+    for weights in cuts.sets:
+        held = [(c, w) for w, c, item in weights if _value(item, values) > 0.5]
+        if not held:
+            return None
+        c, chosen = min(held, key=lambda e: e[0])
+        if c > cuts.plan_cost + INTEGRAL:
+            return None
+        for w, _, _ in weights:
+            values[w.name] = 1.0 if w is chosen else 0.0
+    if any(var.name not in values for var in prob.variables()):
+        return None
+    return values
+
+
+def _value(item, values: dict) -> float:
+    e = _expression(item)
+    return float(e.constant) + sum(c * values[v.name] for v, c in e.items())
+
+
+def _add_cuts(prob: pulp.LpProblem, effort, witnesses: list[list], tolerance: float,
+              threads: int = 1, work: int | None = None) -> Cuts:
+    """The cuts of :func:`add_witness_cuts`, and the cheapest plan of their LPs."""
     witnesses = [items for items in witnesses if len(items) >= MIN_DISJUNCTS]
     out = Cuts()
     if not witnesses:
@@ -140,10 +192,11 @@ def add_witness_cuts(prob: pulp.LpProblem, effort, witnesses: list[list], tolera
                     continue  # this disjunct holds in no plan
                 w = pulp.LpVariable(f"witness{s}_{i}", 0, 1)
                 prob += w <= items[i], f"witness{s}_{i}"
-                weights.append((w, c - tolerance))
-            prob += pulp.lpSum(w for w, _ in weights) == 1, f"witness{s}"
-            prob += (effort >= pulp.lpSum(c * w for w, c in weights if c > 0),
+                weights.append((w, c - tolerance, items[i]))
+            prob += pulp.lpSum(w for w, _, _ in weights) == 1, f"witness{s}"
+            prob += (effort >= pulp.lpSum(c * w for w, c, _ in weights if c > 0),
                      f"witness{s}_cut")
+            out.sets.append(weights)
             out.added += 1
     return out
 
