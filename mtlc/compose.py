@@ -190,15 +190,18 @@ class Composer:
         """:meth:`plan`, each vehicle in a thread of its own: a sub-task starts as soon as
         every higher-priority vehicle's plan covers its window (all of it, for a last
         sub-task, which must stay clear of where they go after it), so it is given exactly
-        what the sequential loop gives it and the plan is the same. On a failure the
-        highest-priority vehicle's error is raised, as the sequential loop would, with the
-        plan as far as it got up to that vehicle."""
+        what the sequential loop gives it and the plan is the same. While a vehicle waits,
+        its next sub-task's first round is solved from where the first MILP of the one it
+        waits for ends (:class:`_Guess`), used if that sub-task does end there. On a failure
+        the highest-priority vehicle's error is raised, as the sequential loop would, with
+        the plan as far as it got up to that vehicle."""
         t0 = time.perf_counter()
         vehicles = self.mission.vehicles
         plan = Plan(self.mission, [VehiclePlan(v) for v in vehicles], self.encoding,
                     self.solver.name)
         turn = threading.Condition()
         finished = [False] * len(vehicles)  # planned, or stopped by a failure
+        guesses: list = []  # every _Guess made (each vehicle's thread appends its own)
         errors: list = [None] * len(vehicles)
 
         def ready(i: int, need: int | None) -> bool:
@@ -210,12 +213,27 @@ class Composer:
             v, vp = vehicles[i], plan.vehicles[i]
             planning_rank(i)  # a race holds the cores by its vehicle's priority
             try:
-                x, step = v.x0, 0
+                x, step, guess = v.x0, 0, None
                 for j, task in enumerate(v.tasks):
                     last = j + 1 == len(v.tasks)
-                    ahead = self.first_round(v, j, x, step) if i > 0 else None
+                    need = None if last else step + task.horizon
+                    ahead = guess.take(x, step) if guess is not None else None
+                    if ahead is None and i > 0:
+                        ahead = self.first_round(v, j, x, step)
                     with turn:
-                        turn.wait_for(lambda: ready(i, None if last else step + task.horizon))
+                        waiting = not ready(i, need)
+                    # while it waits, the next sub-task's first round from where this one's
+                    # ends if its first MILP is its plan (the usual case: nothing to keep
+                    # clear of); the same call the loop makes next, so it is used only
+                    # when this sub-task does end there (a last one has no first round)
+                    guess = (_Guess(self, v, j + 1, ahead, step + task.horizon,
+                                    len(vehicles) + i)
+                             if waiting and ahead is not None and j + 2 < len(v.tasks)
+                             else None)
+                    if guess is not None:
+                        guesses.append(guess)
+                    with turn:
+                        turn.wait_for(lambda: ready(i, need))
                         if any(errors[:i]):
                             return
                         others = {o.vehicle.name: _extend(o.positions(), self.horizon_cap)
@@ -240,6 +258,9 @@ class Composer:
         for t in threads:
             while t.is_alive():
                 t.join(0.1)  # in slices, so Ctrl-C reaches this thread
+        for g in guesses:  # one not used may still be solving: no solver outlives the plan
+            while g.thread is not None and g.thread.is_alive():
+                g.thread.join(0.1)
         first = next((i for i, e in enumerate(errors) if e is not None), None)
         if first is not None:
             del plan.vehicles[first + 1:]
@@ -598,6 +619,35 @@ class _Ahead:
         a = self.problem
         return (a.vehicle is problem.vehicle and a.index == problem.index
                 and a.start == problem.start and np.array_equal(a.x0, problem.x0))
+
+
+class _Guess:
+    """The first round of sub-task ``j`` of ``v`` (:meth:`Composer.first_round`), solved in
+    a thread of its own from where the first MILP ``ahead`` of the sub-task before it
+    ends, while the vehicle waits for the higher-priority plans (:meth:`Composer.
+    plan_pipelined`); its thread has the race rank ``rank``, below every vehicle's."""
+
+    def __init__(self, composer: Composer, v: Vehicle, j: int, ahead: "_Ahead", step: int,
+                 rank: int):
+        res = ahead.outcome.result
+        self.x = ahead.outcome.milp.states()[-1] if res.status is Status.OPTIMAL else None
+        self.step, self.outcome = step, None
+        self.thread = None
+        if self.x is not None:
+            self.thread = threading.Thread(target=self._run, args=(composer, v, j, rank),
+                                           daemon=True, name=f"mtlc-{v.name}-guess")
+            self.thread.start()
+
+    def _run(self, composer: Composer, v: Vehicle, j: int, rank: int) -> None:
+        planning_rank(rank)
+        self.outcome = composer.first_round(v, j, self.x, self.step)
+
+    def take(self, x, step: int) -> "_Ahead | None":
+        """The first round, when the sub-task does start from ``x`` at ``step``."""
+        if self.thread is None or step != self.step or not np.array_equal(x, self.x):
+            return None
+        self.thread.join()
+        return self.outcome
 
 
 class _Clock:
