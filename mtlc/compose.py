@@ -226,10 +226,9 @@ class Composer:
                     # ends if its first MILP is its plan (the usual case: nothing to keep
                     # clear of); the same call the loop makes next, so it is used only
                     # when this sub-task does end there (a last one has no first round)
-                    guess = (_Guess(self, v, j + 1, ahead, step + task.horizon,
-                                    len(vehicles) + i)
-                             if waiting and ahead is not None and j + 2 < len(v.tasks)
-                             else None)
+                    guess = None
+                    if waiting and i > 0 and j + 2 < len(v.tasks):
+                        guess = _Guess.of(self, v, j, ahead, x, step, len(vehicles) + i)
                     if guess is not None:
                         guesses.append(guess)
                     with turn:
@@ -259,7 +258,7 @@ class Composer:
             while t.is_alive():
                 t.join(0.1)  # in slices, so Ctrl-C reaches this thread
         for g in guesses:  # one not used may still be solving: no solver outlives the plan
-            while g.thread is not None and g.thread.is_alive():
+            while g.thread.is_alive():
                 g.thread.join(0.1)
         first = next((i for i, e in enumerate(errors) if e is not None), None)
         if first is not None:
@@ -347,9 +346,7 @@ class Composer:
         tasks = v.tasks
         if i == 0 or i + 1 == len(tasks):
             return None
-        reads = [tasks[i].formula, tasks[i + 1].formula] + (
-            [tasks[i].end] if tasks[i].end is not None else [])
-        if any(g.op is Op.IN and g.vehicle is not None for f in reads for g in f.walk()):
+        if _reads_others(tasks[i].formula, tasks[i].end, tasks[i + 1].formula):
             return None
         if self.on_build is not None:  # (exports solve the sequential way)
             return None
@@ -622,21 +619,30 @@ class _Ahead:
 
 
 class _Guess:
-    """The first round of sub-task ``j`` of ``v`` (:meth:`Composer.first_round`), solved in
-    a thread of its own from where the first MILP ``ahead`` of the sub-task before it
-    ends, while the vehicle waits for the higher-priority plans (:meth:`Composer.
-    plan_pipelined`); its thread has the race rank ``rank``, below every vehicle's."""
+    """The first round of sub-task ``j`` of ``v`` (:meth:`Composer.first_round`) from ``x``
+    at ``step``, solved in a thread of its own while the vehicle waits for the
+    higher-priority plans (:meth:`Composer.plan_pipelined`); its thread has the race rank
+    ``rank``, below every vehicle's."""
 
-    def __init__(self, composer: Composer, v: Vehicle, j: int, ahead: "_Ahead", step: int,
-                 rank: int):
-        res = ahead.outcome.result
-        self.x = ahead.outcome.milp.states()[-1] if res.status is Status.OPTIMAL else None
-        self.step, self.outcome = step, None
-        self.thread = None
-        if self.x is not None:
-            self.thread = threading.Thread(target=self._run, args=(composer, v, j, rank),
-                                           daemon=True, name=f"mtlc-{v.name}-guess")
-            self.thread.start()
+    def __init__(self, composer: Composer, v: Vehicle, j: int, x, step: int, rank: int):
+        self.x, self.step, self.outcome = x, step, None
+        self.thread = threading.Thread(target=self._run, args=(composer, v, j, rank),
+                                       daemon=True, name=f"mtlc-{v.name}-guess")
+        self.thread.start()
+
+    @classmethod
+    def of(cls, composer: Composer, v: Vehicle, j: int, ahead: "_Ahead | None", x, step: int,
+           rank: int) -> "_Guess | None":
+        """A guess at where sub-task ``j`` (from ``x`` at ``step``) ends, for the next
+        one: where its first MILP ``ahead`` ends, if that is optimal (it is the plan when
+        nothing higher-priority is in the way). None when there is no guess. (A wait on
+        another vehicle has no first MILP; guessed to hold still where it starts, the
+        rescue's q2/D was no help: its plan, completed from the witness LP with the states
+        pinned to within 1e-5, ends 1e-5 m away.)"""
+        if ahead is None or ahead.outcome.result.status is not Status.OPTIMAL:
+            return None
+        return cls(composer, v, j + 1, ahead.outcome.milp.states()[-1],
+                   step + v.tasks[j].horizon, rank)
 
     def _run(self, composer: Composer, v: Vehicle, j: int, rank: int) -> None:
         planning_rank(rank)
@@ -644,10 +650,16 @@ class _Guess:
 
     def take(self, x, step: int) -> "_Ahead | None":
         """The first round, when the sub-task does start from ``x`` at ``step``."""
-        if self.thread is None or step != self.step or not np.array_equal(x, self.x):
+        if step != self.step or not np.array_equal(x, self.x):
             return None
         self.thread.join()
         return self.outcome
+
+
+def _reads_others(*formulas) -> bool:
+    """Whether any of ``formulas`` (None: none) reads another vehicle's position."""
+    return any(g.op is Op.IN and g.vehicle is not None
+               for f in formulas if f is not None for g in f.walk())
 
 
 class _Clock:
