@@ -228,7 +228,7 @@ class Composer:
                     # when this sub-task does end there (a last one has no first round)
                     guess = None
                     if waiting and i > 0 and j + 2 < len(v.tasks):
-                        guess = _Guess.of(self, v, j, ahead, x, step, len(vehicles) + i)
+                        guess = _Guess.of(self, v, j, ahead, step, len(vehicles) + i)
                     if guess is not None:
                         guesses.append(guess)
                     with turn:
@@ -631,9 +631,9 @@ class _Guess:
         self.thread.start()
 
     @classmethod
-    def of(cls, composer: Composer, v: Vehicle, j: int, ahead: "_Ahead | None", x, step: int,
+    def of(cls, composer: Composer, v: Vehicle, j: int, ahead: "_Ahead | None", step: int,
            rank: int) -> "_Guess | None":
-        """A guess at where sub-task ``j`` (from ``x`` at ``step``) ends, for the next
+        """A guess at where sub-task ``j`` (from ``step``) ends, for the next
         one: where its first MILP ``ahead`` ends, if that is optimal (it is the plan when
         nothing higher-priority is in the way). None when there is no guess. (A wait on
         another vehicle has no first MILP; guessed to hold still where it starts, the
