@@ -228,7 +228,7 @@ class Composer:
                     # when this sub-task does end there (a last one has no first round)
                     guess = None
                     if waiting and i > 0 and j + 2 < len(v.tasks):
-                        guess = _Guess.of(self, v, j, ahead, step, len(vehicles) + i)
+                        guess = _Guess.of(self, v, j, ahead, x, step, len(vehicles) + i)
                     if guess is not None:
                         guesses.append(guess)
                     with turn:
@@ -631,18 +631,22 @@ class _Guess:
         self.thread.start()
 
     @classmethod
-    def of(cls, composer: Composer, v: Vehicle, j: int, ahead: "_Ahead | None", step: int,
+    def of(cls, composer: Composer, v: Vehicle, j: int, ahead: "_Ahead | None", x, step: int,
            rank: int) -> "_Guess | None":
-        """A guess at where sub-task ``j`` (from ``step``) ends, for the next
+        """A guess at where sub-task ``j`` (from ``x`` at ``step``) ends, for the next
         one: where its first MILP ``ahead`` ends, if that is optimal (it is the plan when
-        nothing higher-priority is in the way). None when there is no guess. (A wait on
-        another vehicle has no first MILP; guessed to hold still where it starts, the
-        rescue's q2/D was no help: its plan, completed from the witness LP with the states
-        pinned to within 1e-5, ends 1e-5 m away.)"""
-        if ahead is None or ahead.outcome.result.status is not Status.OPTIMAL:
+        nothing higher-priority is in the way); or, for one that waits on another vehicle
+        (no first MILP: it reads the other's plan), where it starts, a wait's cheapest plan
+        being to hold still. None when there is no guess."""
+        if ahead is not None:
+            if ahead.outcome.result.status is not Status.OPTIMAL:
+                return None
+            end = ahead.outcome.milp.states()[-1]
+        elif j > 0 and _reads_others(v.tasks[j].formula, v.tasks[j].end):
+            end = x
+        else:
             return None
-        return cls(composer, v, j + 1, ahead.outcome.milp.states()[-1],
-                   step + v.tasks[j].horizon, rank)
+        return cls(composer, v, j + 1, end, step + v.tasks[j].horizon, rank)
 
     def _run(self, composer: Composer, v: Vehicle, j: int, rank: int) -> None:
         planning_rank(rank)

@@ -285,7 +285,31 @@ def complete_start(prob: pulp.LpProblem, pins: list, solver) -> float | None:
             var.lowBound, var.upBound = lo, hi
         if hasattr(prob, "solverModel"):
             del prob.solverModel  # HiGHS's model: it cannot travel to a race's entrants
-    return res.objective if res.status.has_solution else None
+    if not res.status.has_solution:
+        return None
+    return _snapped(prob, [(var, value) for var, value in pins if var.name in saved],
+                    res.objective)
+
+
+SNAP_TOL = 1e-7  # the solvers' feasibility tolerance: rows the start keeps to this hold
+
+
+def _snapped(prob: pulp.LpProblem, pins: list, cost: float) -> float:
+    """The completed start with its pinned variables put back at their values exactly
+    where every row still holds to SNAP_TOL (the solver moves them within FIX_TOL to
+    lower the cost: a hover held still came out 1e-5 m away, and a plan that ends where
+    it started no longer did); its cost. Otherwise the solver's values stay."""
+    kept = [(var, var.varValue) for var, _ in pins]
+    for var, value in pins:
+        if ((var.lowBound is not None and value < var.lowBound - SNAP_TOL)
+                or (var.upBound is not None and value > var.upBound + SNAP_TOL)):
+            return cost
+        var.varValue = value
+    if prob.valid(SNAP_TOL):
+        return float(pulp.value(prob.objective))
+    for var, value in kept:
+        var.varValue = value
+    return cost
 
 
 def cost_tolerance(prob: pulp.LpProblem, resolution: float) -> float | None:

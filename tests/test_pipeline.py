@@ -183,3 +183,44 @@ def test_a_guess_from_where_the_sub_task_does_not_end_is_dropped(monkeypatch):
     for va, vb in zip(seq.vehicles, pipe.vehicles):
         for a, b in zip(va.subpaths, vb.subpaths):
             assert np.array_equal(a.states, b.states) and np.array_equal(a.du, b.du)
+
+
+def test_a_wait_on_another_vehicle_is_guessed_to_hold_still(monkeypatch):
+    """b's `wait` reads a's plan, so it has no first MILP to solve ahead; while it waits
+    for a's plan past a's first sub-task, its next sub-task's first round is solved from
+    where the wait starts (holding still is its cheapest plan). Here CBC's plan of the
+    wait ends 1 mm away (a plan within the cost's tolerance of holding still), so the
+    guess is dropped, and the plan is the sequential one. (The rescue's q2/D, proven from
+    its witness plan, does hold still, and its guess is used: docs/performance.md.)"""
+    import time
+
+    import mtlc.compose as compose
+
+    text = SWAP.replace(
+        "    task wait : move { in right until not a in left  horizon 3 s }",
+        "    task hop  : move { always in right  horizon 1 s }\n"
+        "    task wait : move { in right until not a in left  horizon 6 s }").replace(
+        "task go   : move { eventually [0, 6 s] in left }",
+        "task go   : move { eventually [0, 6 s] in left }\n"
+        "    task rest : move { always in left  horizon 1 s }")
+    assert text.count("task ") == SWAP.count("task ") + 2
+    real_solve, real_take = Composer.solve_subtask, compose._Guess.take
+    taken = []
+
+    def slow(self, problem, plan, ahead=None):
+        if problem.vehicle.name == "a":
+            time.sleep(0.5)
+        return real_solve(self, problem, plan, ahead)
+
+    def take(self, x, step):
+        out = real_take(self, x, step)
+        taken.append((step, out is not None))
+        return out
+
+    monkeypatch.setattr(Composer, "solve_subtask", slow)
+    monkeypatch.setattr(compose._Guess, "take", take)
+    seq, pipe = plans(text)
+    assert [step for step, _ in taken] == [2 + 12]  # b/go, from where b/wait (2-14) starts
+    for va, vb in zip(seq.vehicles, pipe.vehicles):
+        for a, b in zip(va.subpaths, vb.subpaths):
+            assert np.array_equal(a.states, b.states) and np.array_equal(a.du, b.du)

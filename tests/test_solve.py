@@ -532,3 +532,22 @@ def test_a_start_is_pinned_within_each_variables_own_bounds():
     cost = complete_start(prob, [(x, 0.0)], make_solver("highs", time_limit=10))
     assert cost == pytest.approx(1.0) and x.varValue >= 0 and y.varValue == pytest.approx(1)
     assert (x.lowBound, x.upBound) == (0, 5)
+
+
+def test_a_completed_start_holds_its_pinned_values_exactly_where_the_rows_allow():
+    """The solver may move a pinned variable within FIX_TOL to lower the cost; the
+    completed start puts it back where every row still holds (a hover held still stays
+    still), and keeps the solver's values where one would not."""
+    import pulp
+
+    from mtlc.solver import FIX_TOL, complete_start, make_solver
+    prob = pulp.LpProblem("snap", pulp.LpMinimize)
+    x = pulp.LpVariable("x", -10, 10)
+    y = pulp.LpVariable("y", 0, 1, cat="Binary")
+    prob += x + y  # lower x is cheaper: the solver takes x = 2 - FIX_TOL
+    prob += x >= 1 - 5 * y
+    cost = complete_start(prob, [(x, 2.0)], make_solver("highs", time_limit=10))
+    assert x.varValue == 2.0 and y.varValue == 0 and cost == pytest.approx(2.0, abs=1e-12)
+    prob += x >= 2 + FIX_TOL / 2, "tight"  # 2 itself now breaks a row: kept as solved
+    cost = complete_start(prob, [(x, 2.0)], make_solver("highs", time_limit=10))
+    assert x.varValue == pytest.approx(2 + FIX_TOL / 2) and cost == pytest.approx(x.varValue)
