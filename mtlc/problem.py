@@ -298,8 +298,9 @@ class SubtaskProblem:
             cuts = witness.add_witness_cuts(prob, effort, enc.witnesses,
                                             cost_tolerance(prob, SearchConfig.input_resolution),
                                             mission.settings.threads or 1)
-        ints = sum(1 for v in prob.variables() if v.cat == pulp.const.LpInteger)
-        return SubtaskMILP(prob, x, du, N, ints, prob.numConstraints(), len(prob.variables()),
+        variables = prob.variables()  # (each call walks every row)
+        ints = sum(1 for v in variables if v.cat == pulp.const.LpInteger)
+        return SubtaskMILP(prob, x, du, N, ints, prob.numConstraints(), len(variables),
                            time.perf_counter() - t0, enc, effort, rho, margin.rho_lo,
                            start=_plan_of(cuts.plan, x, du), start_bound=cuts.bound,
                            start_point=cuts.point)

@@ -96,7 +96,8 @@ def _point(prob: pulp.LpProblem, cuts: Cuts) -> dict | None:
     the MILP, and a plan in which disjunct i holds costs at least c_i, so the cut rows
     hold too."""
     values = dict(cuts.plan)
-    for var in prob.variables():
+    variables = prob.variables()  # (each call walks every row)
+    for var in variables:
         if var.cat == pulp.const.LpInteger and var.name in values:
             whole = round(values[var.name])
             if abs(values[var.name] - whole) > INTEGRAL:
@@ -111,7 +112,7 @@ def _point(prob: pulp.LpProblem, cuts: Cuts) -> dict | None:
             return None
         for w, _, _ in weights:
             values[w.name] = 1.0 if w is chosen else 0.0
-    if any(var.name not in values for var in prob.variables()):
+    if any(var.name not in values for var in variables):
         return None
     return values
 
