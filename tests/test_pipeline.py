@@ -134,7 +134,7 @@ def test_a_guess_at_the_next_sub_task_made_while_waiting_gives_the_sequential_pl
 
     def slow(self, problem, plan, ahead=None):
         if problem.vehicle.name == "a":
-            time.sleep(0.5)
+            time.sleep(0.3)
         return real_solve(self, problem, plan, ahead)
 
     def take(self, x, step):
@@ -168,7 +168,7 @@ def test_a_guess_from_where_the_sub_task_does_not_end_is_dropped(monkeypatch):
 
     def slow(self, problem, plan, ahead=None):
         if problem.vehicle.name == "a":
-            time.sleep(0.5)
+            time.sleep(0.3)
         return real_solve(self, problem, plan, ahead)
 
     def take(self, x, step):
@@ -209,7 +209,7 @@ def test_a_wait_on_another_vehicle_is_guessed_to_hold_still(monkeypatch):
 
     def slow(self, problem, plan, ahead=None):
         if problem.vehicle.name == "a":
-            time.sleep(0.5)
+            time.sleep(0.3)
         return real_solve(self, problem, plan, ahead)
 
     def take(self, x, step):
