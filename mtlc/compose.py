@@ -202,6 +202,9 @@ class Composer:
         turn = threading.Condition()
         finished = [False] * len(vehicles)  # planned, or stopped by a failure
         guesses: list = []  # every _Guess made (each vehicle's thread appends its own)
+        # a guess runs on the core its waiting vehicle leaves idle: not when the vehicles
+        # already outnumber the cores (it would slow the ones solving)
+        may_guess = len(vehicles) <= _cores()
         errors: list = [None] * len(vehicles)
 
         def ready(i: int, need: int | None) -> bool:
@@ -227,7 +230,7 @@ class Composer:
                     # clear of); the same call the loop makes next, so it is used only
                     # when this sub-task does end there (a last one has no first round)
                     guess = None
-                    if waiting and i > 0 and j + 2 < len(v.tasks):
+                    if may_guess and waiting and i > 0 and j + 2 < len(v.tasks):
                         guess = _Guess.of(self, v, j, ahead, x, step, len(vehicles) + i)
                     if guess is not None:
                         guesses.append(guess)

@@ -144,6 +144,7 @@ def test_a_guess_at_the_next_sub_task_made_while_waiting_gives_the_sequential_pl
 
     monkeypatch.setattr(Composer, "solve_subtask", slow)
     monkeypatch.setattr(compose._Guess, "take", take)
+    monkeypatch.setattr(compose, "_cores", lambda: 2)  # (guesses need a core per vehicle)
     seq, pipe = plans(text)
     assert True in taken  # b/park came from the guess made while b/rest waited
     for va, vb in zip(seq.vehicles, pipe.vehicles):
@@ -178,6 +179,7 @@ def test_a_guess_from_where_the_sub_task_does_not_end_is_dropped(monkeypatch):
 
     monkeypatch.setattr(Composer, "solve_subtask", slow)
     monkeypatch.setattr(compose._Guess, "take", take)
+    monkeypatch.setattr(compose, "_cores", lambda: 2)  # (guesses need a core per vehicle)
     seq, pipe = plans(text)
     assert taken == [False]
     for va, vb in zip(seq.vehicles, pipe.vehicles):
@@ -219,6 +221,7 @@ def test_a_wait_on_another_vehicle_is_guessed_to_hold_still(monkeypatch):
 
     monkeypatch.setattr(Composer, "solve_subtask", slow)
     monkeypatch.setattr(compose._Guess, "take", take)
+    monkeypatch.setattr(compose, "_cores", lambda: 2)  # (guesses need a core per vehicle)
     seq, pipe = plans(text)
     assert [step for step, _ in taken] == [2 + 12]  # b/go, from where b/wait (2-14) starts
     for va, vb in zip(seq.vehicles, pipe.vehicles):
