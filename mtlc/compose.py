@@ -13,6 +13,7 @@ and as occupants of exclusive regions.
 from __future__ import annotations
 
 import dataclasses
+import os
 import threading
 import time
 from dataclasses import dataclass, field
@@ -338,14 +339,17 @@ class Composer:
                 out += [(P, f"exclusive region {e}") for P, e in self._occupied(name, q)]
         return out
 
-    def first_round(self, v: Vehicle, i: int, x0, start: int) -> "_Ahead | None":
+    def first_round(self, v: Vehicle, i: int, x0, start: int,
+                    seconds: float | None = None) -> "_Ahead | None":
         """Sub-task ``i``'s first MILP of separation on demand, solved before the
         higher-priority plans over its window are known (plan_pipelined): where nothing but
         the separation depends on them, that MILP is the one :meth:`search` starts from,
         row for row, so its outcome is the one the sequential loop would get. None where it
         is not (a first sub-task, which is checked against their start positions first; a
         last one, which must stay clear of where they go; a formula or hand-off that reads
-        another vehicle), or where anything goes wrong: :meth:`search` then solves it."""
+        another vehicle), or where anything goes wrong: :meth:`search` then solves it.
+        ``seconds``: at most this long (a guess's budget), instead of its share of the
+        sub-task's limit."""
         tasks = v.tasks
         if i == 0 or i + 1 == len(tasks):
             return None
@@ -355,6 +359,8 @@ class Composer:
             return None
         limit = self.solver.time_limit
         share = None if limit is None else self.solver.config.separation_share * limit
+        if seconds is not None:
+            share = seconds if share is None else min(share, seconds)
         try:
             objective = self.objective(tasks[i])
             problem = self.problem(v, i, x0, start, {})
@@ -624,8 +630,11 @@ class _Ahead:
 class _Guess:
     """The first round of sub-task ``j`` of ``v`` (:meth:`Composer.first_round`) from ``x``
     at ``step``, solved in a thread of its own while the vehicle waits for the
-    higher-priority plans (:meth:`Composer.plan_pipelined`); its thread has the race rank
-    ``rank``, below every vehicle's."""
+    higher-priority plans (:meth:`Composer.plan_pipelined`): within the config's
+    guess_seconds, at a low CPU priority (the solvers it starts inherit it), with the race
+    rank ``rank``, below every vehicle's, so that it takes only what the vehicles leave."""
+
+    NICE = 10  # added to the thread's CPU niceness (Linux: per thread, inherited by children)
 
     def __init__(self, composer: Composer, v: Vehicle, j: int, x, step: int, rank: int):
         self.x, self.step, self.outcome = x, step, None
@@ -640,7 +649,11 @@ class _Guess:
         one: where its first MILP ``ahead`` ends, if that is optimal (it is the plan when
         nothing higher-priority is in the way); or, for one that waits on another vehicle
         (no first MILP: it reads the other's plan), where it starts, a wait's cheapest plan
-        being to hold still. None when there is no guess."""
+        being to hold still. None when there is no guess, and for a next sub-task under
+        the robustness objective, whose search is budgeted in seconds all through (a guess
+        with less time would not be the search the loop makes)."""
+        if composer.objective(v.tasks[j + 1]).kind == "robustness":
+            return None
         if ahead is not None:
             if ahead.outcome.result.status is not Status.OPTIMAL:
                 return None
@@ -653,14 +666,25 @@ class _Guess:
 
     def _run(self, composer: Composer, v: Vehicle, j: int, rank: int) -> None:
         planning_rank(rank)
-        self.outcome = composer.first_round(v, j, self.x, self.step)
+        try:
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(),
+                           os.getpriority(os.PRIO_PROCESS, threading.get_native_id()) + self.NICE)
+        except (AttributeError, OSError):  # not Linux: the guess runs at the usual priority
+            pass
+        self.outcome = composer.first_round(v, j, self.x, self.step,
+                                            seconds=composer.solver.config.guess_seconds)
 
     def take(self, x, step: int) -> "_Ahead | None":
-        """The first round, when the sub-task does start from ``x`` at ``step``."""
+        """The first round, when the sub-task does start from ``x`` at ``step`` and the
+        guess proved its answer (one stopped at its shorter limit is not the first round
+        the loop would solve)."""
         if step != self.step or not np.array_equal(x, self.x):
             return None
         self.thread.join()
-        return self.outcome
+        out = self.outcome
+        if out is None or out.outcome.result.status not in (Status.OPTIMAL, Status.INFEASIBLE):
+            return None
+        return out
 
 
 def _reads_others(*formulas) -> bool:

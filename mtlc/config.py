@@ -55,6 +55,10 @@ class SearchConfig:
     separation_rounds: int = 4  # MILPs with part of it, before one with all of it
     separation_reach: int = 5  # a broken step adds its neighbours this many steps each side
     separation_share: float = 0.5  # of the sub-task's time limit, at most, for those MILPs
+    # --- a guess while waiting (Composer.plan_pipelined): at most this long, at a low CPU
+    # priority; one not proven within it is not used, so one dropped costs at most this
+    # much of a core its vehicle left idle
+    guess_seconds: float = 2.0
     # --- regions on demand (Composer.search): an effort MILP is solved first without the
     # obstacles and `always not in R` it keeps out of, each added back when a plan enters
     # it; an obstacle the optimum does not touch then costs no labels at all

@@ -227,3 +227,28 @@ def test_a_wait_on_another_vehicle_is_guessed_to_hold_still(monkeypatch):
     for va, vb in zip(seq.vehicles, pipe.vehicles):
         for a, b in zip(va.subpaths, vb.subpaths):
             assert np.array_equal(a.states, b.states) and np.array_equal(a.du, b.du)
+
+
+def test_a_guess_is_taken_only_from_where_it_started_and_only_proven():
+    """A guess gets SearchConfig.guess_seconds, less than the loop's first round may take:
+    one stopped there unproven is not the first round the loop would solve."""
+    import threading
+    from types import SimpleNamespace
+
+    from mtlc.compose import _Guess
+    from mtlc.solver import SolveResult, Status
+
+    def guess(status):
+        g = _Guess.__new__(_Guess)
+        g.x, g.step = np.array([1.0, 2.0]), 4
+        g.thread = threading.Thread(target=lambda: None)
+        g.thread.start()
+        g.outcome = SimpleNamespace(outcome=SimpleNamespace(
+            result=SolveResult(status, 1.0, 0.1, "cbc")))
+        return g
+
+    assert guess(Status.OPTIMAL).take(np.array([1.0, 2.0]), 4) is not None
+    assert guess(Status.INFEASIBLE).take(np.array([1.0, 2.0]), 4) is not None
+    assert guess(Status.FEASIBLE).take(np.array([1.0, 2.0]), 4) is None  # stopped unproven
+    assert guess(Status.OPTIMAL).take(np.array([1.0, 2.0 + 1e-12]), 4) is None
+    assert guess(Status.OPTIMAL).take(np.array([1.0, 2.0]), 5) is None
