@@ -111,101 +111,14 @@ def test_a_first_milp_solved_ahead_gives_the_sequential_plan(monkeypatch):
             assert np.array_equal(a.states, b.states) and np.array_equal(a.du, b.du)
 
 
-def test_a_guess_at_the_next_sub_task_made_while_waiting_gives_the_sequential_plan(monkeypatch):
-    """While b's `rest` waits for a's plan, its next sub-task's first round is solved from
-    where rest's first MILP ends (compose._Guess); rest does end there (b keeps to its
-    corner, clear of a), so the guess is used, and the plan is the sequential one, array
-    for array. a is slowed down so that b waits (without it, whether b waits depends on
-    the machine)."""
+@pytest.fixture
+def guesses(monkeypatch):
+    """The guesses taken in a pipelined plan, as (start step, used); a is slowed down so
+    that b waits for it (without it, whether b waits depends on the machine)."""
     import time
 
     import mtlc.compose as compose
 
-    text = SWAP.replace("region door", "region corner = box [5.2, 5.8] x [3.2, 3.8]\n"
-                                          "region door").replace(
-        "task go   : move { eventually [0, 6 s] in left }",
-        "task go   : move { eventually [0, 3 s] in corner }\n"
-        "    task rest : move { always in corner  horizon 1 s }\n"
-        "    task park : move { always in corner  horizon 1 s }\n"
-        "    task done : move { always in corner  horizon 1 s }")
-    assert text.count("corner") == 5
-    real_solve, real_take = Composer.solve_subtask, compose._Guess.take
-    taken = []
-
-    def slow(self, problem, plan, ahead=None):
-        if problem.vehicle.name == "a":
-            time.sleep(0.3)
-        return real_solve(self, problem, plan, ahead)
-
-    def take(self, x, step):
-        out = real_take(self, x, step)
-        taken.append(out is not None)
-        return out
-
-    monkeypatch.setattr(Composer, "solve_subtask", slow)
-    monkeypatch.setattr(compose._Guess, "take", take)
-    monkeypatch.setattr(compose, "_cores", lambda: 2)  # (guesses need a core per vehicle)
-    seq, pipe = plans(text)
-    assert True in taken  # b/park came from the guess made while b/rest waited
-    for va, vb in zip(seq.vehicles, pipe.vehicles):
-        for a, b in zip(va.subpaths, vb.subpaths):
-            assert np.array_equal(a.states, b.states) and np.array_equal(a.du, b.du)
-            assert a.result.objective == b.result.objective
-
-
-def test_a_guess_from_where_the_sub_task_does_not_end_is_dropped(monkeypatch):
-    """b's `go` through the door: its first MILP (none of the separation) ends elsewhere
-    than its plan, which keeps clear of a, so the guess made from there is not used."""
-    import time
-
-    import mtlc.compose as compose
-
-    text = SWAP.replace("task go   : move { eventually [0, 6 s] in left }",
-                        "task go   : move { eventually [0, 6 s] in left }\n"
-                        "    task rest : move { always in left  horizon 1 s }\n"
-                        "    task park : move { always in left  horizon 1 s }")
-    real_solve, real_take = Composer.solve_subtask, compose._Guess.take
-    taken = []
-
-    def slow(self, problem, plan, ahead=None):
-        if problem.vehicle.name == "a":
-            time.sleep(0.3)
-        return real_solve(self, problem, plan, ahead)
-
-    def take(self, x, step):
-        out = real_take(self, x, step)
-        taken.append(out is not None)
-        return out
-
-    monkeypatch.setattr(Composer, "solve_subtask", slow)
-    monkeypatch.setattr(compose._Guess, "take", take)
-    monkeypatch.setattr(compose, "_cores", lambda: 2)  # (guesses need a core per vehicle)
-    seq, pipe = plans(text)
-    assert taken == [False]
-    for va, vb in zip(seq.vehicles, pipe.vehicles):
-        for a, b in zip(va.subpaths, vb.subpaths):
-            assert np.array_equal(a.states, b.states) and np.array_equal(a.du, b.du)
-
-
-def test_a_wait_on_another_vehicle_is_guessed_to_hold_still(monkeypatch):
-    """b's `wait` reads a's plan, so it has no first MILP to solve ahead; while it waits
-    for a's plan past a's first sub-task, its next sub-task's first round is solved from
-    where the wait starts (holding still is its cheapest plan). Here CBC's plan of the
-    wait ends 1 mm away (a plan within the cost's tolerance of holding still), so the
-    guess is dropped, and the plan is the sequential one. (The rescue's q2/D, proven from
-    its witness plan, does hold still, and its guess is used: docs/performance.md.)"""
-    import time
-
-    import mtlc.compose as compose
-
-    text = SWAP.replace(
-        "    task wait : move { in right until not a in left  horizon 3 s }",
-        "    task hop  : move { always in right  horizon 1 s }\n"
-        "    task wait : move { in right until not a in left  horizon 6 s }").replace(
-        "task go   : move { eventually [0, 6 s] in left }",
-        "task go   : move { eventually [0, 6 s] in left }\n"
-        "    task rest : move { always in left  horizon 1 s }")
-    assert text.count("task ") == SWAP.count("task ") + 2
     real_solve, real_take = Composer.solve_subtask, compose._Guess.take
     taken = []
 
@@ -222,11 +135,67 @@ def test_a_wait_on_another_vehicle_is_guessed_to_hold_still(monkeypatch):
     monkeypatch.setattr(Composer, "solve_subtask", slow)
     monkeypatch.setattr(compose._Guess, "take", take)
     monkeypatch.setattr(compose, "_cores", lambda: 2)  # (guesses need a core per vehicle)
-    seq, pipe = plans(text)
-    assert [step for step, _ in taken] == [2 + 12]  # b/go, from where b/wait (2-14) starts
+    return taken
+
+
+def same_plans(seq, pipe):
     for va, vb in zip(seq.vehicles, pipe.vehicles):
+        assert len(va.subpaths) == len(vb.subpaths)
         for a, b in zip(va.subpaths, vb.subpaths):
             assert np.array_equal(a.states, b.states) and np.array_equal(a.du, b.du)
+            assert a.result.objective == b.result.objective
+
+
+CORNER = SWAP.replace("region door", "region corner = box [5.2, 5.8] x [3.2, 3.8]\n"
+                                     "region door").replace(
+    "task go   : move { eventually [0, 6 s] in left }",
+    "task go   : move { eventually [0, 3 s] in corner }\n"
+    "    task rest : move { always in corner  horizon 1 s }\n"
+    "    task park : move { always in corner  horizon 1 s }\n"
+    "    task done : move { always in corner  horizon 1 s }")
+
+
+def test_a_guess_at_the_next_sub_task_made_while_waiting_gives_the_sequential_plan(guesses):
+    """While b's `rest` waits for a's plan, its next sub-task's first round is solved from
+    where rest's first MILP ends (compose._Guess); rest does end there (b keeps to its
+    corner, clear of a), so the guess is used, and the plan is the sequential one, array
+    for array."""
+    assert CORNER.count("corner") == 5
+    seq, pipe = plans(CORNER)
+    assert (14, True) in guesses  # b/park came from the guess made while b/rest waited
+    same_plans(seq, pipe)
+
+
+def test_a_guess_from_where_the_sub_task_does_not_end_is_dropped(guesses):
+    """b's `go` through the door: its first MILP (none of the separation) ends elsewhere
+    than its plan, which keeps clear of a, so the guess made from there is not used."""
+    text = SWAP.replace("task go   : move { eventually [0, 6 s] in left }",
+                        "task go   : move { eventually [0, 6 s] in left }\n"
+                        "    task rest : move { always in left  horizon 1 s }\n"
+                        "    task park : move { always in left  horizon 1 s }")
+    seq, pipe = plans(text)
+    assert guesses == [(18, False)]
+    same_plans(seq, pipe)
+
+
+def test_a_wait_on_another_vehicle_is_guessed_to_hold_still(guesses):
+    """b's `wait` reads a's plan, so it has no first MILP to solve ahead; while it waits
+    for a's plan past a's first sub-task, its next sub-task's first round is solved from
+    where the wait starts (holding still is its cheapest plan). Here CBC's plan of the
+    wait ends 1 mm away (a plan within the cost's tolerance of holding still), so the
+    guess is dropped, and the plan is the sequential one. (The rescue's q2/D, proven from
+    its witness plan, does hold still, and its guess is used: docs/performance.md.)"""
+    text = SWAP.replace(
+        "    task wait : move { in right until not a in left  horizon 3 s }",
+        "    task hop  : move { always in right  horizon 1 s }\n"
+        "    task wait : move { in right until not a in left  horizon 6 s }").replace(
+        "task go   : move { eventually [0, 6 s] in left }",
+        "task go   : move { eventually [0, 6 s] in left }\n"
+        "    task rest : move { always in left  horizon 1 s }")
+    assert text.count("task ") == SWAP.count("task ") + 2
+    seq, pipe = plans(text)
+    assert [step for step, _ in guesses] == [2 + 12]  # b/go, from where b/wait (2-14) starts
+    same_plans(seq, pipe)
 
 
 def test_a_guess_is_taken_only_from_where_it_started_and_only_proven():
