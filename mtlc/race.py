@@ -23,6 +23,7 @@ which then reads as if it had been solved in place.
 
 from __future__ import annotations
 
+import atexit
 import math
 import multiprocessing
 import os
@@ -107,6 +108,34 @@ class Cores:
 _rank = threading.local()
 
 
+class _Live:
+    """Every race's entrants and temporary directory while it runs, in any thread. A race
+    stops its own when it ends; at exit, whatever is left is stopped and removed here: a
+    Ctrl-C in a pipelined plan ends the process with the vehicles' threads (daemons)
+    still inside their races, whose `finally` never runs, and an entrant's CBC binary (in
+    the entrant's process group, which ignores SIGINT) would outlive mtlc. Once closing,
+    no race starts an entrant."""
+
+    def __init__(self):
+        self.lock = threading.Lock()
+        self.procs: set = set()
+        self.tmps: set = set()
+        self.closing = False
+
+    def close(self) -> None:
+        with self.lock:
+            self.closing = True
+            procs, tmps = list(self.procs), list(self.tmps)
+        for p in procs:
+            _stop(p)
+        for tmp in tmps:
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+LIVE = _Live()
+atexit.register(LIVE.close)  # (after multiprocessing's import: atexit runs it first)
+
+
 def planning_rank(rank: int) -> None:
     """The calling thread plans the vehicle of priority ``rank`` (0 the highest; a thread
     that never says is 0): its races hold the cores by it (:class:`Cores`)."""
@@ -129,6 +158,8 @@ def race(prob: pulp.LpProblem, entrants, search: str, limit: float | None,
     # re-arms its locks at a fork), and CORES' lock, held while forking, it never takes.
     ctx = _forkserver() if solver_mod.highs_ran_here else multiprocessing.get_context("fork")
     tmp = tempfile.mkdtemp(prefix="mtlc-race-")
+    with LIVE.lock:
+        LIVE.tmps.add(tmp)
     running: dict = {}  # connection -> (process, solver)
     procs, answers = [], []
     entered = False
@@ -140,8 +171,12 @@ def race(prob: pulp.LpProblem, entrants, search: str, limit: float | None,
                 recv, send = ctx.Pipe(duplex=False)
                 p = ctx.Process(target=_entrant, args=(send, solver, prob, search, limit, tmp,
                                                        warm_start), daemon=True)
-                with _main_unseen(ctx):
-                    p.start()
+                with LIVE.lock:
+                    if LIVE.closing:  # the process is exiting: no new entrant
+                        raise KeyboardInterrupt
+                    with _main_unseen(ctx):
+                        p.start()
+                    LIVE.procs.add(p)
                 procs.append(p)
                 send.close()
                 _own_group(p.pid)
@@ -173,6 +208,9 @@ def race(prob: pulp.LpProblem, entrants, search: str, limit: float | None,
         if entered:
             cores.leave(rank, procs)
         shutil.rmtree(tmp, ignore_errors=True)
+        with LIVE.lock:
+            LIVE.procs.difference_update(procs)
+            LIVE.tmps.discard(tmp)
     res, values, status = _choose(answers, prob.sense)
     bound = _best_bound(answers, prob.sense)
     if values is not None:

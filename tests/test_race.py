@@ -171,7 +171,13 @@ def test_make_solver_knows_the_race():
     assert make_solver("race").name == "race"
 
 
-def test_ctrl_c_leaves_no_solver_behind(tmp_path):
+@pytest.mark.parametrize("source,args", [
+    ("stlpy/random_multitarget.mtl", ["--objective", "effort"]),
+    # two vehicles, each in a thread of its own (pipelined): Ctrl-C ends the process with
+    # both threads inside their races, whose `finally` never runs (mtlc.race.LIVE)
+    ("hall.mtl", []),
+])
+def test_ctrl_c_leaves_no_solver_behind(tmp_path, source, args):
     """Ctrl-C on `mtlc solve --solver race` stops both entrants and CBC's binary: nothing
     that names the race's temporary files or the mission outlives the command."""
     import shutil
@@ -181,14 +187,14 @@ def test_ctrl_c_leaves_no_solver_behind(tmp_path):
     from pathlib import Path
 
     mission = tmp_path / "long_race.mtl"
-    shutil.copy(MISSIONS / "stlpy" / "random_multitarget.mtl", mission)
+    shutil.copy(MISSIONS / source, mission)
     exe = Path(sys.executable).parent / "mtlc"
     # its own temporary directory: what this run's entrants and CBC name, and nothing else's
     # (another mtlc racing on the machine must not count)
     tmp = tmp_path / "tmp"
     tmp.mkdir()
-    p = subprocess.Popen([str(exe), "solve", str(mission), "--solver", "race", "-q",
-                          "--objective", "effort"], env={**os.environ, "TMPDIR": str(tmp)},
+    p = subprocess.Popen([str(exe), "solve", str(mission), "--solver", "race", "-q", *args],
+                         env={**os.environ, "TMPDIR": str(tmp)},
                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                          # a suite run in the background (`pytest &`) ignores SIGINT, and
                          # its children with it: Ctrl-C is the terminal's, give it back
