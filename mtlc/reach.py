@@ -111,7 +111,7 @@ def _visited_at_start(p0, start_in, stop) -> bool:
     status, _ = lp.minimize(np.zeros(len(p0)), np.vstack([start_in[0], A]),
                             np.concatenate([start_in[1], b]),
                             lo=np.full(len(p0), -np.inf), hi=np.full(len(p0), np.inf))
-    return status == lp.OPTIMAL
+    return status != lp.INFEASIBLE  # (an LP without a verdict claims nothing: as visited)
 
 
 def backward_tighten(boxes, target, step: np.ndarray):
@@ -266,7 +266,7 @@ def min_steps(model, mode, x0, stops, deadlines=None, threads: int = 1,
     ncol = off + len(stops) * per_stop
     step_D = C @ (model.Ad - np.eye(n)), C @ model.Bd, C @ model.cd
     ad_p0 = model.Ad @ C.T  # x(1) over the start position
-    best = None
+    best, unsolved = None, False
     for G1, h1 in mode.phases:  # the phase x(1) keeps to
         eq_rows, eq_rhs, ub_rows, ub_rhs = [], [], [], []
         def row():
@@ -338,6 +338,10 @@ def min_steps(model, mode, x0, stops, deadlines=None, threads: int = 1,
             return None  # t >= 0 bounds the cost below: only a degenerate model gets here
         if status == lp.OPTIMAL:
             best = 1.0 + value if best is None else min(best, 1.0 + value)
+        elif status != lp.INFEASIBLE:
+            unsolved = True
     if best is None:
-        return np.inf  # no phase of x(1), or no leg, fits: not reachable at all
+        # no phase of x(1), or no leg, fits: not reachable at all; unless an LP ended
+        # without a verdict, which proves nothing (a deadline is never ruled out on it)
+        return None if unsolved else np.inf
     return best

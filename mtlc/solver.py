@@ -367,11 +367,16 @@ class HiGHS(Solver):
                  tolerance: float | None = None):
         global highs_ran_here
         highs_ran_here = True
-        # HiGHS's thread pool is process-wide: setting `threads` once it exists makes every
-        # later run return "not solved" at once (seen with highspy 1.16 through PuLP 3.3).
-        # So the option is passed only when the user asks for more than one thread.
+        # HiGHS's thread pool is process-wide and made by the first run: a later run that
+        # asks for another count returns "not solved" at once (seen with highspy 1.16
+        # through PuLP 3.3). So every run in the process asks for the same count, the
+        # mission's (1 unless the user asks for more), as mtlc.lp's LPs do: a run that
+        # left it unset made a pool of HiGHS's own size, and every LP after it (the
+        # deadline checks, the witness cuts) came back unsolved, a deadline "ruled out".
         s = self.settings
-        cmd = (_HiGHSFromStart if warm_start else pulp.HiGHS)(**_pulp_options(s, limit, tolerance))
+        kw = _pulp_options(s, limit, tolerance)
+        kw["threads"] = max(1, s.threads or 1)
+        cmd = (_HiGHSFromStart if warm_start else pulp.HiGHS)(**kw)
         if not cmd.available():
             raise SolverError("the HiGHS solver is not available", hint=self.install_hint)
         # HiGHS reports an unbounded MILP as infeasible; mtlc's MILPs have every variable

@@ -167,6 +167,32 @@ def test_an_lp_in_process_leaves_the_race_and_highs_threads_working(threads):
     assert out.stdout.split()[-1] == "optimal", out.stdout
 
 
+_LP_AFTER_A_MILP = """
+import pulp
+from mtlc import lp
+from mtlc.solver import HiGHS, SolveSettings, Status
+prob = pulp.LpProblem("knap", pulp.LpMaximize)
+x = [prob.add_variable(f"x{i}", 0, 1, cat="Binary") for i in range(12)]
+prob += pulp.lpSum((i % 5 + 3) * x[i] for i in range(12))
+prob += pulp.lpSum((i % 7 + 2) * x[i] for i in range(12)) <= 36
+assert HiGHS(SolveSettings()).solve(prob).status is Status.OPTIMAL
+print(lp.minimize([1.0, 1.0], [[-1.0, -1.0]], [-1.0])[0])
+"""
+
+
+def test_an_lp_after_a_highs_milp_in_process_is_solved():
+    """The other order: a MILP through PuLP's HiGHS first (it makes the thread pool), then
+    mtlc.lp's LPs (deadline checks, witness cuts) with the mission's thread count. They
+    came back unsolved when the MILP left the count unset, and a deadline the LPs could
+    not bound was reported as ruled out (tests/test_race.py's raced hop after HiGHS)."""
+    import subprocess
+    import sys
+    out = subprocess.run([sys.executable, "-c", _LP_AFTER_A_MILP], capture_output=True,
+                         text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split()[-1] == "optimal", out.stdout
+
+
 def test_make_solver_knows_the_race():
     assert make_solver("race").name == "race"
 
