@@ -149,8 +149,10 @@ def in_step_points(m, vp, sp) -> list[np.ndarray]:
         return [np.array([(1 - f) * X[i, pos] + f * X[i + 1, pos] for f in fractions])
                 for i in range(len(X) - 1)]
     flows = [zoh(model.A, model.B, model.c, m.dt * f) for f in fractions]
-    return [np.array([(Ad @ X[i] + Bd @ sp.du[i] + cd)[pos] for Ad, Bd, cd in flows])
-            for i in range(len(sp.du))]
+    du = np.asarray(sp.du, float).reshape(len(sp.du), -1)
+    # per fraction, every step at once: (step, state), positions kept
+    at = np.stack([(X[:-1] @ Ad.T + du @ Bd.T + cd)[:, pos] for Ad, Bd, cd in flows], axis=1)
+    return list(at)
 
 
 def between_samples(m, vp, inner: dict) -> tuple[float, str]:
@@ -214,15 +216,24 @@ def regions_between_samples(m, vp, inner: dict, planned: bool | None = None) -> 
             needs = [n for n in needs if _keeps_between(m.regions[n[0]], model, m.dt) == planned]
         if not needs:
             continue
-        tr = monitor.Trace(sp.states[:, list(vp.vehicle.position)], regions)
         for name, a, b in needs:
             hi = sp.task.horizon if b is None else min(b, sp.task.horizon)
             for i in range(a, hi):
-                out = -min(tr.margin(name, q) for q in inner[id(sp)][i])
+                out = -float(np.min(_margins(regions[name], inner[id(sp)][i])))
                 if out > worst:
                     worst, where = out, (f"{name} between steps {sp.start_step + i} and "
                                          f"{sp.start_step + i + 1} ({sp.task.name})")
     return worst, where
+
+
+def _margins(pieces, Q: np.ndarray) -> np.ndarray:
+    """monitor.Trace.margin of each point (row) of ``Q`` in the region of ``pieces``
+    ((A, b) each): the best piece's least face margin."""
+    best = np.full(len(Q), -np.inf)
+    for A, b in pieces:
+        m = (np.asarray(b, float) - Q @ np.asarray(A, float).T).min(axis=1) if len(b) else np.inf
+        best = np.maximum(best, m)
+    return best
 
 
 def _keeps_between(region, model, dt: float) -> bool:
