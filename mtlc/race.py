@@ -180,6 +180,7 @@ def race(prob: pulp.LpProblem, entrants, search: str, limit: float | None,
                 procs.append(p)
                 send.close()
                 _own_group(p.pid)
+                _same_niceness(p.pid)
                 running[recv] = (p, solver)
                 if i > 0:
                     cores.extra.append((rank, p))
@@ -283,6 +284,17 @@ def _own_group(pid: int) -> None:
         os.setpgid(pid, pid)
     except OSError:
         pass  # the child set it itself first, or has exited
+
+
+def _same_niceness(pid: int) -> None:
+    """The entrant at the calling thread's CPU niceness (a guess's race runs lower: mtlc.
+    compose._Guess); one started from the fork server would otherwise have the server's."""
+    try:
+        mine = os.getpriority(os.PRIO_PROCESS, 0)  # (Linux: the calling thread's)
+        if mine > os.getpriority(os.PRIO_PROCESS, pid):
+            os.setpriority(os.PRIO_PROCESS, pid, mine)
+    except (AttributeError, OSError):  # not Linux, or the entrant has exited
+        pass
 
 
 def _stop(p) -> None:
