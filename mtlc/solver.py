@@ -301,11 +301,8 @@ def _snapped(prob: pulp.LpProblem, pins: list, cost: float) -> float:
     it started no longer did); its cost. Otherwise the solver's values stay."""
     kept = [(var, var.varValue) for var, _ in pins]
     for var, value in pins:
-        if ((var.lowBound is not None and value < var.lowBound - SNAP_TOL)
-                or (var.upBound is not None and value > var.upBound + SNAP_TOL)):
-            return cost
         var.varValue = value
-    if prob.valid(SNAP_TOL):
+    if prob.valid(SNAP_TOL):  # (every row, and every variable's bounds)
         return float(pulp.value(prob.objective))
     for var, value in kept:
         var.varValue = value

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import pulp
 
 from mtlc import lp
+from mtlc.config import SearchConfig
 
 # Off only to measure what the cuts do (benchmarks/run.py --parts witness, tests): the
 # encoder then writes required disjunctions as `sum items >= 1`, as before them.
@@ -43,10 +44,6 @@ MIN_DISJUNCTS = 8
 # unlike seconds, so the MILP that comes out is the same on every machine
 WORK = 4_000_000
 WORK_PER_DISJUNCT = 300_000
-
-# how far from a whole number a binary of the witness LP's plan may be and still be taken
-# as one (SearchConfig.integral's: times a big-M of 10 m, 1e-8 m)
-INTEGRAL = 1e-9
 
 
 @dataclass
@@ -100,7 +97,7 @@ def _point(prob: pulp.LpProblem, cuts: Cuts) -> dict | None:
     for var in variables:
         if var.cat == pulp.const.LpInteger and var.name in values:
             whole = round(values[var.name])
-            if abs(values[var.name] - whole) > INTEGRAL:
+            if abs(values[var.name] - whole) > SearchConfig.integral:
                 return None
             values[var.name] = float(whole)
     for weights in cuts.sets:
@@ -108,7 +105,7 @@ def _point(prob: pulp.LpProblem, cuts: Cuts) -> dict | None:
         if not held:
             return None
         c, chosen = min(held, key=lambda e: e[0])
-        if c > cuts.plan_cost + INTEGRAL:
+        if c > cuts.plan_cost + SearchConfig.integral:
             return None
         for w, _, _ in weights:
             values[w.name] = 1.0 if w is chosen else 0.0
