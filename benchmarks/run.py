@@ -512,8 +512,9 @@ def part_deadlines(say, out: Path, limit: float) -> None:
 def part_loose(say, out: Path, factors, limit: float) -> None:
     import re
 
-    say("## Loose deadlines (the rescue with every `eventually [0, T]` times k, CBC, one run each)")
-    say(f"{limit:g} s limit per MILP; the plan's wall seconds; the slowest sub-task")
+    say("## Loose deadlines (the rescue with every deadline times k, CBC, one run each)")
+    say(f"Every `eventually [0, T]` and q2's wait (`horizon 8 s`, the bound of its `until`) times "
+        f"k; {limit:g} s limit per MILP; the plan's wall seconds; the slowest sub-task")
     say()
     say("| k | wall s | slowest sub-task | its s | binaries | all proven | cost |")
     say("|---:|---:|---|---:|---:|---|---:|")
@@ -522,6 +523,10 @@ def part_loose(say, out: Path, factors, limit: float) -> None:
     for k in factors:
         changed = re.sub(r"eventually \[0, (\d+(?:\.\d+)?) s\]",
                          lambda mo: f"eventually [0, {float(mo.group(1)) * k:g} s]", text)
+        # the wait is a deadline too: an effort-optimal q1 takes all of CF's longer window,
+        # and at k = 3 leaves C after q2's 8 s are up (a verdict mtlc reports, rightly)
+        changed = re.sub(r"horizon (\d+(?:\.\d+)?) s\b",
+                         lambda mo: f"horizon {float(mo.group(1)) * k:g} s", changed)
         t0 = time.perf_counter()
         try:
             plan = Composer(load_text(changed, "rescue.mtl"), time_limit=limit).plan()
