@@ -71,6 +71,8 @@ class SearchConfig:
     probe_seconds: float = 10.0  # a descent test's time when there are no rounds
     probe_slack: float | None = 1e-4  # the probe asks for rho this close to the bound; None: none
     round_slack: float = 1e-4  # a climb's bound sits this far below the rho found
+    bound_reached: float = 1e-6  # a plan this close to the bound on rho is optimal (the
+    # monitor agrees with the MILP on rho to 1e-6)
     descent: float = 0.8  # the next test: this far from epsilon up to the ceiling
     descent_tests: int = 8  # at most this many tests the solver runs in a descent
     descent_floor: float = 0.1  # nor any below this fraction of the bound (the bottom is as good)

@@ -12,7 +12,9 @@ proven there is optimal over all plans; "no plan" makes l a ceiling.
    small and their LP bound sits at the ceiling, so the solver settles them quickly. A
    test with neither a plan nor a proof in its time is *held*, and the search goes to the
    bottom, the MILP at rho >= epsilon, where plans are easiest to find.
-2. :class:`Rounds`: a plan not proven optimal is followed by a climb (the MILP rebuilt with
+2. :class:`Rounds`: a plan whose rho reaches the bound r̄ (to ``bound_reached``) is
+   optimal, whatever its run proved: no plan is more robust. Any other plan not proven
+   optimal is followed by a climb (the MILP rebuilt with
    that rho as a lower bound, smaller again, with the search that found it); a round that
    finds no better plan by one twice as long with the other search; with no plan at all,
    the held test gets half the time left, once.
@@ -58,6 +60,7 @@ class Search:
     limit: float = 0.0  # the last run's time
     held: SubtaskMILP | None = None  # a test with neither a plan nor a proof in its time
     ceiling: float | None = None  # the lowest level proven to have no plan
+    top: float | None = None  # no plan is more robust (the problem's bound r̄)
     best: Best | None = None
 
     @property
@@ -100,7 +103,7 @@ class Descent:
 
     def run(self, s: Search) -> Search:
         cfg, eps = s.config, s.epsilon
-        top = s.problem.robustness_bound()  # no plan is more robust
+        top = s.top = s.problem.robustness_bound()  # no plan is more robust
         level = top - cfg.probe_slack if cfg.probe_slack is not None else eps
         search, limit = "robustness", cfg.round_seconds or cfg.probe_seconds
         floor, runs = eps + cfg.descent_floor * (level - eps), 0
@@ -130,6 +133,8 @@ class Rounds:
         held_used = False
         while True:
             res, improved = s.result, self.record(s)
+            if self.at_the_bound(s):
+                return s
             if res.status is Status.INFEASIBLE and s.best is not None:
                 # a rebuilt MILP has a plan (the best one, above its bound): a solver
                 # stopped in its presolve says so at a short limit; another round
@@ -152,6 +157,20 @@ class Rounds:
             else:  # the other search, for twice as long
                 search, limit = ("proof" if search == "robustness" else "robustness"), limit * 2
             s.run(current, search, limit)
+
+    @staticmethod
+    def at_the_bound(s: Search) -> bool:
+        """Whether the best plan's rho reaches the bound r̄, to ``bound_reached``; it is then
+        marked optimal. A run that found it at a lower level often cannot tell (q1/CF of
+        the rescue: rho 0.4 found in a climb from 0.227, then 27 s of rounds at 0.3999 to
+        prove what the bound says)."""
+        if s.best is None or s.top is None or s.best.rho < s.top - s.config.bound_reached:
+            return False
+        if s.best.result.status is not Status.OPTIMAL:
+            r = s.best.result
+            s.best.result = SolveResult(Status.OPTIMAL, r.objective, r.seconds, r.solver,
+                                        r.objective)
+        return True
 
     @staticmethod
     def record(s: Search) -> bool:

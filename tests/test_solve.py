@@ -287,6 +287,30 @@ def test_robustness_rounds_raise_the_bound_until_optimal():
     assert up.spec_robustness == pytest.approx(0.2, abs=1e-6)
 
 
+def test_a_plan_at_the_bound_is_optimal_whatever_its_run_proved():
+    """A round that stops early (reported FEASIBLE) with a plan whose rho is the bound r-bar
+    (hop's `up`, 0.2 m): no plan is more robust, so it is optimal, and the search builds
+    no MILP to climb from it."""
+    config = dataclasses.replace(SEARCH["cbc"], probe_slack=None)  # the bottom first
+
+    def stops_unproven(n, prob, search, time_limit):
+        if n:
+            return None
+        r = real.solve(prob, search, time_limit)
+        return SolveResult(Status.FEASIBLE, r.objective, r.seconds, r.solver)
+
+    real = make_solver("cbc", time_limit=60.0, config=config)
+    solver = Recording(real, stops_unproven)
+    c = Composer(load(MISSIONS / "hop.mtl"), objective="robustness", solver=solver)
+    problem = first_problem(c)
+    assert problem.robustness_bound() == pytest.approx(0.2, abs=1e-9)
+    up = c.solve_subtask(problem, Plan(c.mission, [], "fast", "cbc"))
+    assert [level for level, _ in problem.log] == [None]  # the bottom only: no climb
+    assert solver.calls[0][3].status is Status.FEASIBLE
+    assert up.result.status is Status.OPTIMAL
+    assert up.milp_robustness == pytest.approx(0.2, abs=1e-6)
+
+
 def test_robustness_counts_another_vehicles_margin():
     """swap.mtl's b waits `in right until not a in left`: under the robustness objective
     a must be rho clear of `left` where b stops waiting, so the MILP's rho is the monitor's
