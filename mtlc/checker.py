@@ -39,7 +39,7 @@ UNITS = {
     "number": {},
 }
 
-SETTINGS = {"horizon": "duration", "solver": {"cbc", "highs", "race"}, "time_limit": "seconds",
+SETTINGS = {"horizon": "duration", "solver": {"cbc", "highs", "scip", "race"}, "time_limit": "seconds",
             "gap": "number", "threads": "number", "big_m": "length", "epsilon": "length",
             "encoding": {"fast", "paper"}, "min_separation": "length", "weights": "vector",
             "objective": {"effort", "robustness"}, "clearance": "length",

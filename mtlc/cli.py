@@ -76,7 +76,7 @@ def _deadlines_met(m) -> None:
 Encoding = Annotated[Optional[str], typer.Option(
     "--encoding", help="MILP encoding: `fast` (default) or `paper` (docs/encoding.md).")]
 SolverOpt = Annotated[Optional[str], typer.Option(
-    "--solver", help="`cbc`, `highs`, or `race` (both at once; the default on 2+ cores).")]
+    "--solver", help="`cbc`, `highs`, `scip`, or `race` (all at once; the default on 2+ cores).")]
 TimeLimit = Annotated[Optional[float], typer.Option("--time-limit", help="Seconds per sub-task.")]
 Gap = Annotated[Optional[float], typer.Option("--gap", help="Relative MIP gap to stop at.")]
 Threads = Annotated[Optional[int], typer.Option("--threads", help="Solver threads (default 1).")]
@@ -112,8 +112,11 @@ def _options(encoding, solver, time_limit, gap, threads, objective=None, clearan
             raise UsageError("--clearance must be positive (metres)")
     if encoding is not None and encoding not in ("fast", "paper"):
         raise UsageError(f"unknown encoding `{encoding}`", hint="use `fast` or `paper`")
-    if solver is not None and solver not in ("cbc", "highs", "race"):
-        raise UsageError(f"unknown solver `{solver}`", hint="use `cbc`, `highs` or `race`")
+    from mtlc.solver import SOLVER_NAMES
+
+    if solver is not None and solver not in SOLVER_NAMES:
+        raise UsageError(f"unknown solver `{solver}`",
+                         hint="use `cbc`, `highs`, `scip` or `race`")
     if time_limit is not None and time_limit <= 0:
         raise UsageError("--time-limit must be positive")
     if gap is not None and not 0 <= gap < 1:

@@ -94,6 +94,9 @@ SEARCH = {
     # and longer strides down, since a lower (larger) test costs it little more (stlpy's
     # SteppingStones: 1.4-2.3 -> 1.0 s; CBC, for which it does, keeps 0.8)
     "highs": SearchConfig(round_seconds=None, descent=0.6),
+    # SCIP's presolve and restarts, as HiGHS's, are what one long run keeps and rounds
+    # would throw away
+    "scip": SearchConfig(round_seconds=None, descent=0.6),
     # a race's run ends when either entrant proves its answer; each entrant (mtlc.race)
     # keeps its own solver's legs. Rounds would restart both entrants every second.
     "race": SearchConfig(round_seconds=None, descent=0.6),

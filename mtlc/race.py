@@ -24,6 +24,7 @@ which then reads as if it had been solved in place.
 from __future__ import annotations
 
 import atexit
+import importlib
 import math
 import multiprocessing
 import os
@@ -61,10 +62,29 @@ class Race(Solver):
     def __init__(self, settings: SolveSettings | None = None, config: SearchConfig | None = None):
         super().__init__(settings, config)
         self.entrants = tuple(SOLVERS[n](self.settings) for n in self.entrant_names)
+        scip = SOLVERS["scip"](self.settings)
+        self.large = (self.entrants[0], scip) if scip.available() else self.entrants
 
     def solve(self, prob: pulp.LpProblem, search: str = "effort",
               time_limit: float | None = None, warm_start: bool = False) -> SolveResult:
-        return race(prob, self.entrants, search, time_limit or self.time_limit, warm_start)
+        entrants = self.entrants
+        if search == "effort" and self.large is not entrants and _binaries(prob) >= SCIP_BINARIES:
+            entrants = self.large
+        return race(prob, entrants, search, time_limit or self.time_limit, warm_start)
+
+
+# An effort MILP with at least this many binaries is raced by CBC and SCIP (when
+# pyscipopt is installed), not CBC and HiGHS: there SCIP proved every MILP measured but
+# one sooner than HiGHS (the rescue's crossings with doubled deadlines, 214 binaries: 3 s
+# against 11-14 s, CBC 25-34 s; stlpy's DoorPuzzle and NarrowPassage), below it HiGHS did
+# (stlpy's SteppingStones, 158: 0.9 s against 2.7 s). A third entrant instead of a swap
+# slowed the other two more than it won, on two cores. Robustness searches keep HiGHS,
+# which proves stlpy's probes first (docs/performance.md, session 18).
+SCIP_BINARIES = 200
+
+
+def _binaries(prob: pulp.LpProblem) -> int:
+    return sum(1 for v in prob.variables() if v.cat == pulp.const.LpInteger)
 
 
 class Cores:
@@ -157,6 +177,8 @@ def race(prob: pulp.LpProblem, entrants, search: str, limit: float | None,
     # hold (its temporary files go to its own directory, set before any is made; logging
     # re-arms its locks at a fork), and CORES' lock, held while forking, it never takes.
     ctx = _forkserver() if solver_mod.highs_ran_here else multiprocessing.get_context("fork")
+    if any(s.name == "scip" for s in entrants):
+        importlib.import_module("pyscipopt")  # once here (~0.15 s), not in every forked entrant
     tmp = tempfile.mkdtemp(prefix="mtlc-race-")
     with LIVE.lock:
         LIVE.tmps.add(tmp)
@@ -228,7 +250,10 @@ def _forkserver():
     """The fork-server context, its server started with mtlc's solvers imported, so that
     an entrant forked from it starts at once."""
     ctx = multiprocessing.get_context("forkserver")
-    ctx.set_forkserver_preload(["mtlc.race", "mtlc.solver", "pulp", "highspy"])
+    preload = ["mtlc.race", "mtlc.solver", "pulp", "highspy"]
+    if solver_mod.SCIP().available():
+        preload.append("pyscipopt")
+    ctx.set_forkserver_preload(preload)
     return ctx
 
 

@@ -91,8 +91,12 @@ class Solver:
         before planning, so a missing solver is reported whether or not a sub-task needs
         it (one proven from its witness plan runs none)."""
         if not self.available():
-            raise SolverError(f"the {self.name.upper() if self.name == 'cbc' else 'HiGHS'} "
-                              "solver is not available", hint=self.install_hint)
+            raise SolverError(f"the {self.display} solver is not available",
+                              hint=self.install_hint)
+
+    @property
+    def display(self) -> str:
+        return {"cbc": "CBC", "highs": "HiGHS", "scip": "SCIP"}.get(self.name, self.name)
 
     def limited(self, seconds: float | None) -> "Solver":
         """The same solver with a time limit of ``seconds`` per run (None: its own)."""
@@ -442,10 +446,70 @@ def _highs_bound(prob) -> float | None:
         return None
 
 
-SOLVERS = {"cbc": CBC, "highs": HiGHS}
+class SCIP(Solver):
+    """SCIP through pyscipopt (in process; the wheel bundles SCIP). Single-threaded, so
+    deterministic; what it adds is the search on the MILPs neither of the others proves in
+    reasonable time: long crossings, until-chains, tours (docs/performance.md, session 18)."""
+
+    name = "scip"
+    install_hint = ("install SCIP's Python bindings (the wheel bundles SCIP): "
+                    "`pip install pyscipopt`")
+
+    def available(self) -> bool:
+        import importlib.util
+
+        return importlib.util.find_spec("pyscipopt") is not None  # (importing it: ~0.15 s)
+
+    @contextmanager
+    def _command(self, options: tuple, limit: float | None, warm_start: bool = False,
+                 tolerance: float | None = None):
+        if not self.available():
+            raise SolverError("the SCIP solver is not available", hint=self.install_hint)
+        kw = _pulp_options(self.settings, limit, tolerance)
+        kw.pop("threads", None)  # SCIP's search is single-threaded
+        kw["warmStart"] = warm_start
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            cmd = _SCIPRun(**kw)
+        yield cmd, lambda prob: cmd.bound
 
 
-SOLVER_NAMES = ("cbc", "highs", "race")
+class _SCIPRun(pulp.SCIP_PY):
+    """PuLP's SCIP: a stop at the gaps mtlc asks for is its proof of optimality (PuLP
+    reports it as a plan only), the run's best bound is kept, and nothing of SCIP's stays
+    on the problem (its model and its variables' handles cannot be pickled to a race's
+    entrant, nor should they outlive the run)."""
+
+    bound: float | None = None
+
+    def findSolutionValues(self, lp):
+        model = lp.solverModel
+        status = super().findSolutionValues(lp)
+        try:
+            bound = float(model.getDualbound())
+            self.bound = bound if abs(bound) < model.infinity() else None
+        except Exception:  # noqa: BLE001 - the bound is a report, never a reason to fail
+            self.bound = None
+        if model.getStatus() == "gaplimit" and lp.sol_status == pulp.LpSolutionIntegerFeasible:
+            lp.assignStatus(pulp.LpStatusOptimal, pulp.LpSolutionOptimal)
+            status = pulp.LpStatusOptimal
+        return status
+
+    def actualSolve(self, lp):
+        try:
+            return super().actualSolve(lp)
+        finally:
+            for var in lp._variables:
+                var.__dict__.pop("solverVar", None)
+            for c in lp._constraints.values():
+                c.__dict__.pop("solverConstraint", None)
+            lp.__dict__.pop("solverModel", None)
+
+
+SOLVERS = {"cbc": CBC, "highs": HiGHS, "scip": SCIP}
+
+
+SOLVER_NAMES = ("cbc", "highs", "scip", "race")
 
 
 def usable_cores() -> int:
@@ -474,7 +538,7 @@ def make_solver(name: str | None, settings: SolveSettings | None = None,
         cls = SOLVERS[name]
     else:
         from mtlc.errors import UsageError
-        raise UsageError(f"unknown solver `{name}`", hint="use `cbc`, `highs` or `race`")
+        raise UsageError(f"unknown solver `{name}`", hint="use `cbc`, `highs`, `scip` or `race`")
     if kw:
         settings = SolveSettings(**{k: v for k, v in kw.items() if v is not None})
     return cls(settings, config)
