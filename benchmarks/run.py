@@ -713,7 +713,7 @@ STLPY_PEERS = {
     "door_puzzle": (0.4, ">120 none", ">120 none", "6.9-39", "23.5", "0.79"),
     "stepping_stones": (0.052717, ">120", ">120 none", "1.8", "91", "0.08"),
 }
-PEER_SOLVERS = ("cbc", "highs", "race")
+PEER_SOLVERS = ("cbc", "highs", "scip", "race")
 _HIGHS_MPS = """
 import sys, time, highspy
 h = highspy.Highs(); h.setOptionValue("output_flag", False)
