@@ -468,10 +468,17 @@ class SCIP(Solver):
         kw = _pulp_options(self.settings, limit, tolerance)
         kw.pop("threads", None)  # SCIP's search is single-threaded
         kw["warmStart"] = warm_start
+        # SCIP's feasibility tolerance is 1e-6 where CBC's and HiGHS's are 1e-7: at 1e-6 a
+        # plan of stlpy's EitherOr promised rho 0.5 and kept 0.499997 m (the monitor's
+        # agreement is 1e-6)
+        kw["options"] = [f"numerics/feastol={FEASIBILITY}"]
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             cmd = _SCIPRun(**kw)
         yield cmd, lambda prob: cmd.bound
+
+
+FEASIBILITY = 1e-7  # the rows' tolerance SCIP is asked for, CBC's and HiGHS's own
 
 
 class _SCIPRun(pulp.SCIP_PY):

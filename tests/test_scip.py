@@ -108,3 +108,14 @@ def test_the_race_gives_large_effort_milps_to_cbc_and_scip(monkeypatch):
     assert r.status is Status.OPTIMAL
     alone = make_solver("cbc", time_limit=30).solve(_many(large))
     assert r.objective == pytest.approx(alone.objective, abs=1e-6)
+
+
+def test_a_robust_plan_by_scip_keeps_the_rho_it_promises():
+    """SCIP held to the rows' tolerance of the others (1e-7): at its own 1e-6, stlpy's
+    EitherOr came out promising rho 0.5 with 0.499997 m kept, an internal error."""
+    plan = plan_mission(load(MISSIONS / "stlpy" / "either_or.mtl"), solver="scip")
+    sp = plan.vehicles[0].subpaths[0]
+    assert sp.result.status is Status.OPTIMAL
+    assert sp.milp_robustness == pytest.approx(0.5, abs=1e-4)
+    assert sp.spec_robustness == pytest.approx(sp.milp_robustness, abs=1e-6)
+    assert all(c.ok for c in verify_plan(plan))
