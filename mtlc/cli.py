@@ -76,7 +76,7 @@ def _deadlines_met(m) -> None:
 Encoding = Annotated[Optional[str], typer.Option(
     "--encoding", help="MILP encoding: `fast` (default) or `paper` (docs/encoding.md).")]
 SolverOpt = Annotated[Optional[str], typer.Option(
-    "--solver", help="`cbc`, `highs`, `scip`, or `race` (all at once; the default on 2+ cores).")]
+    "--solver", help="`cbc`, `highs`, `scip`, or `race` (two at once; the default on 2+ cores).")]
 TimeLimit = Annotated[Optional[float], typer.Option("--time-limit", help="Seconds per sub-task.")]
 Gap = Annotated[Optional[float], typer.Option("--gap", help="Relative MIP gap to stop at.")]
 Threads = Annotated[Optional[int], typer.Option("--threads", help="Solver threads (default 1).")]
