@@ -502,6 +502,11 @@ class _SCIPRun(pulp.SCIP_PY):
             status = pulp.LpStatusOptimal
         return status
 
+    def callSolver(self, lp):
+        # without the GIL, so that vehicles planned side by side (threads) solve at once
+        model = lp.solverModel
+        getattr(model, "optimizeNogil", model.optimize)()
+
     def actualSolve(self, lp):
         try:
             return super().actualSolve(lp)
