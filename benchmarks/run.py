@@ -512,48 +512,58 @@ def part_deadlines(say, out: Path, limit: float) -> None:
 def part_loose(say, out: Path, factors, limit: float) -> None:
     import re
 
-    say("## Loose deadlines (the rescue with every deadline times k, CBC, one run each)")
+    say("## Loose deadlines (the rescue with every deadline times k, one run each)")
     say(f"Every `eventually [0, T]` and q2's wait (`horizon 8 s`, the bound of its `until`) times "
-        f"k; {limit:g} s limit per MILP; the plan's wall seconds; the slowest sub-task")
+        f"k; {limit:g} s limit per MILP; the plan's wall seconds; the slowest sub-task. "
+        "`cbc`: the mission's own solver; `race`: the default where a mission names none")
     say()
-    say("| k | wall s | slowest sub-task | its s | binaries | all proven | cost |")
-    say("|---:|---:|---|---:|---:|---|---:|")
+    say("| solver | k | wall s | slowest sub-task | its s | binaries | all proven | cost |")
+    say("|---|---:|---:|---|---:|---:|---|---:|")
     text = RESCUE.read_text()
-    rows, base = [], None
-    for k in factors:
-        changed = re.sub(r"eventually \[0, (\d+(?:\.\d+)?) s\]",
-                         lambda mo: f"eventually [0, {float(mo.group(1)) * k:g} s]", text)
-        # the wait is a deadline too: an effort-optimal q1 takes all of CF's longer window,
-        # and at k = 3 leaves C after q2's 8 s are up (a verdict mtlc reports, rightly)
-        changed = re.sub(r"horizon (\d+(?:\.\d+)?) s\b",
-                         lambda mo: f"horizon {float(mo.group(1)) * k:g} s", changed)
-        t0 = time.perf_counter()
-        try:
-            plan = Composer(load_text(changed, "rescue.mtl"), time_limit=limit).plan()
-        except MtlcError as e:
-            say(f"| {k} | {time.perf_counter() - t0:.1f} | {type(e).__name__}: "
-                f"{e.message.splitlines()[0]} | | | | |")
-            rows.append({"k": k, "wall_s": round(time.perf_counter() - t0, 2), "slowest": "",
-                         "slowest_s": None, "binaries": None, "proven": False, "cost": None,
-                         "error": e.message.splitlines()[0]})
-            continue
-        wall = time.perf_counter() - t0
-        subs = [(vp.vehicle.name, sp) for vp in plan.vehicles for sp in vp.subpaths]
-        name, slow = max(subs, key=lambda x: x[1].result.seconds)
-        proven = all(sp.result.status.value == "optimal" for _, sp in subs)
-        total = sum(sp.result.objective for _, sp in subs)
-        base = wall if k == 1 else base
-        rows.append({"k": k, "wall_s": round(wall, 2), "slowest": f"{name}/{slow.task.name}",
-                     "slowest_s": round(slow.result.seconds, 2),
-                     "binaries": sum(sp.binaries for _, sp in subs), "proven": proven,
-                     "cost": total, "error": ""})
-        say(f"| {k} | {wall:.1f} | {name}/{slow.task.name} | {slow.result.seconds:.2f} | "
-            f"{sum(sp.binaries for _, sp in subs)} | {'yes' if proven else 'no'} | {total:.4g} |")
+    rows, bases = [], {}
+    for solver in ("cbc", "race"):
+        for k in factors:
+            changed = re.sub(r"eventually \[0, (\d+(?:\.\d+)?) s\]",
+                             lambda mo: f"eventually [0, {float(mo.group(1)) * k:g} s]", text)
+            # the wait is a deadline too: an effort-optimal q1 takes all of CF's longer
+            # window, and at k = 3 leaves C after q2's 8 s are up (a verdict mtlc reports,
+            # rightly)
+            changed = re.sub(r"horizon (\d+(?:\.\d+)?) s\b",
+                             lambda mo: f"horizon {float(mo.group(1)) * k:g} s", changed)
+            t0 = time.perf_counter()
+            try:
+                plan = Composer(load_text(changed, "rescue.mtl"), solver=solver,
+                                time_limit=limit).plan()
+            except MtlcError as e:
+                say(f"| {solver} | {k} | {time.perf_counter() - t0:.1f} | {type(e).__name__}: "
+                    f"{e.message.splitlines()[0]} | | | | |")
+                rows.append({"solver": solver, "k": k,
+                             "wall_s": round(time.perf_counter() - t0, 2), "slowest": "",
+                             "slowest_s": None, "binaries": None, "proven": False,
+                             "cost": None, "error": e.message.splitlines()[0]})
+                continue
+            wall = time.perf_counter() - t0
+            subs = [(vp.vehicle.name, sp) for vp in plan.vehicles for sp in vp.subpaths]
+            name, slow = max(subs, key=lambda x: x[1].result.seconds)
+            proven = all(sp.result.status.value == "optimal" for _, sp in subs)
+            total = sum(sp.result.objective for _, sp in subs)
+            if k == 1:
+                bases[solver] = wall
+            rows.append({"solver": solver, "k": k, "wall_s": round(wall, 2),
+                         "slowest": f"{name}/{slow.task.name}",
+                         "slowest_s": round(slow.result.seconds, 2),
+                         "binaries": sum(sp.binaries for _, sp in subs), "proven": proven,
+                         "cost": total, "error": ""})
+            say(f"| {solver} | {k} | {wall:.1f} | {name}/{slow.task.name} | "
+                f"{slow.result.seconds:.2f} | {sum(sp.binaries for _, sp in subs)} | "
+                f"{'yes' if proven else 'no'} | {total:.4g} |")
     write_csv(out / "loose.csv", rows)
-    if base:
-        worst = max((r["wall_s"] for r in rows if not r["error"]), default=base)
-        say()
-        say(f"- slowest k against k = 1: {worst / base:.1f}x (issue 19's target: <= 2x at k = 3)")
+    say()
+    for solver, base in bases.items():
+        worst = max((r["wall_s"] for r in rows if r["solver"] == solver and not r["error"]),
+                    default=base)
+        say(f"- {solver}: slowest k against k = 1: {worst / base:.1f}x "
+            "(issue 19's target: <= 2x at k = 3)")
     say()
 
 
