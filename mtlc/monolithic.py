@@ -29,7 +29,8 @@ from mtlc.milp import (add_end_rows, add_motion, add_rest, end_rows, ends_at_res
                        input_variables, obstacle_formulas, state_variables, target_box)
 from mtlc.model import Mission
 from mtlc.reach import backward_tighten, invariant_box, reachable_boxes
-from mtlc.solver import SolveResult, Status, complete_start, make_solver, plan_pins
+from mtlc.solver import (SolveResult, Status, complete_start, integer_count, make_solver,
+                         plan_pins)
 
 
 @dataclass
@@ -141,9 +142,9 @@ def build_monolithic(mission: Mission, *, encoding: str | None = None,
     for e in genc + [w.encoder for w in track.windows]:
         e.finish()
     prob += pulp.lpSum(w.effort for w in track.windows)
-    ints = sum(1 for var in prob.variables() if var.cat == pulp.const.LpInteger)
-    return MonolithicMILP(prob, track.windows, ints, prob.numConstraints(),
-                          len(prob.variables()), time.perf_counter() - t0)
+    variables = prob.variables()  # (each call walks every row)
+    return MonolithicMILP(prob, track.windows, integer_count(variables), prob.numConstraints(),
+                          len(variables), time.perf_counter() - t0)
 
 
 @dataclass

@@ -30,7 +30,7 @@ from mtlc.milp import (add_end_rows, add_motion, add_rest, and_all, conjuncts, i
 from mtlc.model import F, Formula, Mission, Op, SubTask, Vehicle
 from mtlc.reach import backward_tighten, free_space_reach, reachable_boxes
 from mtlc import witness
-from mtlc.solver import cost_tolerance
+from mtlc.solver import cost_tolerance, integer_count
 
 
 @dataclass(frozen=True)
@@ -299,9 +299,9 @@ class SubtaskProblem:
                                             cost_tolerance(prob, SearchConfig.input_resolution),
                                             mission.settings.threads or 1)
         variables = prob.variables()  # (each call walks every row)
-        ints = sum(1 for v in variables if v.cat == pulp.const.LpInteger)
-        return SubtaskMILP(prob, x, du, N, ints, prob.numConstraints(), len(variables),
-                           time.perf_counter() - t0, enc, effort, rho, margin.rho_lo,
+        return SubtaskMILP(prob, x, du, N, integer_count(variables), prob.numConstraints(),
+                           len(variables), time.perf_counter() - t0, enc, effort, rho,
+                           margin.rho_lo,
                            start=_plan_of(cuts.plan, x, du), start_bound=cuts.bound,
                            start_point=cuts.point)
 

@@ -41,7 +41,7 @@ import pulp
 
 from mtlc.config import SearchConfig
 from mtlc import solver as solver_mod
-from mtlc.solver import SOLVERS, SolveResult, Solver, SolveSettings, Status
+from mtlc.solver import SOLVERS, SolveResult, Solver, SolveSettings, Status, integer_count
 
 PROVEN = (Status.OPTIMAL, Status.INFEASIBLE, Status.UNBOUNDED)
 # how long past its own time limit an entrant may take to answer before it is stopped (CBC
@@ -63,12 +63,14 @@ class Race(Solver):
         super().__init__(settings, config)
         self.entrants = tuple(SOLVERS[n](self.settings) for n in self.entrant_names)
         scip = SOLVERS["scip"](self.settings)
-        self.large = (self.entrants[0], scip) if scip.available() else self.entrants
+        # the entrants of a large effort MILP (SCIP_BINARIES), None without SCIP
+        self.large = (self.entrants[0], scip) if scip.available() else None
 
     def solve(self, prob: pulp.LpProblem, search: str = "effort",
               time_limit: float | None = None, warm_start: bool = False) -> SolveResult:
         entrants = self.entrants
-        if search == "effort" and self.large is not entrants and _binaries(prob) >= SCIP_BINARIES:
+        if (search == "effort" and self.large is not None
+                and integer_count(prob.variables()) >= SCIP_BINARIES):
             entrants = self.large
         return race(prob, entrants, search, time_limit or self.time_limit, warm_start)
 
@@ -81,10 +83,6 @@ class Race(Solver):
 # slowed the other two more than it won, on two cores. Robustness searches keep HiGHS,
 # which proves stlpy's probes first (docs/performance.md, session 18).
 SCIP_BINARIES = 200
-
-
-def _binaries(prob: pulp.LpProblem) -> int:
-    return sum(1 for v in prob.variables() if v.cat == pulp.const.LpInteger)
 
 
 class Cores:
@@ -178,7 +176,9 @@ def race(prob: pulp.LpProblem, entrants, search: str, limit: float | None,
     # re-arms its locks at a fork), and CORES' lock, held while forking, it never takes.
     ctx = _forkserver() if solver_mod.highs_ran_here else multiprocessing.get_context("fork")
     if any(s.name == "scip" for s in entrants):
-        importlib.import_module("pyscipopt")  # once here (~0.15 s), not in every forked entrant
+        # once here (~0.15 s), not in every forked entrant; one from the fork server (not
+        # preloaded there: most runs never race SCIP) imports it itself
+        importlib.import_module("pyscipopt")
     tmp = tempfile.mkdtemp(prefix="mtlc-race-")
     with LIVE.lock:
         LIVE.tmps.add(tmp)
@@ -250,10 +250,7 @@ def _forkserver():
     """The fork-server context, its server started with mtlc's solvers imported, so that
     an entrant forked from it starts at once."""
     ctx = multiprocessing.get_context("forkserver")
-    preload = ["mtlc.race", "mtlc.solver", "pulp", "highspy"]
-    if solver_mod.SCIP().available():
-        preload.append("pyscipopt")
-    ctx.set_forkserver_preload(preload)
+    ctx.set_forkserver_preload(["mtlc.race", "mtlc.solver", "pulp", "highspy"])
     return ctx
 
 

@@ -65,6 +65,7 @@ class Solver:
     run (cvxpy's ``solve_via_data``). Capabilities are class attributes."""
 
     name = "?"
+    display = ""  # the solver's own name, in messages
     install_hint = ""
     # whether a run stopped by its time limit may report "infeasible" (CBC through PuLP,
     # stopped in its preprocessing, has: a MIP with a known feasible point, at 0.01 s)
@@ -91,12 +92,8 @@ class Solver:
         before planning, so a missing solver is reported whether or not a sub-task needs
         it (one proven from its witness plan runs none)."""
         if not self.available():
-            raise SolverError(f"the {self.display} solver is not available",
+            raise SolverError(f"the {self.display or self.name} solver is not available",
                               hint=self.install_hint)
-
-    @property
-    def display(self) -> str:
-        return {"cbc": "CBC", "highs": "HiGHS", "scip": "SCIP"}.get(self.name, self.name)
 
     def limited(self, seconds: float | None) -> "Solver":
         """The same solver with a time limit of ``seconds`` per run (None: its own)."""
@@ -162,6 +159,7 @@ class Solver:
 
 class CBC(Solver):
     name = "cbc"
+    display = "CBC"
     install_hint = ("mtlc uses the CBC binary bundled with PuLP 3.x; reinstall with "
                     "`pip install 'pulp>=3.3,<4'`")
     stops_infeasible = True
@@ -313,6 +311,11 @@ def _snapped(prob: pulp.LpProblem, pins: list, cost: float) -> float:
     return cost
 
 
+def integer_count(variables) -> int:
+    """How many of ``variables`` (a problem's ``variables()``) are integer (binaries)."""
+    return sum(1 for v in variables if v.cat == pulp.const.LpInteger)
+
+
 def cost_tolerance(prob: pulp.LpProblem, resolution: float) -> float | None:
     """The absolute gap a cost is proven optimal to: a plan's inputs are known to about the
     solvers' feasibility tolerance (1e-7), so a sum of weighted |du| terms is known to
@@ -358,6 +361,7 @@ highs_ran_here = False
 
 class HiGHS(Solver):
     name = "highs"
+    display = "HiGHS"
 
     def available(self) -> bool:
         return pulp.HiGHS(msg=False).available()
@@ -452,6 +456,7 @@ class SCIP(Solver):
     reasonable time: long crossings, until-chains, tours (docs/performance.md, session 18)."""
 
     name = "scip"
+    display = "SCIP"
     install_hint = ("install SCIP's Python bindings (the wheel bundles SCIP): "
                     "`pip install pyscipopt`")
 
@@ -463,8 +468,7 @@ class SCIP(Solver):
     @contextmanager
     def _command(self, options: tuple, limit: float | None, warm_start: bool = False,
                  tolerance: float | None = None):
-        if not self.available():
-            raise SolverError("the SCIP solver is not available", hint=self.install_hint)
+        self.require()
         kw = _pulp_options(self.settings, limit, tolerance)
         kw.pop("threads", None)  # SCIP's search is single-threaded
         kw["warmStart"] = warm_start
