@@ -66,6 +66,12 @@ class SearchConfig:
     # --- a tour's legs (mtlc.legs): at most this share of the sub-task's time limit for the
     # legs' plan its MILP starts from; 0: no legs
     tour_share: float = 0.25
+    # --- a crossing's first passage (mtlc.passage): the first solve keeps it to the steps
+    # a plan within this share above the least first-passage bound can pass at first
+    passage_guess: float = 0.1
+    # and only in a MILP of this many binaries: a sweep's LPs (~10 ms each on the rescue's
+    # crossings, 64-100 binaries) cost about what they save below it (session 19)
+    passage_binaries: int = 150
     # --- the robustness search (mtlc.objectives.Robustness)
     round_seconds: float | None = 1.0  # a round's time; None: one round with all the time
     probe_seconds: float = 10.0  # a descent test's time when there are no rounds

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 import pulp
 
+from mtlc import passage
 from mtlc.config import Budget
 from mtlc.errors import UsageError
 from mtlc.model import Settings, SubTask
@@ -51,7 +52,8 @@ class Effort:
         if milp.start is not None:
             return Outcome(milp, solve_from(milp, solver, milp.start, milp.start_bound,
                                              point=milp.start_point))
-        return Outcome(milp, solver.solve(milp.prob))
+        res = passage.solve_narrowed(milp, solver) if passage.CUTS else None
+        return Outcome(milp, res or solver.solve(milp.prob))
 
 
 def solve_from(milp: SubtaskMILP, solver: Solver, start, bound: float | None = None,
