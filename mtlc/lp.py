@@ -93,14 +93,54 @@ def relaxation(prob, threads: int = 1, iterations: int | None = None):
     bounds), solved once by HiGHS in process, by simplex within ``iterations`` if given:
     (the HiGHS instance, to re-solve with other bounds from its basis, and each variable's
     column index by name)."""
+    variables = prob.variables()
+    cost = {v.name: c for v, c in prob.objective.items()}
+    lp = _lp(variables, prob.constraints.values(), cost, float(prob.objective.constant))
+    return _highs(lp, threads, iterations), {v.name: j for j, v in enumerate(variables)}
+
+
+def relaxation_parts(prob, part_of: dict, parts: int, threads: int = 1,
+                     iterations: int | None = None):
+    """The LP relaxation of ``prob`` split into ``parts`` smaller ones, a lower bound on
+    it when summed: ``part_of`` maps a variable's name to its part (absent: shared, copied
+    into every part at no cost). Each part keeps its variables and the shared ones, the
+    rows with no variable of another part, and the objective's terms on its variables; a
+    row over two parts is left out. Returns a list of (HiGHS instance, column index by
+    name) per part, each solved once as :func:`relaxation`'s, or None when the objective
+    has a term on a shared variable (it could not be split)."""
+    cost = {v.name: c for v, c in prob.objective.items() if c}
+    if any(name not in part_of for name in cost):
+        return None
+    columns: list = [[] for _ in range(parts)]
+    shared = []
+    for v in prob.variables():
+        (shared if v.name not in part_of else columns[part_of[v.name]]).append(v)
+    rows: list = [[] for _ in range(parts)]
+    for c in prob.constraints.values():
+        touched = {part_of[v.name] for v, _ in c.items() if v.name in part_of}
+        if len(touched) > 1:
+            continue
+        for p in (touched or range(parts)):
+            rows[p].append(c)
+    out = []
+    for p in range(parts):
+        variables = columns[p] + shared
+        part_cost = {v.name: cost[v.name] for v in columns[p] if v.name in cost}
+        lp = _lp(variables, rows[p], part_cost, float(prob.objective.constant) if p == 0 else 0.0)
+        out.append((_highs(lp, threads, iterations), {v.name: j for j, v in enumerate(variables)}))
+    return out
+
+
+def _lp(variables, constraints, cost: dict, offset: float):
+    """A HiGHS LP of the PuLP ``variables`` (columns in that order, all continuous),
+    ``constraints`` over them and the objective ``cost`` (coefficient by variable name)."""
     import highspy
 
     inf = highspy.kHighsInf
-    variables = prob.variables()
     index = {v.name: j for j, v in enumerate(variables)}
     n = len(variables)
     starts, rows, values, row_lo, row_hi = [0], [], [], [], []
-    for c in prob.constraints.values():
+    for c in constraints:
         for var, coef in c.items():
             if coef:
                 rows.append(index[var.name]); values.append(coef)
@@ -110,7 +150,7 @@ def relaxation(prob, threads: int = 1, iterations: int | None = None):
         row_hi.append(inf if hi is None else hi)
     lp = highspy.HighsLp()
     lp.num_col_, lp.num_row_ = n, len(row_lo)
-    lp.col_cost_ = np.array([prob.objective.get(v, 0.0) for v in variables], float)
+    lp.col_cost_ = np.array([cost.get(v.name, 0.0) for v in variables], float)
     lp.col_lower_ = np.array([-inf if v.lowBound is None else v.lowBound for v in variables],
                              float)
     lp.col_upper_ = np.array([inf if v.upBound is None else v.upBound for v in variables],
@@ -120,5 +160,5 @@ def relaxation(prob, threads: int = 1, iterations: int | None = None):
     lp.a_matrix_.start_ = np.array(starts, np.int32)
     lp.a_matrix_.index_ = np.array(rows, np.int32)
     lp.a_matrix_.value_ = np.array(values, float)
-    lp.offset_ = float(prob.objective.constant)
-    return _highs(lp, threads, iterations), index
+    lp.offset_ = offset
+    return lp

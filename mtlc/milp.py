@@ -88,6 +88,33 @@ def add_dynamics(prob, model, x, du) -> None:
             add_row(prob, terms, pulp.LpConstraintEQ, float(model.cd[i]))
 
 
+def dynamics_axes(model) -> tuple:
+    """The model's independent parts: ((state indices, input indices), ...), the connected
+    components of its discrete dynamics (state i and j joined where Ad[i, j] or Ad[j, i]
+    is nonzero, state i and input j where Bd[i, j] is). A quadrotor about hover is three
+    such parts (thrust moves z; roll torque y; pitch torque x) and yaw."""
+    n, m = model.n, model.m
+    parent = list(range(n + m))
+
+    def root(a):
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    for i in range(n):
+        for j in range(n):
+            if abs(model.Ad[i, j]) > 1e-14:
+                parent[root(i)] = root(j)
+        for j in range(m):
+            if abs(model.Bd[i, j]) > 1e-14:
+                parent[root(i)] = root(n + j)
+    parts: dict = {}
+    for a in range(n + m):
+        parts.setdefault(root(a), ([], []))[0 if a < n else 1].append(a if a < n else a - n)
+    return tuple((tuple(s), tuple(u)) for s, u in parts.values())
+
+
 def mode_invariant(prob, mode, x, N, prefix: str = "phase"):
     """G x[k] <= h for k = 1..N; for grasp, phases in order with one binary per step."""
     n = len(x[0])

@@ -1,4 +1,4 @@
-"""Passage cuts: when every plan must pass one cell of the free space (a wall's window),
+"""A crossing's first passage: when every plan must pass one cell of the free space (a wall's window),
 the step at which it first passes is narrowed to the steps a cheap plan can pass at.
 
 A crossing's LP relaxation flies through the wall with fractional labels, so branch and
@@ -15,19 +15,22 @@ a step with LB_i < U, so
 
 remove no plan cheaper than U. :func:`solve_narrowed` solves the MILP with them at a
 first U a little above the least LB_i; its optimum is the MILP's when it costs no more
-than U, and otherwise it is a plan, whose cost is then the threshold of a second solve.
-Exact either way (tests/test_passage.py compares optima with and without).
+than the least bound left out, and otherwise it is a plan, whose cost is then the
+threshold of a second solve. Exact either way (docs/encoding.md, "A crossing's first
+passage"; tests/test_passage.py compares optima with and without).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import time
 from contextlib import contextmanager
 from dataclasses import dataclass
 
 import pulp
 
 from mtlc import lp
+from mtlc.config import SearchConfig
 from mtlc.solver import SolveResult, Solver, Status, cost_tolerance, restore, snapshot
 
 # Off only to measure what the narrowing does (benchmarks, tests)
@@ -54,14 +57,16 @@ class Passage:
 def passages(enc) -> list[Passage]:
     """The cells of the free-space labels of the encoder ``enc`` that every label walk
     passes (module docstring). A walk over the steps with labels keeps to the transition
-    rows between consecutive steps (cells no step can join are never consecutive labels);
-    across a step without labels it may change to any cell. A cell no walk from the first
-    labelled step to the last avoids is a passage. Groups of single faces (pillars, which
+    rows between consecutive steps (cells no step can join are never consecutive labels),
+    and, safe between samples, to cells that meet; across a step without labels it may
+    change to any cell. A cell no walk from the first labelled step to the last avoids
+    is a passage (where the window must end on the other side: a crossing whose next
+    sub-task starts there, or with an `end` condition). Groups of single faces (pillars, which
     share their labels and need one or more) have none."""
     groups: dict = {}
     for (name, g, t), (cells, labels) in enc._labels.items():
         groups.setdefault((name, g), {})[t] = (cells, labels)
-    found = []
+    found, ends = [], []
     for (name, g), by_step in groups.items():
         steps = sorted(by_step)
         cells = by_step[steps[0]][0]
@@ -72,23 +77,36 @@ def passages(enc) -> list[Passage]:
                 continue  # a cell it may start in: passed first at the start, no narrowing
             labels = tuple((t, by_step[t][1][c]) for t in steps if c in by_step[t][1])
             if labels and _avoided_by_none(enc, cells, by_step, steps, c):
-                found.append(Passage(name, g, c, labels))
-    return found
+                # a cell it may end in (the far side of the wall) is passed later than the
+                # window and bounds less: kept only if there is no other
+                (ends if c in by_step[steps[-1]][1] else found).append(Passage(name, g, c, labels))
+    return found or ends
 
 
 def _avoided_by_none(enc, cells, by_step: dict, steps: list, c: int) -> bool:
     reach = set(by_step[steps[0]][1]) - {c}
     for prev, t in zip(steps, steps[1:]):
         options = set(by_step[t][1]) - {c}
-        if t == prev + 1 and 0 <= prev < len(enc.steps) and enc.steps[prev] is not None:
-            reach = {j for j in options if any(
-                not enc.memo.cells_apart(cells[i], cells[j], enc.steps[prev], enc.bounds,
-                                         enc.m_out_lo) for i in reach)}
+        if t == prev + 1:
+            reach = {j for j in options if any(_joinable(enc, cells, i, j, prev) for i in reach)}
         else:
-            reach = options
+            reach = options  # no labels between: any cell may follow
         if not reach:
             return True
     return False
+
+
+def _joinable(enc, cells, i: int, j: int, k: int) -> bool:
+    """Whether labels i at step k and j at k + 1 can both be 1: not when no step joins
+    the two cells (the transition rows), nor, when the steps are safe between samples,
+    when the cells do not meet (the segment from p(k) lies in cell i, and ends in j)."""
+    if i == j:
+        return True
+    known = 0 <= k < len(enc.steps) and enc.steps[k] is not None
+    if known and enc.memo.cells_apart(cells[i], cells[j], enc.steps[k], enc.bounds,
+                                      enc.m_out_lo):
+        return False
+    return enc.chord is None or not enc.memo.disjoint(cells[i], cells[j], enc.bounds, 0.0, 0.0)
 
 
 @dataclass
@@ -100,6 +118,7 @@ class Sweep:
     labels: list
     bounds: list
     root: float  # the relaxation's own bound
+    whole: list  # per bound, whether every part's binaries came out whole there
 
     def first_steps(self, threshold: float) -> tuple[int, int] | None:
         """The first and last index with a bound below ``threshold``, None if none."""
@@ -113,37 +132,113 @@ class Sweep:
         return min(out, default=float("inf"))
 
 
-def sweep(prob: pulp.LpProblem, passage: Passage, threads: int = 1,
-          work: int = WORK) -> Sweep | None:
-    """The bounds of :class:`Sweep` for ``passage``, from ``prob``'s LP relaxation, each
-    re-solved from the last basis with two bounds changed; None when the relaxation or a
-    bound did not finish within ``work``."""
-    labels = []
-    for _, y in passage.labels:
-        labels.append(y if isinstance(y, pulp.LpVariable) else None)
-        if labels[-1] is None:
-            break  # certain here: no plan first passes later
+def parts_of(milp) -> tuple[dict, int]:
+    """Each state and input variable of ``milp`` by its independent part, and how many
+    parts: the parts of its dynamics (:func:`mtlc.milp.dynamics_axes`), joined where a row
+    of states and inputs alone ties them (a horizontal speed limit |vx| + |vy| ties a
+    quadrotor's x and y axes, and left out it let the x and y parts of q1/FH1 reach the
+    window two steps before the whole LP can). Every other variable (the labels, the
+    formula's indicators) is shared."""
+    part_of: dict = {}
+    for p, (states, inputs) in enumerate(milp.axes):
+        for row in milp.x:
+            for i in states:
+                if isinstance(row[i], pulp.LpVariable):
+                    part_of[row[i].name] = p
+        for row in milp.du:
+            for j in inputs:
+                for var in row[j].keys():
+                    part_of[var.name] = p
+    parent = list(range(max(1, len(milp.axes))))
+
+    def root(a):
+        while parent[a] != a:
+            a = parent[a]
+        return a
+
+    for c in milp.prob.constraints.values():
+        touched = set()
+        for var, _ in c.items():
+            if var.name not in part_of:
+                break  # a row with shared variables is left out of the parts it spans
+            touched.add(root(part_of[var.name]))
+        else:
+            first, *rest = touched or {0}
+            for q in rest:
+                parent[q] = first
+    roots = sorted({root(p) for p in range(len(parent))})
+    renumber = {r: i for i, r in enumerate(roots)}
+    return {name: renumber[root(p)] for name, p in part_of.items()}, len(roots)
+
+
+def sweep(milp, found: list, threads: int = 1, work: int = WORK) -> list:
+    """A :class:`Sweep` for each passage of ``found`` (None for one whose LPs did not finish
+    within ``work``). Each bound is the sum over the parts of ``milp``'s dynamics
+    (:func:`parts_of`) of their LP relaxations' least cost, re-solved from the last basis
+    with two bounds changed: a part keeps only the rows within it and the shared ones,
+    with its own copy of the labels, so the sum bounds the whole relaxation from below (a
+    quadrotor's horizontal and vertical parts: the whole LP's bounds on the rescue's
+    crossings in half its time). All None when the cost does not split."""
+    prob = milp.prob
+    part_of, count = parts_of(milp)
     iterations = max(1, work // max(1, len(prob.constraints)))
-    h, index = lp.relaxation(prob, threads, iterations)
-    status, root = lp.outcome(h)
-    if status != lp.OPTIMAL:
-        return None
-    used = h.getInfo().simplex_iteration_count
-    bounds = []
-    for i, y in enumerate(labels):
-        h.setOptionValue("simplex_iteration_limit", max(1, iterations - used))
-        if y is not None:
-            j = index[y.name]
-            h.changeColBounds(j, 1.0, 1.0)
-        h.run()  # (at a certain step: the plans that pass no earlier)
-        used += h.getInfo().simplex_iteration_count
+    parts = lp.relaxation_parts(prob, part_of, count, threads, iterations)
+    if parts is None:
+        return [None] * len(found)
+    root = 0.0
+    for h, _ in parts:
         status, value = lp.outcome(h)
-        if status not in (lp.OPTIMAL, lp.INFEASIBLE) or used >= iterations:
-            return None
-        bounds.append(value if status == lp.OPTIMAL else float("inf"))
-        if y is not None:
-            h.changeColBounds(j, 0.0, 0.0)  # later steps are not the first
-    return Sweep(labels, bounds, root)
+        if status != lp.OPTIMAL:
+            return [None] * len(found)
+        root += value
+    used = [h.getInfo().simplex_iteration_count for h, _ in parts]
+    integer = [v.name for v in prob.variables() if v.cat == pulp.const.LpInteger]
+    binaries = [[index[n] for n in integer if n in index] for _, index in parts]
+    out = []
+    for passage in found:
+        labels = []
+        for _, y in passage.labels:
+            labels.append(y if isinstance(y, pulp.LpVariable) else None)
+            if labels[-1] is None:
+                break  # certain here: no plan first passes later
+        found_bounds = _bounds(parts, labels, used, iterations, binaries)
+        out.append(None if found_bounds is None else Sweep(labels, *found_bounds[:1], root,
+                                                           found_bounds[1]))
+        for h, index in parts:  # as they were, for the next passage
+            for y in labels:
+                if y is not None:
+                    h.changeColBounds(index[y.name], 0.0, 1.0)
+    return out
+
+
+def _bounds(parts, labels: list, used: list, iterations: int, binaries: list):
+    """(bounds, whole) of :func:`sweep` for one passage's ``labels``, or None."""
+    bounds, whole = [], []
+    for y in labels:
+        total, integral = 0.0, True
+        for p, (h, index) in enumerate(parts):
+            if total == float("inf"):
+                if y is not None:  # (kept in step with the others: not the first here)
+                    h.changeColBounds(index[y.name], 0.0, 0.0)
+                continue
+            h.setOptionValue("simplex_iteration_limit", max(1, iterations - used[p]))
+            if y is not None:
+                h.changeColBounds(index[y.name], 1.0, 1.0)
+            h.run()  # (at a certain step: the plans that pass no earlier)
+            used[p] += h.getInfo().simplex_iteration_count
+            status, value = lp.outcome(h)
+            if status not in (lp.OPTIMAL, lp.INFEASIBLE) or used[p] >= iterations:
+                return None
+            if status == lp.OPTIMAL and integral:
+                values = h.getSolution().col_value
+                integral = all(abs(values[j] - round(values[j])) <= SearchConfig.integral
+                               for j in binaries[p])
+            if y is not None:
+                h.changeColBounds(index[y.name], 0.0, 0.0)  # later steps are not the first
+            total = value + total if status == lp.OPTIMAL else float("inf")
+        bounds.append(total)
+        whole.append(integral and total != float("inf"))
+    return bounds, whole
 
 
 @contextmanager
@@ -176,7 +271,12 @@ def solve_narrowed(milp, solver: Solver) -> SolveResult | None:
     """``milp`` (a sub-task's effort MILP) solved with its passages narrowed (module
     docstring), or None when it has no passage to narrow, or the sweeps do not lift the
     relaxation's bound (the caller then solves it as it is). The result is the MILP's:
-    optimal only when proven for it, its bound one for it."""
+    optimal only when proven for it, its bound one for it; its seconds count the sweeps.
+
+    Where the least bound's LP has whole binaries in every part, the whole LP is solved
+    there once: a plan within the cost's tolerance of that bound is optimal (every plan
+    costs at least the least bound), and no solver runs."""
+    t0 = time.perf_counter()
     prob = milp.prob
     if milp.binaries < solver.config.passage_binaries:
         return None
@@ -185,37 +285,75 @@ def solve_narrowed(milp, solver: Solver) -> SolveResult | None:
         return None
     tolerance = cost_tolerance(prob, solver.config.input_resolution) or 0.0
     threads = solver.settings.threads or 1
-    sweeps = [s for s in (sweep(prob, p, threads) for p in found) if s is not None]
+    sweeps = [s for s in sweep(milp, found, threads) if s is not None]
     if not sweeps:
         return None
-    least = max(min(s.bounds) for s in sweeps)
-    if least == float("inf") or least <= sweeps[0].root + tolerance:
+    binding = max(sweeps, key=lambda s: min(s.bounds))
+    least = min(binding.bounds)
+    if least == float("inf") or least <= binding.root + tolerance:
         return None  # (infeasible: the MILP's search says so, with its diagnosis)
+    at = binding.bounds.index(least)
+    if binding.whole[at] and _plan_at(prob, binding, at, least + tolerance, threads):
+        return SolveResult(Status.OPTIMAL, float(pulp.value(prob.objective)),
+                           time.perf_counter() - t0, "highs", bound=least)
     threshold = least + max(solver.config.passage_guess * abs(least), tolerance)
     total = solver.time_limit
+    swept = time.perf_counter() - t0
+
+    def within(used: float) -> Solver:
+        return solver if total is None else solver.limited(max(total - used, min(total, 1.0)))
+
     with narrowed(prob, sweeps, threshold):
-        first = solver.solve(prob)
-    pruned = min(s.pruned_bound(threshold) for s in sweeps)
-    if first.status is Status.OPTIMAL and first.objective <= threshold:
-        return first
+        first = within(swept).solve(prob)
+    spent = swept + first.seconds
+    pruned = min(s.pruned_bound(threshold) for s in sweeps)  # (at least the threshold)
+    if first.status is Status.OPTIMAL and first.objective <= pruned + tolerance:
+        # every plan left out costs at least its first step's bound
+        return dataclasses.replace(first, seconds=spent)
     if first.status not in (Status.OPTIMAL, Status.INFEASIBLE):
         bound = None if first.bound is None else min(first.bound, pruned)
-        return dataclasses.replace(first, bound=bound)
+        return dataclasses.replace(first, seconds=spent, bound=bound)
     # the guess was too low: a plan above it (its cost the next threshold), or none
-    left = None if total is None else max(total - first.seconds, min(total, 1.0))
-    run = solver if left is None else solver.limited(left)
     if first.status is Status.INFEASIBLE:
-        res = run.solve(prob)
-        return dataclasses.replace(res, seconds=res.seconds + first.seconds)
-    kept, cost = snapshot(prob), first.objective
+        res = within(spent).solve(prob)
+        return dataclasses.replace(res, seconds=res.seconds + spent)
+    kept, cost = (snapshot(prob), prob.status, prob.sol_status), first.objective
     with narrowed(prob, sweeps, cost):
-        res = run.solve(prob)
-    seconds = res.seconds + first.seconds
+        res = within(spent).solve(prob)
+    spent += res.seconds
     if res.status.has_solution and res.objective <= cost:
-        return dataclasses.replace(res, seconds=seconds)
-    restore(prob, kept)
-    proven = res.status in (Status.OPTIMAL, Status.INFEASIBLE)
-    bound = cost if proven else min(res.bound if res.bound is not None else -float("inf"),
-                                     min(s.pruned_bound(cost) for s in sweeps))
-    return SolveResult(Status.OPTIMAL if proven else Status.FEASIBLE, cost, seconds,
-                       first.solver, bound if bound != -float("inf") else None)
+        return dataclasses.replace(res, seconds=spent)
+    restore(prob, kept[0])  # (a run that ends without a better plan leaves junk)
+    prob.status, prob.sol_status = kept[1:]
+    if res.status in (Status.OPTIMAL, Status.INFEASIBLE):
+        return SolveResult(Status.OPTIMAL, cost, spent, first.solver, bound=cost)
+    bounds = [b for b in (res.bound, min(s.pruned_bound(cost) for s in sweeps))
+              if b is not None]
+    return SolveResult(Status.FEASIBLE, cost, spent, first.solver,
+                       bound=min(bounds) if bounds else None)
+
+
+def _plan_at(prob: pulp.LpProblem, s: Sweep, at: int, most: float, threads: int) -> bool:
+    """Whether the whole LP relaxation of ``prob`` with the passage first at ``s.labels[at]``
+    is a plan costing at most ``most`` (its binaries whole); if so, ``prob``'s variables
+    hold it (the binaries rounded)."""
+    h, index = lp.relaxation(prob, threads)
+    for y in s.labels[:at]:
+        h.changeColBounds(index[y.name], 0.0, 0.0)
+    if s.labels[at] is not None:
+        h.changeColBounds(index[s.labels[at].name], 1.0, 1.0)
+    h.run()
+    status, value = lp.outcome(h)
+    if status != lp.OPTIMAL or value > most:
+        return False
+    values = h.getSolution().col_value
+    variables = prob.variables()
+    for var in variables:
+        v = values[index[var.name]]
+        if var.cat == pulp.const.LpInteger and abs(v - round(v)) > SearchConfig.integral:
+            return False
+    for var in variables:
+        v = values[index[var.name]]
+        var.varValue = float(round(v)) if var.cat == pulp.const.LpInteger else v
+    prob.status, prob.sol_status = pulp.LpStatusOptimal, pulp.LpSolutionOptimal
+    return True

@@ -25,8 +25,8 @@ from mtlc.atoms import DECIDE_TOL, StepMotion
 from mtlc.encode import ENCODERS, FormulaEncoder
 from mtlc.geometry import Polytope, Region, segment_meets
 from mtlc.memo import Memo
-from mtlc.milp import (add_end_rows, add_motion, add_rest, and_all, conjuncts, input_variables,
-                       obstacle_formulas, state_variables, target_box)
+from mtlc.milp import (add_end_rows, add_motion, add_rest, and_all, conjuncts, dynamics_axes,
+                       input_variables, obstacle_formulas, state_variables, target_box)
 from mtlc.model import F, Formula, Mission, Op, SubTask, Vehicle
 from mtlc.reach import backward_tighten, free_space_reach, reachable_boxes
 from mtlc import witness
@@ -88,6 +88,7 @@ class SubtaskMILP:
     start: tuple | None = None
     start_bound: float | None = None
     start_point: dict | None = None  # every variable's value in that plan, if it is one
+    axes: tuple = ()  # the dynamics' independent parts (milp.dynamics_axes)
 
     def states(self) -> np.ndarray:
         """The state trajectory of the current solution, (N+1) x n."""
@@ -303,7 +304,7 @@ class SubtaskProblem:
                            len(variables), time.perf_counter() - t0, enc, effort, rho,
                            margin.rho_lo,
                            start=_plan_of(cuts.plan, x, du), start_bound=cuts.bound,
-                           start_point=cuts.point)
+                           start_point=cuts.point, axes=dynamics_axes(model))
 
     def _obstacle_formulas(self) -> list[Formula]:
         return [f for f in obstacle_formulas(self.mission)

@@ -1,0 +1,165 @@
+"""A crossing's first passage (mtlc.passage): found where every plan must pass, bounds
+that hold for every plan, and narrowed solves with the optimum of the plain one."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from mtlc import config, lp, passage
+from mtlc.checker import check
+from mtlc.compose import Composer, plan_mission
+from mtlc.errors import Source
+from mtlc.milp import dynamics_axes
+from mtlc.parser import parse
+from mtlc.problem import PLAIN
+from mtlc.solver import Status, cost_tolerance, make_solver
+
+WALL = """
+workspace [0, 10] x [0, 8] x [0, 3]
+timestep 0.5 s
+region W = box [4.8, 5.2] x [0, 8] x [0, 3]
+region E = box [4.5, 5.5] x [3.6, 4.4] x [1, 2]
+region O = W - E
+obstacle O
+region goal = box [1, 2] x [5.5, 6.5] x [0, 3]
+model bot = double_integrator { max_accel 0.5 m/s^2  max_speed 1 m/s }
+"""
+
+
+def crossing(deadline: float = 12.0, extra: str = "") -> str:
+    """From behind the wall to the goal in front of it, ending there (as the rescue's
+    crossings end where their next sub-task starts)."""
+    return WALL + (f"vehicle r : bot {{ start (8, 1, 0.5)  task go : move {{ "
+                   f"eventually [0, {deadline:g} s] in goal and always not in O {extra} "
+                   f"end in goal }} }}")
+
+
+def mission(text: str):
+    return check(parse(text, "t.mtl"), Source("t.mtl", text))
+
+
+def first_milp(text: str):
+    m = mission(text)
+    v = m.vehicles[0]
+    return Composer(m, solver="highs", pipeline=False).problem(v, 0, v.x0, 0, {}).build(PLAIN)
+
+
+@pytest.fixture
+def everywhere(monkeypatch):
+    """Narrowing at any size (the default leaves MILPs below 150 binaries alone)."""
+    for name, cfg in list(config.SEARCH.items()):
+        monkeypatch.setitem(config.SEARCH, name, dataclasses.replace(cfg, passage_binaries=0))
+
+
+def first_passage(milp, p) -> int:
+    """The index, among the passage's labels, of the first one the solved plan sets."""
+    for i, (_, y) in enumerate(p.labels):
+        if not isinstance(y, (int, float)) and y.value() > 0.5:
+            return i
+        if isinstance(y, (int, float)):
+            return i
+    raise AssertionError("the plan never passes the window")
+
+
+def test_the_window_is_the_passage():
+    """Behind the wall at the start, the goal in front of it: the window's corridor is
+    the one cell every plan passes and none starts in; the far side is kept only as a
+    fallback (it is passed later and bounds less)."""
+    milp = first_milp(crossing())
+    found = passage.passages(milp.encoder)
+    assert len(found) == 1
+    p = found[0]
+    corridor = milp.encoder._labels[(p.region, p.group, p.labels[0][0])][0][p.cell]
+    # the corridor cell lies inside the wall's x range and the window's y range
+    assert np.all(corridor.A @ np.array([5.0, 4.0, 1.5]) <= corridor.b)
+    steps = [t for t, _ in p.labels]
+    assert steps == sorted(steps) and steps[0] > 0
+
+
+def test_nothing_to_pass_in_free_space():
+    text = WALL.replace("obstacle O\n", "") + (
+        "vehicle r : bot { start (8, 1, 0.5)  task go : move { eventually [0, 12 s] in goal } }")
+    assert passage.passages(first_milp(text).encoder) == []
+
+
+def test_the_bounds_hold_for_the_optimal_plan():
+    """The least first-passage bound is above the root's and below the optimum, and the
+    optimal plan costs at least the bound of the step it first passes at."""
+    milp = first_milp(crossing())
+    p, = passage.passages(milp.encoder)
+    s, = passage.sweep(milp, [p])
+    res = make_solver("highs").solve(milp.prob)  # the plain MILP
+    assert res.status is Status.OPTIMAL
+    tol = cost_tolerance(milp.prob, config.SearchConfig.input_resolution)
+    assert s.root + 1e-6 < min(s.bounds) <= res.objective + tol
+    assert s.bounds[first_passage(milp, p)] <= res.objective + tol
+
+
+def test_the_parts_bound_the_whole_lp_from_below():
+    """At every first step, the sum over the dynamics' parts is at most the whole LP's
+    least cost with the same labels fixed."""
+    milp = first_milp(crossing())
+    p, = passage.passages(milp.encoder)
+    s, = passage.sweep(milp, [p])
+    h, index = lp.relaxation(milp.prob)
+    for i, y in enumerate(s.labels):
+        for j, z in enumerate(s.labels):
+            if z is not None:
+                h.changeColBounds(index[z.name], *((0.0, 0.0) if j < i else
+                                                   (1.0, 1.0) if j == i else (0.0, 1.0)))
+        h.run()
+        status, value = lp.outcome(h)
+        whole = value if status == lp.OPTIMAL else float("inf")
+        assert s.bounds[i] <= whole + 1e-7
+
+
+@pytest.mark.parametrize("deadline, extra", [
+    (12.0, ""),
+    (20.0, ""),
+    (14.0, "and eventually [0, 6 s] in E"),
+])
+def test_narrowing_keeps_the_optimum(deadline, extra, everywhere, monkeypatch):
+    """The same optimum, to the cost's tolerance, with and without narrowing; and with
+    the first guess at the least bound itself, which forces the second solve."""
+    text = crossing(deadline, extra)
+    costs = []
+    for on, guess in ((False, 0.1), (True, 0.1), (True, 0.0)):
+        monkeypatch.setattr(passage, "CUTS", on)
+        for name, cfg in list(config.SEARCH.items()):
+            monkeypatch.setitem(config.SEARCH, name, dataclasses.replace(cfg, passage_guess=guess))
+        sp = plan_mission(mission(text), solver="cbc").vehicles[0].subpaths[0]
+        assert sp.result.status is Status.OPTIMAL
+        costs.append(sp.result.objective)
+    assert costs[1] == pytest.approx(costs[0], abs=2 * sp.tolerance)
+    assert costs[2] == pytest.approx(costs[0], abs=2 * sp.tolerance)
+
+
+def test_narrowing_is_used_and_counted(everywhere, monkeypatch):
+    """The narrowed solve answers (its seconds count the sweep), and the MILP written by
+    export is the plain one: narrowing happens only while solving."""
+    calls = []
+    real = passage.solve_narrowed
+
+    def spy(milp, solver):
+        res = real(milp, solver)
+        calls.append(res)
+        return res
+
+    monkeypatch.setattr(passage, "solve_narrowed", spy)
+    milp = first_milp(crossing())
+    rows = len(milp.prob.constraints)
+    plan = plan_mission(mission(crossing()), solver="cbc")
+    assert calls and calls[0] is not None and calls[0].seconds > 0
+    assert plan.vehicles[0].subpaths[0].result.status is Status.OPTIMAL
+    assert len(first_milp(crossing()).prob.constraints) == rows
+
+
+def test_the_dynamics_split_by_axis():
+    m = mission(crossing())
+    v = m.vehicles[0]
+    model = v.modes[v.tasks[0].mode].dynamics
+    parts = dynamics_axes(model)
+    assert len(parts) == 3  # x, y and z of a double integrator
+    assert sorted(i for s, _ in parts for i in s) == list(range(model.n))
+    assert sorted(j for _, u in parts for j in u) == list(range(model.m))
