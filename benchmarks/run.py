@@ -509,9 +509,19 @@ def part_deadlines(say, out: Path, limit: float) -> None:
 
 # ------------------------------------------------------------------ loose deadlines
 
-def part_loose(say, out: Path, factors, limit: float) -> None:
+def loose_rescue(k: float) -> str:
+    """The rescue's text with every `eventually [0, T]` and q2's wait times ``k``."""
     import re
 
+    text = re.sub(r"eventually \[0, (\d+(?:\.\d+)?) s\]",
+                  lambda mo: f"eventually [0, {float(mo.group(1)) * k:g} s]", RESCUE.read_text())
+    # the wait is a deadline too: an effort-optimal q1 takes all of CF's longer window, and
+    # at k = 3 leaves C after q2's 8 s are up (a verdict mtlc reports, rightly)
+    return re.sub(r"horizon (\d+(?:\.\d+)?) s\b",
+                  lambda mo: f"horizon {float(mo.group(1)) * k:g} s", text)
+
+
+def part_loose(say, out: Path, factors, limit: float) -> None:
     say("## Loose deadlines (the rescue with every deadline times k, one run each)")
     say(f"Every `eventually [0, T]` and q2's wait (`horizon 8 s`, the bound of its `until`) times "
         f"k; {limit:g} s limit per MILP; the plan's wall seconds; the slowest sub-task. "
@@ -519,17 +529,10 @@ def part_loose(say, out: Path, factors, limit: float) -> None:
     say()
     say("| solver | k | wall s | slowest sub-task | its s | binaries | all proven | cost |")
     say("|---|---:|---:|---|---:|---:|---|---:|")
-    text = RESCUE.read_text()
     rows, bases = [], {}
     for solver in ("cbc", "race"):
         for k in factors:
-            changed = re.sub(r"eventually \[0, (\d+(?:\.\d+)?) s\]",
-                             lambda mo: f"eventually [0, {float(mo.group(1)) * k:g} s]", text)
-            # the wait is a deadline too: an effort-optimal q1 takes all of CF's longer
-            # window, and at k = 3 leaves C after q2's 8 s are up (a verdict mtlc reports,
-            # rightly)
-            changed = re.sub(r"horizon (\d+(?:\.\d+)?) s\b",
-                             lambda mo: f"horizon {float(mo.group(1)) * k:g} s", changed)
+            changed = loose_rescue(k)
             t0 = time.perf_counter()
             try:
                 plan = Composer(load_text(changed, "rescue.mtl"), solver=solver,
@@ -705,6 +708,48 @@ def part_witness(say, out: Path, windows, limit: float) -> None:
                          "with_status": on.result.status.value,
                          "without_status": off.result.status.value})
     write_csv(out / "witness.csv", rows)
+    say()
+
+
+def part_passage(say, out: Path, factors, limit: float) -> None:
+    """The rescue with every deadline times k under CBC, with and without the first-passage
+    narrowing (mtlc.passage.CUTS), interleaved, one run each: the crossings' seconds."""
+    from mtlc import passage
+
+    crossings = ("CF", "FH1", "DG", "GH2")
+    say("## Loose crossings with and without the first-passage narrowing (CBC, one run each)")
+    say(f"The rescue with every deadline times k (as in the loose part), {limit:g} s limit per "
+        "MILP; each crossing's seconds (its sweeps included), `*` = stopped unproven; the "
+        "plan's wall seconds.")
+    say()
+    say("| k | narrowing | " + " | ".join(crossings) + " | wall s | cost |")
+    say("|---:|---|" + "---:|" * len(crossings) + "---:|---:|")
+    rows = []
+    for k in factors:
+        for on in (True, False):
+            passage.CUTS = on
+            t0 = time.perf_counter()
+            try:
+                plan = Composer(load_text(loose_rescue(k), "rescue.mtl"), solver="cbc",
+                                time_limit=limit).plan()
+            except MtlcError as e:
+                say(f"| {k} | {'on' if on else 'off'} | {e.message.splitlines()[0]} |")
+                continue
+            finally:
+                passage.CUTS = True
+            wall = time.perf_counter() - t0
+            subs = {sp.task.name: sp for vp in plan.vehicles for sp in vp.subpaths}
+            cells = [f"{subs[c].result.seconds:.2f}"
+                     + ("" if subs[c].result.status.value == "optimal" else "*")
+                     for c in crossings]
+            total = sum(sp.result.objective for sp in subs.values())
+            say(f"| {k} | {'on' if on else 'off'} | " + " | ".join(cells)
+                + f" | {wall:.1f} | {total:.4g} |")
+            rows.append({"k": k, "narrowing": on, "wall_s": round(wall, 2), "cost": total,
+                         **{f"{c}_s": round(subs[c].result.seconds, 2) for c in crossings},
+                         **{f"{c}_optimal": subs[c].result.status.value == "optimal"
+                            for c in crossings}})
+    write_csv(out / "passage.csv", rows)
     say()
 
 
@@ -1016,7 +1061,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
     ap.add_argument("--parts",
                     default="subtasks,monolithic,scaling,objectives,memory,deadlines,peers,export,"
-                            "simulate,loose,fleets,undesigned,witness")
+                            "simulate,loose,fleets,undesigned,witness,passage")
     ap.add_argument("--quick", action="store_true", help="one repeat, short limits")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--peer-python", default=_default_peer_python(),
@@ -1047,6 +1092,8 @@ def main() -> None:
         "fleets": lambda: part_fleets(say, args.out, [2] if quick else [2, 4], 25.0,
                                       20.0 if quick else 60.0),
         "undesigned": lambda: part_undesigned(say, args.out, 20.0 if quick else 60.0),
+        "passage": lambda: part_passage(say, args.out, [1, 2] if quick else [1, 2, 3],
+                                        20.0 if quick else 60.0),
         "witness": lambda: part_witness(say, args.out, [10, 20] if quick else [10, 20, 30, 60],
                                         20.0 if quick else 60.0),
     }
