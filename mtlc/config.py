@@ -69,9 +69,11 @@ class SearchConfig:
     # --- a crossing's first passage (mtlc.passage): the first solve keeps it to the steps
     # a plan within this share above the least first-passage bound can pass at first
     passage_guess: float = 0.1
-    # and only in a MILP of this many binaries: a sweep's LPs (~10 ms each on the rescue's
-    # crossings, 64-100 binaries) cost about what they save below it (session 19)
-    passage_binaries: int = 150
+    # and only where the relaxation's own bound is below this share of every first-passage
+    # bound: above it, branch and bound has little of the crossing time left to enumerate
+    # (the rescue's q1/CF: root 0.00093, least bound 0.0016, proven in 0.4 s plain, 0.9 s
+    # narrowed with its sweep)
+    passage_root_share: float = 0.5
     # --- the robustness search (mtlc.objectives.Robustness)
     round_seconds: float | None = 1.0  # a round's time; None: one round with all the time
     probe_seconds: float = 10.0  # a descent test's time when there are no rounds

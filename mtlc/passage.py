@@ -1,5 +1,6 @@
-"""A crossing's first passage: when every plan must pass one cell of the free space (a wall's window),
-the step at which it first passes is narrowed to the steps a cheap plan can pass at.
+"""A crossing's first passage: when every plan must pass one cell of the free space (a
+wall's window), the step at which it first passes is narrowed to the steps a cheap plan
+can pass at.
 
 A crossing's LP relaxation flies through the wall with fractional labels, so branch and
 bound enumerates crossing times one label at a time, and a long window has many
@@ -27,6 +28,7 @@ import time
 from contextlib import contextmanager
 from dataclasses import dataclass
 
+import numpy as np
 import pulp
 
 from mtlc import lp
@@ -171,14 +173,18 @@ def parts_of(milp) -> tuple[dict, int]:
     return {name: renumber[root(p)] for name, p in part_of.items()}, len(roots)
 
 
-def sweep(milp, found: list, threads: int = 1, work: int = WORK) -> list:
-    """A :class:`Sweep` for each passage of ``found`` (None for one whose LPs did not finish
-    within ``work``). Each bound is the sum over the parts of ``milp``'s dynamics
-    (:func:`parts_of`) of their LP relaxations' least cost, re-solved from the last basis
-    with two bounds changed: a part keeps only the rows within it and the shared ones,
-    with its own copy of the labels, so the sum bounds the whole relaxation from below (a
-    quadrotor's horizontal and vertical parts: the whole LP's bounds on the rescue's
-    crossings in half its time). All None when the cost does not split."""
+def sweep(milp, found: list, threads: int = 1, work: int = WORK,
+          tolerance: float = 0.0, share: float = 1.0) -> list:
+    """A :class:`Sweep` for each passage of ``found``, or None for one that narrows nothing
+    worth its solve: its LPs did not finish within ``work``, or a plan may first pass at
+    some step at a bound within ``tolerance`` of the relaxation's own, or of the root bound
+    over ``share`` (the sweep stops at the first such step). Each
+    bound is the sum over the parts of ``milp``'s dynamics (:func:`parts_of`) of their LP
+    relaxations' least cost, re-solved from the last basis with the labels' bounds changed:
+    a part keeps only the rows within it and the shared ones, with its own copy of the
+    labels, so the sum bounds the whole relaxation from below (a quadrotor's horizontal
+    and vertical parts: the whole LP's bounds on the rescue's crossings in half its time).
+    All None when the cost does not split."""
     prob = milp.prob
     part_of, count = parts_of(milp)
     iterations = max(1, work // max(1, len(prob.constraints)))
@@ -201,43 +207,53 @@ def sweep(milp, found: list, threads: int = 1, work: int = WORK) -> list:
             labels.append(y if isinstance(y, pulp.LpVariable) else None)
             if labels[-1] is None:
                 break  # certain here: no plan first passes later
-        found_bounds = _bounds(parts, labels, used, iterations, binaries)
-        out.append(None if found_bounds is None else Sweep(labels, *found_bounds[:1], root,
+        columns = [np.array([index[y.name] for y in labels if y is not None], np.int32)
+                   for _, index in parts]
+        found_bounds = _bounds(parts, columns, labels, used, iterations, binaries,
+                               max(root + tolerance,
+                                   root / share if share > 0 else float("inf")))
+        out.append(None if found_bounds is None else Sweep(labels, found_bounds[0], root,
                                                            found_bounds[1]))
-        for h, index in parts:  # as they were, for the next passage
-            for y in labels:
-                if y is not None:
-                    h.changeColBounds(index[y.name], 0.0, 1.0)
+        for (h, _), cols in zip(parts, columns):  # as they were, for the next passage
+            h.changeColsBounds(len(cols), cols, np.zeros(len(cols)), np.ones(len(cols)))
     return out
 
 
-def _bounds(parts, labels: list, used: list, iterations: int, binaries: list):
-    """(bounds, whole) of :func:`sweep` for one passage's ``labels``, or None."""
-    bounds, whole = [], []
-    for y in labels:
+def _bounds(parts, columns: list, labels: list, used: list, iterations: int,
+            binaries: list, useless: float):
+    """(bounds, whole) of :func:`sweep` for one passage's ``labels`` (their columns in each
+    part: ``columns``), or None when a bound is at most ``useless`` or the LPs run out of
+    their iterations."""
+    n = len(labels)
+    known = n if labels[-1] is not None else n - 1  # (the certain last step has no column)
+    bounds, whole = [float("inf")] * n, [False] * n
+    for i in range(n):  # (in step order: each LP a few simplex iterations from the last)
+        # first at step i: the labels before it 0, its own 1 (at a certain step: the plans
+        # that pass no earlier), the later ones free
+        lower, upper = np.zeros(known), np.ones(known)
+        upper[:min(i, known)] = 0.0
+        if i < known:
+            lower[i] = 1.0
         total, integral = 0.0, True
-        for p, (h, index) in enumerate(parts):
-            if total == float("inf"):
-                if y is not None:  # (kept in step with the others: not the first here)
-                    h.changeColBounds(index[y.name], 0.0, 0.0)
-                continue
+        for p, (h, _) in enumerate(parts):
+            h.changeColsBounds(known, columns[p], lower, upper)
             h.setOptionValue("simplex_iteration_limit", max(1, iterations - used[p]))
-            if y is not None:
-                h.changeColBounds(index[y.name], 1.0, 1.0)
-            h.run()  # (at a certain step: the plans that pass no earlier)
+            h.run()
             used[p] += h.getInfo().simplex_iteration_count
             status, value = lp.outcome(h)
             if status not in (lp.OPTIMAL, lp.INFEASIBLE) or used[p] >= iterations:
                 return None
-            if status == lp.OPTIMAL and integral:
+            if status == lp.INFEASIBLE:
+                total = float("inf")
+                break
+            if integral:
                 values = h.getSolution().col_value
                 integral = all(abs(values[j] - round(values[j])) <= SearchConfig.integral
                                for j in binaries[p])
-            if y is not None:
-                h.changeColBounds(index[y.name], 0.0, 0.0)  # later steps are not the first
-            total = value + total if status == lp.OPTIMAL else float("inf")
-        bounds.append(total)
-        whole.append(integral and total != float("inf"))
+            total += value
+        if total <= useless:
+            return None
+        bounds[i], whole[i] = total, integral and total != float("inf")
     return bounds, whole
 
 
@@ -278,14 +294,13 @@ def solve_narrowed(milp, solver: Solver) -> SolveResult | None:
     costs at least the least bound), and no solver runs."""
     t0 = time.perf_counter()
     prob = milp.prob
-    if milp.binaries < solver.config.passage_binaries:
-        return None
     found = passages(milp.encoder)
     if not found:
         return None
     tolerance = cost_tolerance(prob, solver.config.input_resolution) or 0.0
     threads = solver.settings.threads or 1
-    sweeps = [s for s in sweep(milp, found, threads) if s is not None]
+    sweeps = [s for s in sweep(milp, found, threads, tolerance=tolerance,
+                               share=solver.config.passage_root_share) if s is not None]
     if not sweeps:
         return None
     binding = max(sweeps, key=lambda s: min(s.bounds))

@@ -47,9 +47,9 @@ def first_milp(text: str):
 
 @pytest.fixture
 def everywhere(monkeypatch):
-    """Narrowing at any size (the default leaves MILPs below 150 binaries alone)."""
+    """Narrowing wherever the bounds lift the root's at all (the default asks for twice)."""
     for name, cfg in list(config.SEARCH.items()):
-        monkeypatch.setitem(config.SEARCH, name, dataclasses.replace(cfg, passage_binaries=0))
+        monkeypatch.setitem(config.SEARCH, name, dataclasses.replace(cfg, passage_root_share=1.0))
 
 
 def first_passage(milp, p) -> int:
@@ -153,6 +153,19 @@ def test_narrowing_is_used_and_counted(everywhere, monkeypatch):
     assert calls and calls[0] is not None and calls[0].seconds > 0
     assert plan.vehicles[0].subpaths[0].result.status is Status.OPTIMAL
     assert len(first_milp(crossing()).prob.constraints) == rows
+
+
+def test_a_sweep_that_cannot_pay_is_dropped():
+    """A passage whose bounds do not rise above the root's over the share is swept no
+    further (None), and the same sweep with no such demand gives every step's bound."""
+    milp = first_milp(crossing())
+    found = passage.passages(milp.encoder)
+    full = passage.sweep(milp, found)[0]
+    assert full is not None and min(full.bounds) > full.root
+    demand = full.root / min(full.bounds)  # a share the least bound just misses
+    assert demand > 0
+    assert passage.sweep(milp, found, share=demand * 1.001)[0] is not None
+    assert passage.sweep(milp, found, share=demand * 0.999)[0] is None
 
 
 def test_the_dynamics_split_by_axis():
