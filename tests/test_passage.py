@@ -176,3 +176,26 @@ def test_the_dynamics_split_by_axis():
     assert len(parts) == 3  # x, y and z of a double integrator
     assert sorted(i for s, _ in parts for i in s) == list(range(model.n))
     assert sorted(j for _, u in parts for j in u) == list(range(model.m))
+
+
+def test_a_stopped_narrowed_solve_is_feasible_with_a_bound_and_leaves_the_milp(everywhere):
+    """A narrowed run stopped at its limit (here: a CBC that says so after solving) is a
+    plan, not a proof: feasible, with a bound no plan beats, and the MILP as it was."""
+    from mtlc.solver import SOLVERS
+
+    class Stopped(SOLVERS["cbc"]):
+        def solve(self, prob, *args, **kw):
+            res = super().solve(prob, *args, **kw)
+            return dataclasses.replace(res, status=Status.FEASIBLE, bound=res.objective)
+
+    plain = first_milp(crossing())
+    optimum = make_solver("cbc").solve(plain.prob).objective
+    milp = first_milp(crossing())
+    names = list(milp.prob.constraints)
+    ups = {v.name: v.upBound for v in milp.prob.variables()}
+    res = passage.solve_narrowed(milp, Stopped())
+    assert res is not None and res.status is Status.FEASIBLE
+    tol = cost_tolerance(milp.prob, config.SEARCH["cbc"].input_resolution)
+    assert res.bound is not None and res.bound <= optimum + tol <= res.objective + 2 * tol
+    assert list(milp.prob.constraints) == names
+    assert {v.name: v.upBound for v in milp.prob.variables()} == ups
