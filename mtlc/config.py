@@ -70,9 +70,9 @@ class SearchConfig:
     # a plan within this share above the least first-passage bound can pass at first
     passage_guess: float = 0.1
     # and only where the relaxation's own bound is below this share of every first-passage
-    # bound: above it, branch and bound has little of the crossing time left to enumerate
-    # (the rescue's q1/CF: root 0.00093, least bound 0.0016, proven in 0.4 s plain, 0.9 s
-    # narrowed with its sweep)
+    # bound: above it, branch and bound has little of the crossing time left to enumerate,
+    # and proves the MILP sooner than a sweep ends (the rescue's q1/CF: root 0.00093, least
+    # first-passage bound 0.0016)
     passage_root_share: float = 0.5
     # --- the robustness search (mtlc.objectives.Robustness)
     round_seconds: float | None = 1.0  # a round's time; None: one round with all the time
