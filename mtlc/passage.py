@@ -41,7 +41,7 @@ CUTS = True
 # The LPs of one MILP's sweep may take this many simplex iterations times the LP's rows
 # (deterministic, as the witness cuts' budget, so the MILP solved is the same on every
 # machine); a sweep not finished within it narrows nothing
-WORK = 40_000_000
+WORK = 150_000_000
 
 
 @dataclass(frozen=True)
