@@ -16,6 +16,25 @@ ROOT = Path(__file__).resolve().parent.parent
 MISSIONS = ROOT / "missions"
 
 
+def mission(text: str, name: str = "t.mtl"):
+    """A mission from its text, parsed and checked as if read from the file ``name``."""
+    from mtlc.checker import check
+    from mtlc.errors import Source
+    from mtlc.parser import parse
+
+    return check(parse(text, name), Source(name, text))
+
+
+def first_milp(text: str):
+    """The effort MILP of the first vehicle's first sub-task of the mission ``text``."""
+    from mtlc.compose import Composer
+    from mtlc.problem import PLAIN
+
+    m = mission(text)
+    v = m.vehicles[0]
+    return Composer(m, solver="highs", pipeline=False).problem(v, 0, v.x0, 0, {}).build(PLAIN)
+
+
 @pytest.fixture(autouse=True)
 def _cbc_by_default(monkeypatch):
     """Tests that name no solver get CBC, the solver they were written against, not the

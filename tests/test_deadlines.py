@@ -5,17 +5,12 @@ from pathlib import Path
 
 import pytest
 
-from mtlc.checker import check, load
+from mtlc.checker import load
 from mtlc.compose import plan_mission
 from mtlc.deadlines import unmeetable
-from mtlc.errors import NoPlanError, Source
-from mtlc.parser import parse
+from mtlc.errors import NoPlanError
 
-from conftest import MISSIONS, ROOT
-
-
-def mission(text: str):
-    return check(parse(text, "t.mtl"), Source("t.mtl", text))
+from conftest import MISSIONS, ROOT, mission
 
 
 SHIPPED = sorted(MISSIONS.glob("*.mtl")) + sorted((MISSIONS / "stlpy").glob("*.mtl"))

@@ -6,14 +6,13 @@ import dataclasses
 import numpy as np
 import pytest
 
-from mtlc.checker import check
 from mtlc.compose import Composer
 from mtlc.config import SEARCH
-from mtlc.errors import Source
 from mtlc.legs import legs, tour
 from mtlc.objectives import Effort
-from mtlc.parser import parse
 from mtlc.verify import verify_plan
+
+from conftest import mission
 
 TOUR = """
 workspace [0, 10] x [0, 10]
@@ -30,10 +29,6 @@ vehicle r : di {
                      and eventually [0, 12 s] in B and always not in rock }
 }
 """
-
-
-def mission(text):
-    return check(parse(text, "t.mtl"), Source("t.mtl", text))
 
 
 def test_a_tour_is_its_visits_and_its_always_conjuncts():

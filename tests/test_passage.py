@@ -7,13 +7,11 @@ import numpy as np
 import pytest
 
 from mtlc import config, lp, passage
-from mtlc.checker import check
-from mtlc.compose import Composer, plan_mission
-from mtlc.errors import Source
+from mtlc.compose import plan_mission
 from mtlc.milp import dynamics_axes
-from mtlc.parser import parse
-from mtlc.problem import PLAIN
 from mtlc.solver import Status, cost_tolerance, make_solver
+
+from conftest import mission, first_milp
 
 WALL = """
 workspace [0, 10] x [0, 8] x [0, 3]
@@ -33,16 +31,6 @@ def crossing(deadline: float = 12.0, extra: str = "") -> str:
     return WALL + (f"vehicle r : bot {{ start (8, 1, 0.5)  task go : move {{ "
                    f"eventually [0, {deadline:g} s] in goal and always not in O {extra} "
                    f"end in goal }} }}")
-
-
-def mission(text: str):
-    return check(parse(text, "t.mtl"), Source("t.mtl", text))
-
-
-def first_milp(text: str):
-    m = mission(text)
-    v = m.vehicles[0]
-    return Composer(m, solver="highs", pipeline=False).problem(v, 0, v.x0, 0, {}).build(PLAIN)
 
 
 @pytest.fixture

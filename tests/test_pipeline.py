@@ -4,18 +4,16 @@ loop, and on failure the error the sequential loop would raise."""
 import numpy as np
 import pytest
 
-from mtlc.checker import check
 from mtlc.compose import Composer
-from mtlc.errors import NoPlanError, Source
-from mtlc.parser import parse
+from mtlc.errors import NoPlanError
 
-from conftest import MISSIONS
+from conftest import MISSIONS, mission as checked
 
 SWAP = (MISSIONS / "swap.mtl").read_text()
 
 
 def mission(text):
-    return check(parse(text, "swap.mtl"), Source("swap.mtl", text))
+    return checked(text, "swap.mtl")
 
 
 def plans(text):

@@ -6,9 +6,11 @@ import pytest
 
 from mtlc.checker import check
 from mtlc.compose import plan_mission
-from mtlc.errors import MtlcError, NoPlanError, Source
+from mtlc.errors import MtlcError, NoPlanError
 from mtlc.parser import parse
 from mtlc.verify import verify_plan
+
+from conftest import mission
 
 # stlpy's reach-avoid scenario, judged at the samples as stlpy does: its plans cross the
 # obstacle's corner between samples (docs/encoding.md, "Between samples")
@@ -30,10 +32,6 @@ model di = linear {
 }
 """
 REACH = "always [0, 10 s] not in obstacle and eventually [0, 10 s] in goal"
-
-
-def mission(text: str):
-    return check(parse(text, "t.mtl"), Source("t.mtl", text))
 
 
 def solved(text: str, **kw):

@@ -3,11 +3,9 @@
 import pytest
 
 from mtlc import lp, witness
-from mtlc.checker import check
-from mtlc.compose import Composer, plan_mission
-from mtlc.errors import Source
-from mtlc.parser import parse
-from mtlc.problem import PLAIN
+from mtlc.compose import plan_mission
+
+from conftest import mission, first_milp
 
 FETCH = """
 workspace [0, 10] x [0, 8]
@@ -17,16 +15,6 @@ region rack = box [6, 7] x [0, 5]
 region dock = box [0.5, 1.5] x [0.5, 1.5]
 model bot = double_integrator { max_accel 0.5 m/s^2  max_speed 1 m/s }
 """
-
-
-def mission(text: str):
-    return check(parse(text, "t.mtl"), Source("t.mtl", text))
-
-
-def first_milp(text: str):
-    m = mission(text)
-    v = m.vehicles[0]
-    return Composer(m, solver="highs", pipeline=False).problem(v, 0, v.x0, 0, {}).build(PLAIN)
 
 
 def root_bound(milp) -> float:
