@@ -215,7 +215,7 @@ class Composer:
 
         def fly(i: int) -> None:
             v, vp = vehicles[i], plan.vehicles[i]
-            planning_rank(i)  # a race holds the cores by its vehicle's priority
+            planning_rank(i, side_by_side=True)  # a race holds the cores by its priority
             try:
                 x, step, guess = v.x0, 0, None
                 for j, task in enumerate(v.tasks):
@@ -665,7 +665,7 @@ class _Guess:
         return cls(composer, v, j + 1, end, step + v.tasks[j].horizon, rank)
 
     def _run(self, composer: Composer, v: Vehicle, j: int, rank: int) -> None:
-        planning_rank(rank)
+        planning_rank(rank, side_by_side=True)
         try:
             os.setpriority(os.PRIO_PROCESS, threading.get_native_id(),
                            os.getpriority(os.PRIO_PROCESS, threading.get_native_id()) + self.NICE)

@@ -74,6 +74,12 @@ class SearchConfig:
     # and proves the MILP sooner than a sweep ends (the rescue's q1/CF: root 0.00093, least
     # first-passage bound 0.0016)
     passage_root_share: float = 0.5
+    # --- a race (mtlc.race.Race) beside other vehicles' searches, per search: seconds its
+    # first entrant runs alone before the others join (absent: all start together). The
+    # vehicles hold the cores already, a further solver slows the one the others wait for
+    # (even on a core of its own: they share the cache), and on small effort MILPs that
+    # one, CBC, is the one that answers (the rescue's crossings)
+    hedge_seconds: dict = field(default_factory=dict)
     # --- the robustness search (mtlc.objectives.Robustness)
     round_seconds: float | None = 1.0  # a round's time; None: one round with all the time
     probe_seconds: float = 10.0  # a descent test's time when there are no rounds
@@ -106,8 +112,9 @@ SEARCH = {
     # would throw away
     "scip": SearchConfig(round_seconds=None, descent=0.6),
     # a race's run ends when either entrant proves its answer; each entrant (mtlc.race)
-    # keeps its own solver's legs. Rounds would restart both entrants every second.
-    "race": SearchConfig(round_seconds=None, descent=0.6),
+    # keeps its own solver's legs. Rounds would restart both entrants every second. Beside
+    # other vehicles' searches, an effort MILP's HiGHS joins CBC after a second
+    "race": SearchConfig(round_seconds=None, descent=0.6, hedge_seconds={"effort": 1.0}),
 }
 
 

@@ -72,7 +72,12 @@ class Race(Solver):
         if (search == "effort" and self.large is not None
                 and integer_count(prob.variables()) >= SCIP_BINARIES):
             entrants = self.large
-        return race(prob, entrants, search, time_limit or self.time_limit, warm_start)
+        # side by side with other vehicles' searches, the cores are theirs already: the
+        # first entrant runs alone for the config's hedge (SearchConfig.hedge_seconds)
+        hedge = (self.config.hedge_seconds.get(search, 0.0)
+                 if entrants is self.entrants and getattr(_rank, "side_by_side", False)
+                 else 0.0)
+        return race(prob, entrants, search, time_limit or self.time_limit, warm_start, hedge)
 
 
 # An effort MILP with at least this many binaries is raced by CBC and SCIP (when
@@ -104,6 +109,12 @@ class Cores:
         latest extra entrants of lower-priority races while the cores are over-held; return
         how many of its ``wanted`` extra entrants it may start. Call with ``lock`` held."""
         self.first.append(rank)
+        return self.room(rank, wanted)
+
+    def room(self, rank: int, wanted: int) -> int:
+        """How many of ``wanted`` extra entrants a race of ``rank`` already running (its
+        first entrant counted in ``first``) may start now, after making room as
+        :meth:`enter` does. Call with ``lock`` held."""
         while len(self.first) + len(self.extra) > self.total:
             lower = [e for e in self.extra if e[0] > rank]
             if not lower:
@@ -154,19 +165,23 @@ LIVE = _Live()
 atexit.register(LIVE.close)  # (after multiprocessing's import: atexit runs it first)
 
 
-def planning_rank(rank: int) -> None:
+def planning_rank(rank: int, side_by_side: bool = False) -> None:
     """The calling thread plans the vehicle of priority ``rank`` (0 the highest; a thread
-    that never says is 0): its races hold the cores by it (:class:`Cores`)."""
-    _rank.value = rank
+    that never says is 0): its races hold the cores by it (:class:`Cores`).
+    ``side_by_side``: other vehicles are planned at the same time (their races hedge:
+    :class:`Race`)."""
+    _rank.value, _rank.side_by_side = rank, side_by_side
 
 
 CORES = Cores(solver_mod.usable_cores())
 
 
 def race(prob: pulp.LpProblem, entrants, search: str, limit: float | None,
-         warm_start: bool = False) -> SolveResult:
+         warm_start: bool = False, hedge: float = 0.0) -> SolveResult:
     """Solve ``prob`` with the solvers of ``entrants`` at once, the first always and the
-    others on the cores free (see :class:`Race` and :class:`Cores`)."""
+    others on the cores free (see :class:`Race` and :class:`Cores`). ``hedge``: seconds
+    the first runs alone before the others join (0: they start with it); they join at
+    once if it answers unproven sooner."""
     t0 = time.perf_counter()
     # Forking is the cheap start (the problem is not copied), but HiGHS's thread pool does
     # not survive a fork: once HiGHS has run in this process, the entrants come from a
@@ -185,33 +200,58 @@ def race(prob: pulp.LpProblem, entrants, search: str, limit: float | None,
     running: dict = {}  # connection -> (process, solver)
     procs, answers = [], []
     entered = False
+    rank, cores = getattr(_rank, "value", 0), CORES
+
+    def launch(i: int, solver: Solver, left: float | None) -> None:  # (cores.lock held)
+        recv, send = ctx.Pipe(duplex=False)
+        p = ctx.Process(target=_entrant, args=(send, solver, prob, search, left, tmp,
+                                               warm_start), daemon=True)
+        with LIVE.lock:
+            if LIVE.closing:  # the process is exiting: no new entrant
+                raise KeyboardInterrupt
+            with _main_unseen(ctx):
+                p.start()
+            LIVE.procs.add(p)
+        procs.append(p)
+        send.close()
+        _own_group(p.pid)
+        _same_niceness(p.pid)
+        running[recv] = (p, solver)
+        if i > 0:
+            cores.extra.append((rank, p))
+
     try:
-        rank, cores = getattr(_rank, "value", 0), CORES
+        # the others join at once, or (hedge) once the first has run that long unproven
+        later = list(enumerate(entrants))[1:]
         with cores.lock:
-            room, entered = cores.enter(rank, len(entrants) - 1), True
-            for i, solver in enumerate(entrants[:1 + room]):
-                recv, send = ctx.Pipe(duplex=False)
-                p = ctx.Process(target=_entrant, args=(send, solver, prob, search, limit, tmp,
-                                                       warm_start), daemon=True)
-                with LIVE.lock:
-                    if LIVE.closing:  # the process is exiting: no new entrant
-                        raise KeyboardInterrupt
-                    with _main_unseen(ctx):
-                        p.start()
-                    LIVE.procs.add(p)
-                procs.append(p)
-                send.close()
-                _own_group(p.pid)
-                _same_niceness(p.pid)
-                running[recv] = (p, solver)
-                if i > 0:
-                    cores.extra.append((rank, p))
-        deadline = time.monotonic() + (limit + GRACE_SECONDS if limit else math.inf)
-        while running:
-            left = deadline - time.monotonic()
+            room = cores.enter(rank, 0 if hedge > 0 else len(later))
+            entered = True
+            launch(0, entrants[0], limit)
+            for i, solver in later[:room]:
+                launch(i, solver, limit)
+            later = [] if hedge <= 0 else later  # (no room now: the first runs alone)
+        started = time.monotonic()
+        deadline = started + (limit + GRACE_SECONDS if limit else math.inf)
+        join_at = started + hedge if later and hedge > 0 else math.inf
+        while running or later:
+            now = time.monotonic()
+            if later and (now >= join_at or not running):
+                left = None if limit is None else limit - (now - started)
+                if left is not None and left <= 0:
+                    break
+                with cores.lock:
+                    room = cores.room(rank, len(later))
+                    for i, solver in later[:room]:
+                        launch(i, solver, left)
+                later, join_at = [], math.inf
+                if not running:
+                    break
+            left = min(deadline, join_at) - now
             ready = wait(list(running), timeout=None if math.isinf(left) else max(left, 0))
             if not ready:
-                break  # past every entrant's limit and grace: stopped below
+                if time.monotonic() >= deadline:
+                    break  # past every entrant's limit and grace: stopped below
+                continue
             for conn in ready:
                 p, solver = running.pop(conn)
                 answer = _answer(conn, solver)

@@ -383,3 +383,58 @@ def test_a_lower_priority_race_beside_a_racing_one_runs_its_first_entrant_alone(
     high.join(60)
     assert got["high"].status is Status.OPTIMAL
     assert (cores.first, cores.extra, cores.preempted) == ([], [], set())
+
+
+class Slow(CBC):
+    """CBC, after ``seconds`` asleep: a first entrant the hedge gives up waiting for."""
+
+    def __init__(self, seconds):
+        super().__init__()
+        self.seconds = seconds
+
+    def solve(self, prob, search="effort", time_limit=None):
+        time.sleep(self.seconds)
+        return super().solve(prob, search, time_limit)
+
+
+def test_a_hedged_race_that_the_first_entrant_wins_in_time_never_starts_the_other(tmp_path):
+    mark = tmp_path / "pid"
+    r = race(knapsack(), (CBC(), Sleeper(mark)), "effort", 30, hedge=20.0)
+    assert r.status is Status.OPTIMAL and r.solver == "cbc"
+    assert not mark.exists()  # the hedge never ran out: the sleeper never started
+
+
+def test_the_others_join_a_hedged_race_once_the_first_has_run_that_long():
+    t0 = time.perf_counter()
+    r = race(knapsack(), (Slow(40), HiGHS()), "effort", 60, hedge=0.5)
+    assert r.status is Status.OPTIMAL and r.solver == "highs"
+    assert time.perf_counter() - t0 < 30  # the slow one was stopped, not waited for
+    assert not multiprocessing.active_children()
+
+
+def test_a_first_entrant_failing_before_its_hedge_lets_the_others_start_at_once():
+    t0 = time.perf_counter()
+    r = race(knapsack(), (Broken(), HiGHS()), "effort", 60, hedge=40.0)
+    assert r.status is Status.OPTIMAL and r.solver == "highs"
+    assert time.perf_counter() - t0 < 30
+
+
+def test_a_race_beside_other_vehicles_hedges_as_its_config_says(tmp_path):
+    from mtlc.config import SearchConfig
+    from mtlc.race import planning_rank
+
+    def entered(config, side_by_side, first=Late):
+        mark = tmp_path / f"pid-{len(list(tmp_path.iterdir()))}"
+        racer = Race(config=config)
+        racer.entrants = (first(mark), Sleeper(mark))
+        planning_rank(0, side_by_side=side_by_side)
+        try:
+            assert racer.solve(knapsack()).solver == "cbc"
+        finally:
+            planning_rank(0)
+        return mark.exists()  # whether the second entrant started
+
+    hedged = SearchConfig(hedge_seconds={"effort": 20.0})
+    assert not entered(hedged, True, first=lambda mark: CBC())
+    assert entered(hedged, False)  # a vehicle alone: both at once
+    assert entered(SearchConfig(hedge_seconds={"robustness": 20.0}), True)  # not this search
