@@ -184,12 +184,18 @@ def race(prob: pulp.LpProblem, entrants, search: str, limit: float | None,
     once if it answers unproven sooner."""
     t0 = time.perf_counter()
     # Forking is the cheap start (the problem is not copied), but HiGHS's thread pool does
-    # not survive a fork: once HiGHS has run in this process, the entrants come from a
-    # fork server started clean, and the problem is pickled to them. Other threads (races
-    # side by side) are no reason not to fork: an entrant takes no lock another thread may
-    # hold (its temporary files go to its own directory, set before any is made; logging
-    # re-arms its locks at a fork), and CORES' lock, held while forking, it never takes.
-    ctx = _forkserver() if solver_mod.highs_ran_here else multiprocessing.get_context("fork")
+    # not survive a fork: once HiGHS has run in this process, a HiGHS entrant comes from a
+    # fork server started clean, and the problem is pickled to it. The others never call
+    # HiGHS and are forked (a fork server's start, ~0.4 s of imports, is then paid only if
+    # HiGHS enters). Other threads (races side by side) are no reason not to fork: an
+    # entrant takes no lock another thread may hold (its temporary files go to its own
+    # directory, set before any is made; logging re-arms its locks at a fork), and CORES'
+    # lock, held while forking, it never takes.
+    def context(solver: Solver):
+        if solver_mod.highs_ran_here and solver.name == "highs":
+            return _forkserver()
+        return multiprocessing.get_context("fork")
+
     if any(s.name == "scip" for s in entrants):
         # once here (~0.15 s), not in every forked entrant; one from the fork server (not
         # preloaded there: most runs never race SCIP) imports it itself
@@ -203,6 +209,7 @@ def race(prob: pulp.LpProblem, entrants, search: str, limit: float | None,
     rank, cores = getattr(_rank, "value", 0), CORES
 
     def launch(i: int, solver: Solver, left: float | None) -> None:  # (cores.lock held)
+        ctx = context(solver)
         recv, send = ctx.Pipe(duplex=False)
         p = ctx.Process(target=_entrant, args=(send, solver, prob, search, left, tmp,
                                                warm_start), daemon=True)

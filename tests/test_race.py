@@ -193,6 +193,42 @@ def test_an_lp_after_a_highs_milp_in_process_is_solved():
     assert out.stdout.split()[-1] == "optimal", out.stdout
 
 
+_RACE_AFTER_A_MILP = """
+import multiprocessing, pulp, sys
+from mtlc import race as R
+from mtlc.solver import CBC, HiGHS, SolveSettings, Status
+def knap():
+    prob = pulp.LpProblem("knap", pulp.LpMaximize)
+    x = [prob.add_variable(f"x{i}", 0, 1, cat="Binary") for i in range(12)]
+    prob += pulp.lpSum((i % 5 + 3) * x[i] for i in range(12))
+    prob += pulp.lpSum((i % 7 + 2) * x[i] for i in range(12)) <= 36
+    return prob
+settings = SolveSettings(threads=int(sys.argv[1]))
+assert HiGHS(settings).solve(knap()).status is Status.OPTIMAL  # the pool exists now
+started = []
+real = multiprocessing.get_context
+def watched(method=None):
+    started.append(method)
+    return real(method)
+R.multiprocessing.get_context = watched
+assert R.race(knap(), (CBC(settings),), "effort", 60.0).status is Status.OPTIMAL
+assert R.race(knap(), (HiGHS(settings),), "effort", 60.0).status is Status.OPTIMAL
+print(started)
+"""
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_after_a_highs_milp_in_process_cbc_is_forked_and_highs_comes_from_the_server(threads):
+    """Only a HiGHS entrant needs a process without this one's HiGHS thread pool: a CBC
+    entrant is still forked (no fork server to start for it), and both answer."""
+    import subprocess
+    import sys
+    out = subprocess.run([sys.executable, "-c", _RACE_AFTER_A_MILP, str(threads)],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split("\n")[-2] == "['fork', 'forkserver']", out.stdout
+
+
 def test_make_solver_knows_the_race():
     assert make_solver("race").name == "race"
 
@@ -310,13 +346,24 @@ def test_an_entrant_that_answers_after_the_race_is_over_exits_quietly(tmp_path, 
 
 
 def test_a_race_on_one_free_core_runs_its_first_entrant_alone(tmp_path, monkeypatch):
+    """A lower-priority race beside one holding the other core. (With no such race, the
+    vehicle the others wait for races on every core: a lone race on one core used to pass
+    here only when its sleeper was stopped before it could mark that it ran.)"""
     import mtlc.race
+    from mtlc.race import planning_rank
 
-    monkeypatch.setattr(mtlc.race, "CORES", Cores(1))
+    cores = Cores(2)
+    cores.first.append(0)  # a higher-priority race holds one core
+    monkeypatch.setattr(mtlc.race, "CORES", cores)
     mark = tmp_path / "pid"
-    r = race(knapsack(), (CBC(), Sleeper(mark)), "effort", 30)
+    planning_rank(1)
+    try:
+        r = race(knapsack(), (CBC(), Sleeper(mark)), "effort", 30)
+    finally:
+        planning_rank(0)
     assert r.status is Status.OPTIMAL and r.solver == "cbc"
     assert not mark.exists()  # the sleeper never started
+    assert (cores.first, cores.extra) == ([0], [])
 
 
 def _race_in_thread(got, key, rank, *args):
