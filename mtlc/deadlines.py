@@ -8,7 +8,8 @@ its own formula requires at step 0 (`always in F and ...` starts in F) and every
 the sub-task before it must end in (its `end in C`, or an `always [a, b] in R` whose
 window reaches its last step).
 From there, :func:`mtlc.reach.min_steps` bounds the steps to each top-level
-`eventually [a, b] in R` and to a tour's visits in any order; a deadline below the bound
+`eventually [a, b] in R` (and `eventually [a, b] always [c, d] in R`, which must reach R
+by b + c) and to a tour's visits in any order; a deadline below the bound
 cannot be met by any plan, whatever the earlier sub-tasks do. `mtlc check` reports them
 and `mtlc solve` stops on them before its first MILP; :func:`out_of_reach` repeats them
 from each sub-task's exact start state before its MILP, and mtlc.diagnose's hints use the
@@ -144,7 +145,7 @@ def _task_errors(mission: Mission, v: Vehicle, task: SubTask, x0, start_in,
             hint, _ = deadline_hint(mission, v, task, part, x0)
         else:
             hint = (f"from {where}, reaching {name} takes at least {steps * mission.dt:.1f} s "
-                    f"at the {task.mode} mode's limits; the deadline is {last * mission.dt:g} s")
+                    f"at the {task.mode} mode's limits; {_deadline(part, last, mission)}")
         out.append(Diagnostic(f"{what}: `{part_text(part, mission)}` cannot be met",
                               part.span or task.span, hint))
     return out
@@ -245,7 +246,8 @@ def tour_reason(mission: Mission, vehicle: Vehicle, task: SubTask, x0,
 
 def deadline_hint(mission: Mission, v: Vehicle, task: SubTask, part: Formula,
                    x0) -> tuple[str | None, bool]:
-    """For `eventually [a, b] in R`: how long reaching R takes at least under the mode's
+    """For `eventually [a, b] in R` (or `... always [c, d] in R`, by b + c: see
+    :func:`deadline_steps`): how long reaching R takes at least under the mode's
     limits (:func:`mtlc.reach.min_steps`, a relaxation of the MILP, so a proof when it
     exceeds the deadline), and whether that fits in the deadline."""
     found = deadline_steps(mission, v, task, part, x0)
@@ -264,22 +266,39 @@ def deadline_hint(mission: Mission, v: Vehicle, task: SubTask, part: Formula,
         return (f"{away}; the {task.mode} mode's limits allow reaching it in {need:.1f} s at "
                 f"best, within the {have:g} s deadline"), True
     return (f"{away}; at the {task.mode} mode's limits that takes at least {need:.1f} s, "
-            f"the deadline is {have:g} s"), False
+            f"{_deadline(part, last, mission)}"), False
+
+
+def _deadline(part: Formula, last: int, mission: Mission) -> str:
+    """The deadline ``last`` (steps) of :func:`deadline_steps`, in the formula's terms."""
+    inner = part.args[0]
+    if inner.op is Op.ALWAYS and inner.lo and part.hi is not None and last == part.hi + inner.lo:
+        return (f"it must be there by {last * mission.dt:g} s (the `eventually`'s "
+                f"{part.hi * mission.dt:g} s, then {inner.lo * mission.dt:g} s to its "
+                "`always`)")
+    return f"the deadline is {last * mission.dt:g} s"
 
 
 def deadline_steps(mission: Mission, v: Vehicle, task: SubTask, part: Formula,
                     x0, start_in=None) -> tuple[str, float, int] | None:
     """For `eventually [a, b] in R`: (R, the least steps to reach it, b in steps, at most
-    the horizon); None for another part, or when the mode's limits bound nothing."""
+    the horizon); for `eventually [a, b] always [c, d] in R` (reach and stay), R must be
+    reached by b + c. None for another part, or when the mode's limits bound nothing."""
     f = part
-    if f.op is not Op.EVENTUALLY or f.args[0].op is not Op.IN or f.args[0].vehicle is not None:
+    if f.op is not Op.EVENTUALLY:
         return None
-    name = f.args[0].region
+    inner, delay = f.args[0], 0
+    if inner.op is Op.ALWAYS and inner.args[0].op is Op.IN:
+        inner, delay = inner.args[0], inner.lo  # in R from c steps after the chosen step
+    if inner.op is not Op.IN or inner.vehicle is not None:
+        return None
+    name = inner.region
     steps = least_steps(mission, v.modes[task.mode], x0, [mission.regions[name]],
                          start_in=start_in)
     if steps is None or steps <= 0:
         return None
-    return name, steps, min(f.hi, task.horizon) if f.hi is not None else task.horizon
+    last = task.horizon if f.hi is None else min(f.hi + delay, task.horizon)
+    return name, steps, last
 
 
 def least_steps(mission: Mission, mode, x0, regions, deadlines=None,

@@ -137,3 +137,30 @@ def test_a_hand_off_region_out_of_reach_in_the_window_is_reported(monkeypatch):
         plan_mission(mission(HANDOFF), solver=NoSolver())
     assert e.value.message == d.message
     assert e.value.diagnostics[0].hint.startswith("from where it starts (1.5, 1.5), reaching F")
+
+
+HOP = (MISSIONS / "hop.mtl").read_text()
+
+
+def test_reach_and_stay_is_ruled_out_by_when_it_must_first_be_in_the_region():
+    """`eventually [0, b] always [c, d] in R` must reach R by b + c: from the pad, goal
+    takes the steer mode at least 3.2 s, so 1 s is out before any solver, and 1 s with
+    6 s before its `always` is not (it plans)."""
+    late = HOP.replace("eventually [0, 8 s] always [0, 1 s] in goal",
+                       "eventually [0, 1 s] always [0, 1 s] in goal")
+    with pytest.raises(NoPlanError) as e:
+        plan_mission(mission(late), solver=NoSolver())
+    (d,) = e.value.diagnostics
+    assert d.message.startswith("q/go (steer) is infeasible (its mode's limits rule it out)")
+    assert d.span.line == 16
+    assert "reaching goal takes at least 3.2 s" in d.hint and "the deadline is 1 s" in d.hint
+    delayed = late.replace("always [0, 1 s] in goal", "always [6, 7 s] in goal")
+    assert unmeetable(mission(delayed)) == []
+    assert plan_mission(mission(delayed)).vehicles[0].subpaths[-1].result.status.has_solution
+
+
+def test_a_delayed_stay_is_worded_as_the_formula_sets_it():
+    late = HOP.replace("eventually [0, 8 s] always [0, 1 s] in goal",
+                       "eventually [0, 1 s] always [1, 2 s] in goal")
+    (d,) = unmeetable(mission(late))
+    assert "it must be there by 2 s (the `eventually`'s 1 s, then 1 s to its `always`)" in d.hint
