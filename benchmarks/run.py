@@ -610,11 +610,11 @@ def part_fleets(say, out: Path, sizes, deadline: float, limit: float) -> None:
     say()
 
 
-UNDESIGNED = ("patrol", "deliver", "watch", "survey", "hall", "bridge", "aisle")
+UNDESIGNED = ("patrol", "deliver", "watch", "survey", "hall", "bridge", "aisle", "inspect")
 
 
 def part_undesigned(say, out: Path, limit: float) -> None:
-    """missions/{patrol,deliver,watch,survey,hall,bridge,aisle}.mtl, written as a new user
+    """missions/{patrol,deliver,watch,survey,hall,bridge,aisle,inspect}.mtl, written as a new user
     would write them, with the default solver: as mtlc plans them, and with regions on
     demand and the tour's legs turned off (docs/composition.md), interleaved, one run
     each."""
@@ -624,7 +624,7 @@ def part_undesigned(say, out: Path, limit: float) -> None:
     from mtlc.solver import default_solver
 
     say("## Missions nobody tuned for (missions/patrol, deliver, watch, survey, hall, bridge, "
-        "aisle; default "
+        "aisle, inspect; default "
         "solver, one run each)")
     say(f"{limit:g} s limit per sub-task. *off*: regions on demand and a tour's legs turned "
         "off (`regions_on_demand=False, tour_share=0`), as mtlc planned before session 14.")
