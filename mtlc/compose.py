@@ -455,6 +455,11 @@ class Composer:
             left = None if share is None else share - clock.elapsed()
             if left is not None and left <= 0:
                 break
+            if (r > 0 and not dropped and not problem.dropped
+                    and len(kept) == sum(len(polys) for polys in full.values())):
+                # everything is back: this relaxation is the whole MILP, which gets all the
+                # time left (search's _whole), not the rounds' share and then again
+                return _Rounds()
             if r == 0 and first is not None:
                 out = first
             elif r == 0 and start is not None:

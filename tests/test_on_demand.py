@@ -161,3 +161,39 @@ def test_a_clean_plan_stopped_unproven_leaves_the_rest_of_the_time_to_the_whole_
     assert sp.result.objective <= first.objective + 1e-9
     # both MILPs' seconds count, and the completion of the start the whole one had
     assert sp.result.seconds >= first.seconds + whole.seconds
+
+
+class Limits:
+    """HiGHS, recording the time limit each solve was given."""
+
+    def __init__(self, limit=None, calls=None):
+        from mtlc.solver import make_solver
+        self.real = make_solver("highs", time_limit=limit)
+        self.name, self.config, self.settings = self.real.name, self.real.config, self.real.settings
+        self.time_limit, self.gap = limit, None
+        self.calls = [] if calls is None else calls
+
+    def require(self):
+        self.real.require()
+
+    def limited(self, seconds):
+        return Limits(seconds, self.calls)
+
+    def solve(self, prob, search="effort", time_limit=None, warm_start=False):
+        self.calls.append((prob.numVariables(), self.time_limit))
+        return self.real.solve(prob, search, time_limit, warm_start)
+
+
+def test_once_everything_is_back_the_whole_milp_gets_all_the_time_left(monkeypatch):
+    """The first plan enters the obstacle left out; with it back nothing is left out, so
+    the next MILP is the sub-task's whole one: solved once, with what is left of the
+    limit, not within the rounds' share (then again from scratch). Under a short limit
+    that share was too little for missions/inspect.mtl's crossing to find any plan."""
+    monkeypatch.setattr(SubtaskProblem, "in_the_way", lambda self: frozenset())
+    solver = Limits(30.0)
+    plan = Composer(load(MISSIONS / "reach_avoid.mtl"), solver=solver, pipeline=False).plan()
+    # (the first MILP's plan may come from its witness start, without a call)
+    whole_vars = max(n for n, _ in solver.calls)
+    (whole_limit,) = [limit for n, limit in solver.calls if n == whole_vars]
+    assert SEARCH["highs"].separation_share * 30.0 < whole_limit <= 30.0
+    assert plan.vehicles[0].subpaths[0].result.status.value == "optimal"
