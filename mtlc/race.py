@@ -197,8 +197,7 @@ def race(prob: pulp.LpProblem, entrants, search: str, limit: float | None,
         return multiprocessing.get_context("fork")
 
     if any(s.name == "scip" for s in entrants):
-        # once here (~0.15 s), not in every forked entrant; one from the fork server (not
-        # preloaded there: most runs never race SCIP) imports it itself
+        # once here (~0.15 s), not in every forked entrant
         importlib.import_module("pyscipopt")
     tmp = tempfile.mkdtemp(prefix="mtlc-race-")
     with LIVE.lock:
