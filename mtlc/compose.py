@@ -451,12 +451,12 @@ class Composer:
         full, cfg = problem.separation, self.solver.config
         share = None if limit is None else cfg.separation_share * limit
         kept: set = set()
+        entries = sum(len(polys) for polys in full.values())
         for r in range(cfg.separation_rounds + len(dropped)):
             left = None if share is None else share - clock.elapsed()
             if left is not None and left <= 0:
                 break
-            if (r > 0 and not dropped and not problem.dropped
-                    and len(kept) == sum(len(polys) for polys in full.values())):
+            if r > 0 and not dropped and not problem.dropped and len(kept) == entries:
                 # everything is back: this relaxation is the whole MILP, which gets all the
                 # time left (search's _whole), not the rounds' share and then again
                 return _Rounds()

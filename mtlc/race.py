@@ -73,7 +73,8 @@ class Race(Solver):
                 and integer_count(prob.variables()) >= SCIP_BINARIES):
             entrants = self.large
         # side by side with other vehicles' searches, the cores are theirs already: the
-        # first entrant runs alone for the config's hedge (SearchConfig.hedge_seconds)
+        # first entrant runs alone for the config's hedge (SearchConfig.hedge_seconds);
+        # not in a CBC+SCIP race, where SCIP is the one that usually answers
         hedge = (self.config.hedge_seconds.get(search, 0.0)
                  if entrants is self.entrants and getattr(_rank, "side_by_side", False)
                  else 0.0)
