@@ -340,7 +340,9 @@ def export(source: Annotated[Path, typer.Argument(
     verified plan for flight stacks (qgc, wpl, setpoints, crazyswarm, rosbag, geojson).
 
     A sub-task's MILP starts from the state its predecessor ends in, so the sub-tasks are
-    solved in order to build the next; each file is the model exactly as mtlc solves it.
+    solved in order to build the next (the lowest-priority vehicle's last one, which no other
+    MILP needs, only when a plan format is asked for too); each file is the model exactly as
+    mtlc solves it.
     Nothing is written unless every format succeeds. Exit codes as for `solve`."""
     from mtlc.export import Options, export_files, parse_formats
 

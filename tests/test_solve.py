@@ -128,6 +128,22 @@ def test_exported_lp_files_reach_cbcs_objective_in_highs(tmp_path):
                 sp.result.objective, rel=1e-4, abs=1e-6)
 
 
+def test_export_writes_the_last_milp_without_solving_it(tmp_path):
+    # the lowest-priority vehicle's last sub-task is needed by no other MILP: written, not
+    # solved, so a one-sub-task mission exports however hard its MILP is to solve
+    from mtlc.export import export_files
+    from test_deadlines import NoSolver
+
+    for objective in ("robustness", "effort"):
+        out = tmp_path / objective
+        export_files(MISSIONS / "stlpy" / "either_or.mtl", ["lp"], out,
+                     solve_options={"solver": NoSolver(), "objective": objective})
+        h = highspy.Highs()
+        h.setOptionValue("output_flag", False)
+        assert h.readModel(str(out / "robot_spec.lp")) == highspy.HighsStatus.kOk
+        assert sum(t == highspy.HighsVarType.kInteger for t in h.getLp().integrality_) > 50
+
+
 def test_timeout_without_solution_is_reported():
     m = load(MISSIONS / "rescue.mtl")
     with warnings.catch_warnings():
@@ -235,6 +251,14 @@ class Recording:
             res = self.real.solve(prob, search, time_limit)
         self.calls.append((prob, search, time_limit, res))
         return res
+
+    def require(self):
+        self.real.require()
+
+    def limited(self, seconds):
+        out = Recording(self.real.limited(seconds), self.answer)
+        out.calls = self.calls  # (one record of every call)
+        return out
 
 
 @dataclasses.dataclass(frozen=True)

@@ -167,7 +167,8 @@ def export_files(source: Path, formats: list[str], out: Path, *, origin: str | O
     origin = origin or m.origin
     require(plan, origin=origin, dim=m.dim, source=str(source))
     with Staging(out) as stage, stage.errors():
-        written, result = _write_milps(m, milp, stage.dir, solve_options or {}, monolithic)
+        written, result = _write_milps(m, milp, stage.dir, solve_options or {}, monolithic,
+                                       solve_last=bool(plan))
         if plan:
             from mtlc.compose import plan_mission
             from mtlc.report import plan_to_json
@@ -181,12 +182,24 @@ def export_files(source: Path, formats: list[str], out: Path, *, origin: str | O
         return stage.commit(written)
 
 
-def _write_milps(m, formats, out: Path, solve_options: dict, monolithic: bool):
+class _Built(Exception):
+    """Raised once the last MILP that needs writing is written, when no plan is wanted."""
+
+
+def _write_milps(m, formats, out: Path, solve_options: dict, monolithic: bool,
+                 solve_last: bool = True):
     """Write the lp/mps files; returns them and the plan of the solve that built them (None
-    without one), so a mission exported as MILPs and as a plan is solved once."""
+    without one), so a mission exported as MILPs and as a plan is solved once.
+
+    A sub-task's MILP needs the plans of the sub-tasks before it (its start) and of every
+    higher-priority vehicle (its separation), so those are solved; the lowest-priority
+    vehicle's last sub-task is one no other MILP needs, and without ``solve_last`` it is
+    written and not solved: a one-sub-task mission exports at once, also when no solver
+    here would find it a plan in its time limit (a reason to export it)."""
     written: list[Written] = []
     if not formats:
         return written, None
+    last = (m.vehicles[-1].name, m.vehicles[-1].tasks[-1].name) if m.vehicles else None
 
     def write(prob, stem: str):
         for ext in formats:
@@ -199,8 +212,16 @@ def _write_milps(m, formats, out: Path, solve_options: dict, monolithic: bool):
         write(milp.prob, file_stem(f"{m.name}_monolithic"))
         return written, None
     from mtlc.compose import plan_mission
-    plan = plan_mission(m, on_build=lambda v, task, milp: write(
-        milp.prob, file_stem(f"{v.name}_{task.name}")), **solve_options)
+
+    def built(v, task, milp) -> None:
+        write(milp.prob, file_stem(f"{v.name}_{task.name}"))
+        if not solve_last and (v.name, task.name) == last:
+            raise _Built
+
+    try:
+        plan = plan_mission(m, on_build=built, **solve_options)
+    except _Built:
+        return written, None
     return written, plan
 
 
