@@ -359,14 +359,20 @@ def _to_parse_error(e: UnexpectedInput, source: Source) -> ParseError:
         expected = set(getattr(e, "expected", ()) or ())
     prev = _previous_word(source.text, pos)
     at = source.text.rfind(prev, 0, pos)
-    if prev in ("box", "polytope") and _previous_word(source.text, at) == "in":
+    # `obstacle A | B`, `exclusive box [..]`: a declaration that lists region names
+    line_start = source.text.rfind("\n", 0, pos) + 1
+    listing = re.match(r"\s*(obstacle|exclusive)\b", source.text[line_start:pos])
+    before = _previous_word(source.text, at)
+    if prev in ("box", "polytope") and (before == "in" or listing and before == listing.group(1)):
         # `in box [..]`: the region written out where its name goes
+        word = "in" if before == "in" else listing.group(1)
         line = source.text.count("\n", 0, at) + 1
         column = at - source.text.rfind("\n", 0, at)
         span = Span(line, column, line, column + len(prev))
-        return ParseError(f"`in` takes a region's name, not a `{prev}`", span,
-                          f"declare it first, e.g. `region goal = {prev} ...`, and write "
-                          "`in goal`", source=source)
+        name = {"in": "goal", "obstacle": "wall", "exclusive": "door"}[word]
+        return ParseError(f"`{word}` takes a region's name, not a `{prev}`", span,
+                          f"declare it first, e.g. `region {name} = {prev} ...`, and write "
+                          f"`{word} {name}`", source=source)
     if {"REGION", "VEHICLE", "MODEL"} <= expected and prev not in _AFTER:
         message = f"{found}; expected a declaration (`region`, `model`, `vehicle`, `priority`, ...)"
     elif prev in _AFTER:
@@ -383,6 +389,11 @@ def _to_parse_error(e: UnexpectedInput, source: Source) -> ParseError:
                  and str(e.token) in _DECLARATIONS)
     if close:
         hint = f"`{prev}` is not a keyword; did you mean `{close[0]}`?"
+    elif listing and not at_end:
+        word = listing.group(1)
+        message = f"{found}; `{word}` takes a list of region names"
+        hint = (f"separate the names with commas; for a union or a shape, declare a region "
+                f"first (`region walls = A | B`, then `{word} walls`)")
     elif unclosed is not None and prev not in _AFTER and (at_end or declaring):
         char, ln, opener = unclosed
         hint = (f"the `{char}` on line {ln} ({opener}) is never closed: end it with "
