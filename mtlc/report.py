@@ -58,7 +58,8 @@ def print_plan(plan, checks, console: Console) -> None:
     grand_solve = grand_bin = 0
     for vp in plan.vehicles:
         how = "one monolithic MILP" if mono else f"{plan.encoding} encoding"
-        t = Table(title=f"{vp.vehicle.name}: {len(vp.subpaths)} sub-tasks "
+        count = len(vp.subpaths)
+        t = Table(title=f"{vp.vehicle.name}: {count} sub-task{'' if count == 1 else 's'} "
                         f"({plan.solver}, {how})", title_justify="left")
         # in a race, which entrant answered each sub-task's deciding run
         raced = plan.solver == "race" and not mono
