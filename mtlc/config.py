@@ -69,6 +69,13 @@ class SearchConfig:
     # --- a crossing's first passage (mtlc.passage): the first solve keeps it to the steps
     # a plan within this share above the least first-passage bound can pass at first
     passage_guess: float = 0.1
+    # and within this one where the passage has at least `passage_long` labelled steps:
+    # a long window's least bound lies closer to its optimum (the rescue's q1/FH1 with
+    # every deadline x1, x2, x3: 24, 74, 124 steps, optimum 6.2 %, 2.9 %, 1.85 % above),
+    # and the tighter first solve is the faster proof (x3 under SCIP 5.9 -> 2.6 s); on a
+    # short one it misses the optimum and a second solve follows (x1: +0.2-0.4 s)
+    passage_guess_long: float = 0.03
+    passage_long: int = 60
     # and only where the relaxation's own bound is below this share of every first-passage
     # bound: above it, branch and bound has little of the crossing time left to enumerate,
     # and proves the MILP sooner than a sweep ends (the rescue's q1/CF: root 0.00093, least

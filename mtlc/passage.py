@@ -311,7 +311,9 @@ def solve_narrowed(milp, solver: Solver) -> SolveResult | None:
     if binding.whole[at] and _plan_at(prob, binding, at, least + tolerance, threads):
         return SolveResult(Status.OPTIMAL, float(pulp.value(prob.objective)),
                            time.perf_counter() - t0, "highs", bound=least)
-    threshold = least + max(solver.config.passage_guess * abs(least), tolerance)
+    cfg = solver.config
+    guess = cfg.passage_guess_long if len(binding.labels) >= cfg.passage_long else cfg.passage_guess
+    threshold = least + max(guess * abs(least), tolerance)
     total = solver.time_limit
     swept = time.perf_counter() - t0
 

@@ -115,7 +115,8 @@ def test_narrowing_keeps_the_optimum(deadline, extra, everywhere, monkeypatch):
     for on, guess in ((False, 0.1), (True, 0.1), (True, 0.0)):
         monkeypatch.setattr(passage, "CUTS", on)
         for name, cfg in list(config.SEARCH.items()):
-            monkeypatch.setitem(config.SEARCH, name, dataclasses.replace(cfg, passage_guess=guess))
+            monkeypatch.setitem(config.SEARCH, name, dataclasses.replace(
+                cfg, passage_guess=guess, passage_guess_long=guess))
         sp = plan_mission(mission(text), solver="cbc").vehicles[0].subpaths[0]
         assert sp.result.status is Status.OPTIMAL
         costs.append(sp.result.objective)
