@@ -241,6 +241,13 @@ def _bounds(parts, columns: list, labels: list, used: list, iterations: int,
             h.run()
             used[p] += h.getInfo().simplex_iteration_count
             status, value = lp.outcome(h)
+            if status == lp.OTHER and used[p] < iterations:
+                # not the budget: HiGHS lost its way from the last basis (q2/GH2 with every
+                # deadline x3 ended "unknown" after 42 iterations); once more from none
+                h.clearSolver()
+                h.run()
+                used[p] += h.getInfo().simplex_iteration_count
+                status, value = lp.outcome(h)
             if status not in (lp.OPTIMAL, lp.INFEASIBLE) or used[p] >= iterations:
                 return None
             if status == lp.INFEASIBLE:

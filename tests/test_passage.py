@@ -84,6 +84,42 @@ def test_the_bounds_hold_for_the_optimal_plan():
     assert s.bounds[first_passage(milp, p)] <= res.objective + tol
 
 
+class LostOnce:
+    """A part's HiGHS whose third run ends "unknown" from its warm basis, as HiGHS may,
+    until it is cleared."""
+
+    def __init__(self, h):
+        self.h, self.runs, self.lost = h, 0, False
+
+    def run(self):
+        self.runs += 1
+        self.lost = self.runs == 3
+        return self.h.run()
+
+    def clearSolver(self):
+        self.lost = False
+        return self.h.clearSolver()
+
+    def getModelStatus(self):
+        import highspy
+        return highspy.HighsModelStatus.kUnknown if self.lost else self.h.getModelStatus()
+
+    def __getattr__(self, name):
+        return getattr(self.h, name)
+
+
+def test_a_sweep_lp_lost_from_its_basis_is_solved_again(monkeypatch):
+    milp = first_milp(crossing())
+    p, = passage.passages(milp.encoder)
+    plain, = passage.sweep(milp, [p])
+    real = lp.relaxation_parts
+    monkeypatch.setattr(lp, "relaxation_parts", lambda *a, **k: [
+        (LostOnce(h), index) for h, index in real(*a, **k)])
+    again, = passage.sweep(milp, [p])
+    assert again is not None  # (not dropped, as a budget run out would be)
+    assert again.bounds == pytest.approx(plain.bounds, rel=1e-7, abs=1e-9)
+
+
 def test_the_parts_bound_the_whole_lp_from_below():
     """At every first step, the sum over the dynamics' parts is at most the whole LP's
     least cost with the same labels fixed."""
