@@ -52,8 +52,40 @@ class Effort:
         if milp.start is not None:
             return Outcome(milp, solve_from(milp, solver, milp.start, milp.start_bound,
                                              point=milp.start_point))
-        res = passage.solve_narrowed(milp, solver) if passage.CUTS else None
+        res = stay(problem, milp, solver)
+        if res is None and passage.CUTS:
+            res = passage.solve_narrowed(milp, solver)
         return Outcome(milp, res or solver.solve(milp.prob))
+
+
+def stay(problem: SubtaskProblem, milp: SubtaskMILP, solver: Solver) -> SolveResult | None:
+    """``milp`` (an effort MILP) solved by staying where the sub-task starts, or None. When
+    the start is at rest in its mode (no input deviation keeps it there), staying put is
+    a plan of no effort, so an optimal one, wherever it is a point of the MILP: the monitor
+    first asks whether it keeps the formula and the obstacles (cheap, and a crossing's
+    eventually fails it), then HiGHS completes its binaries with the states and inputs
+    pinned, which decides it for the MILP itself (the separation, the hand-off, `end`).
+    A wait whose MILP is large gains most: the rescue's q2/D with every deadline x3 (120
+    steps, 16,886 rows) took CBC 5.5 s to prove its plan of no effort."""
+    from mtlc import monitor
+    from mtlc.accept import measure
+
+    t0 = time.perf_counter()
+    model = problem.vehicle.modes[problem.task.mode].dynamics
+    x0 = np.asarray(problem.x0, float)
+    rest = np.zeros(model.m)
+    if not np.allclose(model.step(x0, rest), x0, rtol=0.0, atol=1e-9):
+        return None
+    states = np.repeat(x0[None, :], milp.N + 1, axis=0)
+    verdict, rho = measure(problem, states, monitor.regions_of(problem.mission))
+    if not verdict.holds or rho < 0.0:
+        return None
+    pins = plan_pins(milp.x, milp.du, states, np.zeros((milp.N, model.m)))
+    cost = complete_start(milp.prob, pins, make_solver(
+        "highs", time_limit=60.0, threads=solver.settings.threads))
+    if cost is None or cost > (cost_tolerance(milp.prob, solver.config.input_resolution) or 0.0):
+        return None  # (the caller's solve then sets every variable again)
+    return SolveResult(Status.OPTIMAL, cost, time.perf_counter() - t0, "highs", bound=0.0)
 
 
 def solve_from(milp: SubtaskMILP, solver: Solver, start, bound: float | None = None,

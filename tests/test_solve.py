@@ -144,6 +144,42 @@ def test_export_writes_the_last_milp_without_solving_it(tmp_path):
         assert sum(t == highspy.HighsVarType.kInteger for t in h.getLp().integrality_) > 50
 
 
+BAY = """
+workspace [0, 10] x [0, 10]
+timestep 0.5 s
+region bay = box [1, 3] x [1, 3]
+region far = box [8, 9] x [8, 9]
+region rock = box [4, 6] x [4, 6]
+obstacle rock
+model di = double_integrator { max_accel 1 m/s^2  max_speed 1 m/s }
+vehicle r : di { start (2, 2)  task wait : move { TASK } }
+"""
+
+
+def test_a_wait_at_rest_is_planned_by_staying_put():
+    # at rest where the formula holds, no input is the optimum: no solver is asked
+    from test_deadlines import NoSolver
+
+    import conftest
+
+    plan = plan_mission(conftest.mission(BAY.replace("TASK", "always in bay  horizon 20 s")),
+                        solver=NoSolver())
+    sp = plan.vehicles[0].subpaths[0]
+    assert sp.result.status is Status.OPTIMAL and sp.result.objective == 0.0
+    assert (sp.states == sp.states[0]).all() and all(c.ok for c in verify_plan(plan))
+
+
+def test_staying_put_is_not_tried_where_the_formula_needs_a_move():
+    import conftest
+    from mtlc.objectives import stay
+
+    m = conftest.mission(BAY.replace("TASK", "eventually [0, 10 s] in far"))
+    v = m.vehicles[0]
+    c = Composer(m, solver="cbc", pipeline=False)
+    problem = c.problem(v, 0, v.x0, 0, {})
+    assert stay(problem, c.objective(v.tasks[0]).model(problem), c.solver) is None
+
+
 def test_timeout_without_solution_is_reported():
     m = load(MISSIONS / "rescue.mtl")
     with warnings.catch_warnings():
