@@ -93,9 +93,10 @@ class Checker:
         return value * units[unit]
 
     def vector(self, p: ast.Param, dim: str, what: str, length: int | None = None,
-               allow_inf: bool = False):
+               allow_inf: bool = False, why: str | None = None):
         """The components in SI units, or None after reporting why not. ``inf`` is a
-        component only where ``allow_inf`` (a bound that may be absent)."""
+        component only where ``allow_inf`` (a bound that may be absent); ``why``: the hint
+        when the length is wrong (where the length comes from)."""
         v = p.value
         if isinstance(v, ast.Quantity):
             items, unit = (v.value,), v.unit
@@ -105,7 +106,7 @@ class Checker:
             self.error(f"`{what}` takes a vector such as `(1, 2, 3)`", v.span)
             return None
         if length is not None and len(items) != length:
-            self.error(f"`{what}` needs {length} components, got {len(items)}", v.span)
+            self.error(f"`{what}` needs {length} components, got {len(items)}", v.span, why)
             return None
         if not allow_inf and not all(np.isfinite(items)):
             self.error(f"`{what}` takes finite numbers", v.span,
@@ -707,7 +708,9 @@ class Checker:
             if "state" not in ps:
                 self.error(f"vehicle `{vd.name}` needs its initial `state`", vd.name_span)
                 return None, False
-            x0 = self.vector(ps["state"], "vector", "state", dyn_model.n)
+            x0 = self.vector(ps["state"], "vector", "state", dyn_model.n,
+                             why=f"the model has {dyn_model.n} states (its `A` is "
+                                 f"{dyn_model.n}x{dyn_model.n})")
             if x0 is not None and not self.within_state_bounds(x0, model, ps["state"].value.span):
                 return None, False
             return x0, False
@@ -715,7 +718,9 @@ class Checker:
             self.error(f"vehicle `{vd.name}` needs a `start` position", vd.name_span,
                        "add e.g. `start (1, 2, 0)`")
             return None, False
-        pos = self.vector(ps["start"], "length", "start", self.dim)
+        axes = "x, y, z" if self.dim == 3 else "x, y"
+        pos = self.vector(ps["start"], "length", "start", self.dim,
+                          why=f"the workspace is {self.dim}-D: write `start ({axes})` in metres")
         if pos is None:
             return None, False
         if np.any(pos < self.ws_lo - 1e-9) or np.any(pos > self.ws_hi + 1e-9):
@@ -728,7 +733,8 @@ class Checker:
             x0[3:6] = 0.0  # at rest, level
             x0[6:] = 0.0
         if "velocity" in ps:
-            v = self.vector(ps["velocity"], "speed", "velocity", self.dim)
+            v = self.vector(ps["velocity"], "speed", "velocity", self.dim,
+                            why=f"the workspace is {self.dim}-D: one speed per axis, m/s")
             if v is None:
                 return None, False
             # velocity follows the position in both state layouts: (x, y, z, vx, vy, vz, ...)

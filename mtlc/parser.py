@@ -389,6 +389,9 @@ def _to_parse_error(e: UnexpectedInput, source: Source) -> ParseError:
                  and str(e.token) in _DECLARATIONS)
     if close:
         hint = f"`{prev}` is not a keyword; did you mean `{close[0]}`?"
+    elif (isinstance(e, UnexpectedToken) and str(e.token) in ("<=", ">=", "=", "<", ">")
+          and _inside_polytope(source.text, pos)):
+        hint = "a polytope's halfspaces are separated by `;`: `{ x + y <= 3; x >= 0 }`"
     elif listing and not at_end:
         word = listing.group(1)
         message = f"{found}; `{word}` takes a list of region names"
@@ -401,6 +404,12 @@ def _to_parse_error(e: UnexpectedInput, source: Source) -> ParseError:
     elif "UNIT" in expected and prev not in _AFTER:
         hint = "quantities take a unit after the number, e.g. `0.5 m/s`, `5 s`, `10 steps`"
     return ParseError(message, span, hint, source=source)
+
+
+def _inside_polytope(text: str, pos: int) -> bool:
+    """Whether ``pos`` lies between a `polytope {` and its closing brace."""
+    opened = text.rfind("polytope", 0, pos)
+    return opened >= 0 and "{" in text[opened:pos] and "}" not in text[opened:pos]
 
 
 _CLOSING = {"{": "}", "(": ")", "[": "]"}
