@@ -227,7 +227,11 @@ def _bounds(parts, columns: list, labels: list, used: list, iterations: int,
     n = len(labels)
     known = n if labels[-1] is not None else n - 1  # (the certain last step has no column)
     bounds, whole = [float("inf")] * n, [False] * n
-    for i in range(n):  # (in step order: each LP a few simplex iterations from the last)
+    # the middle step first: a passage that cannot pay (a bound at most `useless`) is
+    # usually so in the middle of its window, which the sweep in step order reaches late
+    # (q1/CF with every deadline x3 ran out of its LPs' budget, 3 s, before it got there)
+    middle = n // 2
+    for i in [middle, *(i for i in range(n) if i != middle)]:
         # first at step i: the labels before it 0, its own 1 (at a certain step: the plans
         # that pass no earlier), the later ones free
         lower, upper = np.zeros(known), np.ones(known)
