@@ -52,10 +52,15 @@ class Effort:
         if milp.start is not None:
             return Outcome(milp, solve_from(milp, solver, milp.start, milp.start_bound,
                                              point=milp.start_point))
+        t0 = time.perf_counter()
         res = stay(problem, milp, solver)
         if res is None and passage.CUTS:
             res = passage.solve_narrowed(milp, solver)
-        return Outcome(milp, res or solver.solve(milp.prob))
+        if res is None:  # (the seconds of what did not answer count too)
+            tried = time.perf_counter() - t0
+            res = solver.solve(milp.prob)
+            res = dataclasses.replace(res, seconds=res.seconds + tried)
+        return Outcome(milp, res)
 
 
 def stay(problem: SubtaskProblem, milp: SubtaskMILP, solver: Solver) -> SolveResult | None:
