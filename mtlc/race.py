@@ -63,8 +63,11 @@ class Race(Solver):
         super().__init__(settings, config)
         self.entrants = tuple(SOLVERS[n](self.settings) for n in self.entrant_names)
         scip = SOLVERS["scip"](self.settings)
-        # the entrants of a large effort MILP (SCIP_BINARIES), None without SCIP
-        self.large = (self.entrants[0], scip) if scip.available() else None
+        # the entrants of a large effort MILP (SCIP_BINARIES), None without SCIP; SCIP
+        # first, the one that usually answers there, and the one a lower-priority race
+        # without a free core then runs alone (the rescue with every deadline x3 under the
+        # race, two interleaved pairs: 33.5 / 41.9 s with CBC first, 28.8 / 27.9 s)
+        self.large = (scip, self.entrants[0]) if scip.available() else None
 
     def solve(self, prob: pulp.LpProblem, search: str = "effort",
               time_limit: float | None = None, warm_start: bool = False) -> SolveResult:
