@@ -79,7 +79,7 @@ def stay(problem: SubtaskProblem, milp: SubtaskMILP, solver: Solver) -> SolveRes
     model = problem.vehicle.modes[problem.task.mode].dynamics
     x0 = np.asarray(problem.x0, float)
     rest = np.zeros(model.m)
-    if not np.allclose(model.step(x0, rest), x0, rtol=0.0, atol=1e-9):
+    if x0.shape != (model.n,) or not np.allclose(model.step(x0, rest), x0, rtol=0.0, atol=1e-9):
         return None
     states = np.repeat(x0[None, :], milp.N + 1, axis=0)
     verdict, rho = measure(problem, states, monitor.regions_of(problem.mission))
