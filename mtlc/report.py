@@ -158,10 +158,13 @@ def print_simulation(sim: dict, console: Console) -> None:
 
 
 def _status_cell(sp) -> str:
-    _bound, gap = cost_gap(sp)
+    bound, gap = cost_gap(sp)
     if gap is None:
         return sp.result.status.value
-    return f"{sp.result.status.value}, gap {gap:.1%}"
+    # the absolute gap too: where a long window's effort is all but nil, "gap 100%" is a
+    # bound of 0 against a plan of a few thousandths
+    above = max((sp.result.objective or 0.0) - bound, 0.0)
+    return f"{sp.result.status.value}, gap {gap:.1%} ({above:.2g} above its bound)"
 
 
 def plan_to_json(plan, checks=None, status: str = "solved", error: str | None = None) -> dict:

@@ -635,3 +635,17 @@ def test_a_completed_start_holds_its_pinned_values_exactly_where_the_rows_allow(
     prob += x >= 2 + FIX_TOL / 2, "tight"  # 2 itself now breaks a row: kept as solved
     cost = complete_start(prob, [(x, 2.0)], make_solver("highs", time_limit=10))
     assert x.varValue == pytest.approx(2 + FIX_TOL / 2) and cost == pytest.approx(x.varValue)
+
+
+def test_a_stopped_plan_shows_its_gap_absolute_as_well_as_relative():
+    # a long window's effort: "gap 100%" alone would hide that the plan costs 0.0066
+    from types import SimpleNamespace
+
+    from mtlc.report import _status_cell
+
+    stopped = SimpleNamespace(result=SolveResult(Status.FEASIBLE, 0.006616, 30.0, "scip",
+                                                 bound=2e-14), objective_kind="effort")
+    assert _status_cell(stopped) == "feasible, gap 100.0% (0.0066 above its bound)"
+    proven = SimpleNamespace(result=SolveResult(Status.OPTIMAL, 0.5, 1.0, "cbc", bound=0.5),
+                             objective_kind="effort")
+    assert _status_cell(proven) == "optimal"
