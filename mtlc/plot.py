@@ -152,10 +152,12 @@ def plot(result: dict, path: str | Path) -> Path:
             continue
         P = np.array([r["position"] for r in traj])
         names = [st["name"] for st in v["subtasks"]]
-        cmap = plt.get_cmap("viridis" if colour[v["name"]] == "tab:red" else "plasma")
+        # each vehicle in its own colour (as in the time plots), darker sub-task by sub-task:
+        # two colour maps for every vehicle drew the second and third of a fleet alike
+        base = np.array(matplotlib.colors.to_rgb(colour[v["name"]]))
         for i, st in enumerate(v["subtasks"]):
             seg = P[st["start_step"]:st["end_step"] + 1]
-            c = cmap(i / max(len(names) - 1, 1))
+            c = tuple(base * (1.0 - 0.6 * i / max(len(names) - 1, 1)))
             ax.plot(*seg.T, color=c, lw=2, label=f"{v['name']}/{st['name']}")
             draw_tube(ax, seg, subtask_margin(st), c, three_d)  # the clearance it keeps
         # waiting: one ring per step spent hovering at (almost) rest
