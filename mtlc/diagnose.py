@@ -7,6 +7,8 @@ its hand-off and the other vehicles, without its formula, without one conjunct a
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pulp
 
@@ -18,7 +20,7 @@ from mtlc.legs import tour
 from mtlc.milp import conjuncts, step0_obligation
 from mtlc.model import Formula, Op
 from mtlc.problem import PLAIN, Handoff, Margin, SubtaskMILP, SubtaskProblem
-from mtlc.solver import CBC, HiGHS, SolveResult, Solver, Status
+from mtlc.solver import SOLVERS, SolveResult, Solver, Status
 
 
 def explain(problem: SubtaskProblem, solver: Solver, res: SolveResult, plan,
@@ -70,15 +72,36 @@ def start_violation(problem: SubtaskProblem, plan) -> NoPlanError | None:
     return None
 
 
+# Who is asked to confirm a solver's "infeasible": the two other solvers, raced, the first
+# entrant the one a race runs alone on one core or beside busier vehicles. SCIP first: on a
+# patrol that must recur between two regions faster than it can fly (docs/performance.md,
+# session 23) HiGHS proved it infeasible in 6 s, SCIP confirmed it in 3 s, and CBC, the one
+# asked before, could not in 60 s.
+CONFIRMERS = {"cbc": ("scip", "highs"), "highs": ("scip", "cbc"), "scip": ("highs", "cbc")}
+
+
 def second_opinion(milp: SubtaskMILP, first: Solver, res: SolveResult) -> SolveResult | None:
-    """Ask a solver other than the one that answered ``res`` (infeasible) whether ``milp``,
-    the MILP it proved infeasible (the sub-task's, or a relaxation of it), has any plan:
-    its feasibility alone, the objective dropped. None when no other solver is installed."""
-    other = HiGHS if res.solver == "cbc" else CBC
+    """Ask the solvers other than the one that answered ``res`` (infeasible), raced,
+    whether ``milp``, the MILP it proved infeasible (the sub-task's, or a relaxation of
+    it), has any plan: its feasibility alone, the objective dropped, so the first proof
+    either way ends it. The result names the solver that answered, or, with no proof from
+    either, both ("scip and cbc"). None when no other solver is installed."""
+    from mtlc.race import race
+
+    others = tuple(s for s in (SOLVERS[n](first.settings)
+                               for n in CONFIRMERS.get(res.solver, ("highs", "cbc")))
+                   if s.available())
+    if not others:
+        return None
+    prob = milp.prob
+    prob.setObjective(pulp.LpAffineExpression())
     try:
-        return _any_plan(milp.prob, other(first.settings))
+        out = race(prob, others, "feasibility", first.time_limit)
     except SolverError:
         return None
+    if out.status.has_solution or out.status is Status.INFEASIBLE:
+        return out
+    return dataclasses.replace(out, solver=" and ".join(s.name for s in others))
 
 
 def _any_plan(prob, solver: Solver) -> SolveResult:
@@ -156,6 +179,9 @@ def _hint(problem: SubtaskProblem, solver: Solver, part: Formula) -> str | None:
     waiting = _waiting_hint(problem, part)
     if waiting is not None:
         return waiting
+    recurring = _recurrence_hint(problem, part)
+    if recurring is not None:
+        return recurring
     hint, met = deadline_hint(mission, v, task, part, problem.x0)
     if not met:
         return hint
@@ -167,6 +193,28 @@ def _hint(problem: SubtaskProblem, solver: Solver, part: Formula) -> str | None:
                     f"time enters {name}")
     return (f"{hint}: the distance is not what fails; the mode's dynamics along the whole "
             "path (speeding up, turning) or the rest of the formula rule it out")
+
+
+def _recurrence_hint(problem: SubtaskProblem, part: Formula) -> str | None:
+    """For `always [a, b] (... eventually [c, d] in R ...)`: every `eventually` inside must
+    be met again from each step of [a, b], so the vehicle keeps coming back to its regions;
+    the hint names what recurs and how often, and what to loosen."""
+    if part.op is not Op.ALWAYS:
+        return None
+    inner = [n for n in part.args[0].walk() if n.op is Op.EVENTUALLY]
+    if not inner:
+        return None
+    dt = problem.mission.dt
+    N = problem.task.horizon
+    hi = (N if part.hi is None else part.hi) * dt
+    regions = list(dict.fromkeys(a.region for n in inner for a in n.walk()
+                                 if a.op is Op.IN and a.vehicle is None))
+    within = sorted({(N if n.hi is None else n.hi) * dt for n in inner})
+    every = " or ".join(f"{w:g} s" for w in within)
+    where = (f" to {' and '.join(regions)}" if regions else "")
+    return (f"from every step of {part.lo * dt:g}–{hi:g} s it must be met again within "
+            f"{every}, so the vehicle must keep coming back{where} that often, and no plan "
+            "of this sub-task can: lengthen the inner interval, or shorten the outer one")
 
 
 def _waiting_hint(problem: SubtaskProblem, part: Formula) -> str | None:

@@ -1,7 +1,10 @@
 """How a vehicle's last sub-task ends (docs/composition.md) and state bounds on `linear`
 models (docs/language.md), on small missions solved for real."""
 
+import re
+
 import numpy as np
+
 import pytest
 
 from mtlc.checker import check
@@ -157,7 +160,8 @@ def test_an_infeasible_verdict_the_other_solver_refutes_is_a_solver_error():
         plan_mission(mission(text), solver=Liar())
     assert e.value.exit_code == 4
     msg = str(e.value)
-    assert "cbc proves it infeasible" in msg and "highs finds a plan" in msg
+    assert "cbc proves it infeasible" in msg
+    assert "highs finds a plan" in msg or "scip finds a plan" in msg
 
 
 def test_an_agreed_infeasible_verdict_says_so():
@@ -167,34 +171,56 @@ def test_an_agreed_infeasible_verdict_says_so():
                          "eventually [0, 10 s] in goal and always not in goal } }")
     with pytest.raises(NoPlanError) as e:
         plan_mission(mission(text), solver="cbc")
-    assert "cbc and highs agree" in str(e.value)
+    assert re.search(r"cbc and (scip|highs) agree", str(e.value))
+
+
+def test_a_recurrence_too_fast_to_fly_names_what_recurs():
+    """home and goal are at least 5 s apart at the mode's speed, but both must be visited
+    within every 4 s: confirmed infeasible, and the hint says what must recur, how often,
+    and what to loosen."""
+    text = PLANE + DI + ("vehicle r : di { start (1, 2)  task patrol : move { "
+                         "always [0, 6 s] (eventually [0, 4 s] in home and eventually "
+                         "[0, 4 s] in goal) and always not in obstacle } }")
+    with pytest.raises(NoPlanError) as e:
+        plan_mission(mission(text), solver="highs")
+    msg, hint = str(e.value), e.value.diagnostics[0].hint
+    assert re.search(r"highs and (scip|cbc) agree", msg) and "always [0, 6 s]" in msg
+    assert "within 4 s" in hint and "home and goal" in hint and "lengthen" in hint
 
 
 def test_the_second_opinion_is_asked_of_the_milp_proven_infeasible(monkeypatch):
     """a parks in the exclusive goal for good, so b cannot reach it: the round of b's
-    search that keeps clear of a is what CBC proves infeasible, and HiGHS is asked about
-    that MILP, as a feasibility question (no objective), as are the diagnosis's
-    relaxations."""
-    from mtlc.solver import CBC, HiGHS
-    calls = []
-    for cls in (CBC, HiGHS):
-        def recorded(self, prob, search="effort", time_limit=None, _solve=cls.solve, **kw):
-            res = _solve(self, prob, search, time_limit, **kw)
-            terms = [c for c in prob.objective.values() if c]
-            calls.append((self.name, search, len(prob.constraints), len(terms), res.status))
-            return res
-        monkeypatch.setattr(cls, "solve", recorded)
+    search that keeps clear of a is what CBC proves infeasible, and the two other solvers
+    are asked about that MILP, raced, as a feasibility question (no objective), as are the
+    diagnosis's relaxations."""
+    from mtlc import diagnose, race
+    from mtlc.solver import CBC
+    calls, asked = [], []
+
+    def recorded(self, prob, search="effort", time_limit=None, _solve=CBC.solve, **kw):
+        res = _solve(self, prob, search, time_limit, **kw)
+        calls.append((self.name, search, len(prob.constraints), res.status))
+        return res
+
+    def raced(prob, entrants, search, limit, *a, _race=race.race, **kw):
+        terms = [c for c in prob.objective.values() if c]
+        asked.append(([s.name for s in entrants], search, len(prob.constraints), len(terms)))
+        return _race(prob, entrants, search, limit, *a, **kw)
+
+    monkeypatch.setattr(CBC, "solve", recorded)
+    monkeypatch.setattr(race, "race", raced)
     text = PLANE + "exclusive goal\n" + DI + """
 vehicle a : di { start (8, 2)  task park : move { eventually [0, 8 s] in goal } }
 vehicle b : di { start (1, 2)  task reach : move { eventually [0, 12 s] in goal } }
 priority a > b"""
     with pytest.raises(NoPlanError) as e:
         plan_mission(mission(text), solver="cbc")
-    assert "cbc and highs agree" in str(e.value) and "higher-priority a" in str(e.value)
-    proven = next(i for i, c in enumerate(calls) if c[0] == "cbc" and c[4].value == "infeasible")
-    second = calls[proven + 1]
-    assert second[:2] == ("highs", "feasibility") and second[2] == calls[proven][2]
-    assert all(c[1] == "feasibility" and c[3] == 0 for c in calls[proven + 1:])
+    assert re.search(r"cbc and (scip|highs) agree", str(e.value))
+    assert "higher-priority a" in str(e.value)
+    at = next(i for i, c in enumerate(calls) if c[3].value == "infeasible")
+    proven = calls[at]
+    assert all(c[1] == "feasibility" for c in calls[at + 1:])
+    assert asked == [(list(diagnose.CONFIRMERS["cbc"]), "feasibility", proven[2], 0)]
 
 
 def test_a_deadline_the_modes_limits_rule_out_is_reported_without_a_solver():
