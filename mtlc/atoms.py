@@ -143,6 +143,7 @@ class AtomEncoder:
         self._done: set = set()  # (region, step) already kept out of
         self._face_labels: dict = {}  # (step, face) -> its shared label
         self._labels: dict = {}  # (region, group, step) -> (its cells, {cell index: label})
+        self._widened: dict = {}  # (region, group, step) -> the chord its segment in held it by
         self._inside: list = []  # (polytope, step, indicator): K = 1 -> p(step) inside it
         # Safe between samples (docs/encoding.md, "Between samples"): per axis, how far the
         # path inside a step can leave the chord between its samples (one array, or a list
@@ -476,6 +477,7 @@ class FreeSpace(AtomEncoder):
                 continue
             if self.chord is not None:
                 self._segment(cells, a[1], k)
+                self._widened[(name, g, k + 1)] = self._chord_at(k)
             if not 0 <= k < len(self.steps) or self.steps[k] is None:
                 continue
             for i, yi in a[1].items():
@@ -492,7 +494,7 @@ class FreeSpace(AtomEncoder):
         it (convex: so is the segment), each by the margin plus how far the path between the
         samples can leave the chord towards the face (``chord`` per axis, weighted by the
         face's normal)."""
-        chord = self.chord[k] if isinstance(self.chord, list) else self.chord
+        chord = self._chord_at(k)
         for j, y in labels.items():
             C = cells[j]
             extra = np.abs(C.A) @ chord
@@ -503,6 +505,33 @@ class FreeSpace(AtomEncoder):
                     if M <= DECIDE_TOL:
                         continue  # holds over the whole reachable box
                     row = self._lin(C.A[i], step) - float(C.b[i]) + self.m_out + float(extra[i])
+                    self._add(row <= 0 if _is_const(y) else row <= M * (1 - y))
+
+    def _chord_at(self, k: int) -> np.ndarray:
+        return self.chord[k] if isinstance(self.chord, list) else self.chord
+
+    def clear_for_next(self, names, t: int, chord: np.ndarray) -> None:
+        """p(t), the last step, where the next sub-task's first segment starts, in its
+        labelled cell of each region in ``names`` by the margin plus the *next* mode's
+        ``chord`` (per axis, weighted by the face's normal), as that sub-task's own
+        encoding holds its step 0 (docs/composition.md, "The hand-off rule"). Regions with
+        no labels at t (left out, or never near) are skipped, and so are those whose
+        segment into t already holds p(t) by as much (the same mode, or a wider one)."""
+        for (name, g, k), (cells, labels) in list(self._labels.items()):
+            if k != t or name not in names:
+                continue
+            held = self._widened.get((name, g, t))
+            if held is not None and np.all(chord <= held + 1e-12):
+                continue
+            for j, y in labels.items():
+                C = cells[j]
+                extra = np.abs(C.A) @ chord
+                hmax, _ = self._rows(C, t)
+                for i in range(len(C.b)):
+                    M = float(hmax[i]) + self.m_out_hi + float(extra[i])
+                    if M <= DECIDE_TOL:
+                        continue
+                    row = self._lin(C.A[i], t) - float(C.b[i]) + self.m_out + float(extra[i])
                     self._add(row <= 0 if _is_const(y) else row <= M * (1 - y))
 
     def finish(self) -> None:

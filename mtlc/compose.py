@@ -29,7 +29,7 @@ from mtlc.errors import InternalError, MtlcError, NoPlanError, SolverError
 from mtlc.geometry import Polytope
 from mtlc.legs import legs as legs_of
 from mtlc.memo import Memo
-from mtlc.milp import end_rows, ends_at_rest, step0_obligation
+from mtlc.milp import end_rows, ends_at_rest, kept_out_from_start, step0_obligation
 from mtlc.model import F, Mission, Op, SubTask, Vehicle
 from mtlc.objectives import Clearance, Effort, Outcome, objective_for, solve_from
 from mtlc.problem import Handoff, SubtaskProblem
@@ -293,6 +293,9 @@ class Composer:
         h = Handoff(linear=end_rows(v, i), rest=ends_at_rest(self.mission, v, i))
         parts = [task.end] if task.end is not None else []
         if nxt is not None:
+            if self.mission.settings.segments == "safe":
+                h.next_chord = self.memo.chord(v.modes[nxt.mode], self.mission.dt)
+                h.next_kept_out = (*self.mission.obstacles, *kept_out_from_start(nxt.formula))
             need = self.objective(nxt).margin
             if need:  # the next sub-task's start must already keep its margin
                 h.next_start = (step0_obligation(nxt.formula), need)

@@ -21,7 +21,7 @@ import pulp
 
 from mtlc.bound import robustness_top
 from mtlc.config import SearchConfig
-from mtlc.atoms import DECIDE_TOL, StepMotion
+from mtlc.atoms import DECIDE_TOL, FreeSpace, StepMotion
 from mtlc.encode import ENCODERS, FormulaEncoder
 from mtlc.geometry import Polytope, Region, segment_meets
 from mtlc.memo import Memo
@@ -67,6 +67,11 @@ class Handoff:
     # the next sub-task's step-0 obligations and the margin they must hold with, when the
     # next sub-task keeps one (robustness: epsilon, a clearance: itself); else in `formula`
     next_start: tuple | None = None
+    # segments safe: the next mode's chord deviation and the regions its first segment is
+    # kept out of (obstacles, its formula's `always [0, ..] not in R`), which the last
+    # step must already clear by that deviation too; None otherwise
+    next_chord: np.ndarray | None = None
+    next_kept_out: tuple = ()
 
 
 @dataclass
@@ -291,6 +296,8 @@ class SubtaskProblem:
                 enc.forbid_polytope(P, k, label)
         if h.rest:
             add_rest(prob, vehicle, model, x[N])
+        if h.next_chord is not None and isinstance(enc, FreeSpace):
+            enc.clear_for_next(h.next_kept_out, N, h.next_chord)
         for P, label in h.parked_clear:
             enc.forbid_polytope(P, N, label)
         enc.finish()

@@ -181,3 +181,37 @@ def test_a_robust_plan_held_between_samples_measures_more_than_its_rho(tmp_path)
     assert go["spec_robustness"] > go["milp_robustness"] + 1e-3
     checks = {c["name"]: c for c in json.loads(path.read_text())["checks"]}
     assert checks["q: clear of obstacles between samples"]["ok"]
+
+
+EDGE = """
+workspace [0, 10] x [0, 10]
+timestep 1 s
+region pad  = box [4, 6] x [4, 6]
+region zone = box [5, 10] x [0, 10]
+region home = box [0, 1] x [4, 6]
+model di = double_integrator { max_accel 0.5 m/s^2  max_speed 1 m/s }
+vehicle r : di {
+    start (8, 5)
+    task there : move { eventually [0, 6 s] in pad }
+    task back  : move { eventually [0, 10 s] in home and always not in zone }
+}
+"""
+
+
+def test_a_handoff_clears_what_the_next_sub_task_keeps_out_by_its_chord(tmp_path):
+    """`there` would end on zone's face (the nearest of pad outside it, which `back`'s
+    step 0 asks for), but `back` holds its first segment out of zone by epsilon plus its
+    mode's chord deviation: the hand-off must clear zone by as much, or `back` has no plan
+    (it had none, "cannot be met")."""
+    path = tmp_path / "edge.mtl"
+    path.write_text(EDGE)
+    out = tmp_path / "edge.json"
+    result = runner.invoke(app, ["solve", str(path), "-q", "--json", str(out)])
+    assert result.exit_code == 0, result.output
+    m = load(path)
+    chord = chord_deviation(m.vehicles[0].modes["move"], m.dt)
+    assert chord[0] > 0.01  # the fixture tests something: a real deviation to clear by
+    plan = json.loads(out.read_text())
+    handoff = next(p["position"] for p in plan["vehicles"][0]["trajectory"]
+                   if p["step"] == plan["vehicles"][0]["subtasks"][0]["end_step"])
+    assert handoff[0] <= 5 - m.settings.epsilon - chord[0] + 1e-6
