@@ -16,6 +16,7 @@ from mtlc import monitor
 from mtlc.deadlines import deadline_hint, tour_reason
 from mtlc.errors import NoPlanError, SolverError
 from mtlc.formula_text import part_str, part_text
+from mtlc.geometry import Polytope
 from mtlc.legs import tour
 from mtlc.milp import conjuncts, step0_obligation
 from mtlc.model import Formula, Op
@@ -154,7 +155,9 @@ def culprit(problem: SubtaskProblem, solver: Solver) -> tuple[str, str | None]:
         names = ", ".join(problem.others) or "other vehicles"
         return (f"it conflicts with the plan of higher-priority {names} "
                 "(minimum separation or an exclusive region)",
-                "give this sub-task more time (a longer interval or a waiting sub-task)")
+                "give this sub-task more time (a longer interval or a waiting sub-task), "
+                "put it first in `priority`, or plan every vehicle as one MILP with "
+                "`mtlc solve --monolithic`, which does not fix the others' plans first")
     if not _feasible(alone.relaxed(include_formula=False), solver):
         return ("even without its formula, the mode's limits and the obstacles leave no "
                 "trajectory", "check the start state against the mode's limits")
@@ -179,7 +182,7 @@ def _hint(problem: SubtaskProblem, solver: Solver, part: Formula) -> str | None:
     waiting = _waiting_hint(problem, part)
     if waiting is not None:
         return waiting
-    recurring = _recurrence_hint(problem, part)
+    recurring = _recurrence_hint(problem, part) or _until_hint(problem, part)
     if recurring is not None:
         return recurring
     hint, met = deadline_hint(mission, v, task, part, problem.x0)
@@ -193,6 +196,54 @@ def _hint(problem: SubtaskProblem, solver: Solver, part: Formula) -> str | None:
                     f"time enters {name}")
     return (f"{hint}: the distance is not what fails; the mode's dynamics along the whole "
             "path (speeding up, turning) or the rest of the formula rule it out")
+
+
+def _until_hint(problem: SubtaskProblem, part: Formula) -> str | None:
+    """For `in L until (in R1 or ...)`: L must hold at every step before the one where an
+    R holds, so a single step must take the vehicle from L into an R. When the regions'
+    bounding boxes are farther apart along some axis than the mode moves in one step
+    (mtlc.reach.max_step), for every such pair, no step does; the hint says so."""
+    if part.op is not Op.UNTIL:
+        return None
+    left, right = part.args
+    lefts = [a.region for a in conjuncts(left) if a.op is Op.IN and a.vehicle is None]
+    rights = _regions_of_union(right)
+    if not lefts or not rights:
+        return None
+    mission, mode = problem.mission, problem.vehicle.modes[problem.task.mode]
+    reach = problem.memo.max_step(mode.dynamics, mode)
+    bounds = Polytope.box(mission.workspace_lo, mission.workspace_hi)
+    widest = None  # (gap - reach, L, R, axis, gap) of the pair that fails by the least
+    for L in lefts:
+        lo1, hi1 = problem.memo.bounding_box(mission.regions[L], bounds)
+        for R in rights:
+            lo2, hi2 = problem.memo.bounding_box(mission.regions[R], bounds)
+            gap = np.maximum(lo2 - hi1, lo1 - hi2)
+            over = gap - reach
+            if not np.any(over > 1e-9):
+                return None  # one step may join them: not this
+            axis = int(np.argmax(over))
+            if widest is None or over[axis] < widest[0]:
+                widest = (over[axis], L, R, axis, gap[axis])
+    _, L, R, axis, gap = widest
+    others = [r for r in rights if r != R]
+    into = R if not others else f"{R} (or {', '.join(others)})"
+    name = "xyz"[axis] if axis < 3 else f"axis {axis}"
+    return (f"`{part_text(left, mission)}` must hold at every step until the one where "
+            f"`{part_text(right, mission)}` does, so one step must take the vehicle from "
+            f"{L} into {into}; they are {gap:.2f} m apart along {name}, and the "
+            f"{problem.task.mode} mode moves at most {reach[axis]:.2f} m in a step: make "
+            f"{L} touch or overlap {R}")
+
+
+def _regions_of_union(f: Formula) -> list[str] | None:
+    """The regions of `in R1 or in R2 ...` (this vehicle's), or None for another formula."""
+    if f.op is Op.IN and f.vehicle is None:
+        return [f.region]
+    if f.op is Op.OR:
+        parts = [_regions_of_union(a) for a in f.args]
+        return None if any(p is None for p in parts) else [r for p in parts for r in p]
+    return None
 
 
 def _recurrence_hint(problem: SubtaskProblem, part: Formula) -> str | None:
@@ -270,10 +321,41 @@ def _end_reason(problem: SubtaskProblem) -> tuple[str, str]:
     if task.mode in v.automaton.final:
         needs.append(f"on the ground ({task.mode} ends the mission there)")
     if h.rest:
-        needs.append("at rest, to stay parked while the other vehicles fly")
+        needs.append("at rest, to stay parked while the other vehicles fly"
+                     if len(problem.mission.vehicles) > 1 else "at rest")
     if task.end is not None:
         needs.append(f"with `end {part_text(task.end, problem.mission)}`")
     if h.parked_clear:
         needs.append("clear of where higher-priority vehicles go after it")
-    return (f"it cannot end as the vehicle's last sub-task must: {', '.join(needs)}",
-            "lengthen this sub-task (its `horizon`, or a later deadline)")
+    reason = f"it cannot end as the vehicle's last sub-task must: {', '.join(needs)}"
+    if task.mode in v.automaton.final:
+        aloft = _kept_aloft(problem)
+        if aloft is not None:
+            return reason, aloft
+    return reason, "lengthen this sub-task (its `horizon`, or a later deadline)"
+
+
+def _kept_aloft(problem: SubtaskProblem) -> str | None:
+    """For a sub-task that must end on the ground: a top-level `always` over its whole
+    window whose regions (`in R` or `in R1 or ...`) all lie above the floor, so that it
+    can never touch down; the hint says so."""
+    mission, task = problem.mission, problem.task
+    if len(mission.workspace_lo) < 3:
+        return None
+    floor = float(mission.workspace_lo[2])
+    bounds = Polytope.box(mission.workspace_lo, mission.workspace_hi)
+    for g in conjuncts(problem.formula):
+        if g.op is not Op.ALWAYS or (g.hi is not None and g.hi < task.horizon):
+            continue
+        names = _regions_of_union(g.args[0])
+        if not names:
+            continue
+        lows = [float(problem.memo.bounding_box(mission.regions[n], bounds)[0][2])
+                for n in names]
+        if min(lows) > floor + mission.settings.epsilon:
+            where = names[0] if len(names) == 1 else ", ".join(names[:-1]) + f" and {names[-1]}"
+            return (f"`{part_text(g, mission)}` keeps it at least {min(lows) - floor:g} m "
+                    f"above the ground, where {where} begin{'s' if len(names) == 1 else ''}, "
+                    "so it cannot touch down: let the region reach the ground (a 2-D box is "
+                    "every altitude)")
+    return None

@@ -188,6 +188,40 @@ def test_a_recurrence_too_fast_to_fly_names_what_recurs():
     assert "within 4 s" in hint and "home and goal" in hint and "lengthen" in hint
 
 
+def test_an_until_whose_regions_no_step_joins_says_so():
+    """`in lane until in goal` with goal 3 m beyond lane, where the mode moves about 1 m a
+    step: lane must hold up to the step before goal does, so no plan; the hint names the
+    gap and the step."""
+    text = PLANE + "region lane = box [0, 10] x [0, 5]\n" + DI + (
+        "vehicle r : di { start (1, 2)  task go : move { in lane until [0, 12 s] in goal } }")
+    with pytest.raises(NoPlanError) as e:
+        plan_mission(mission(text), solver="highs")
+    hint = e.value.diagnostics[0].hint
+    assert "from lane into goal" in hint and "3.00 m apart along y" in hint
+    assert "touch or overlap" in hint
+
+
+def test_a_landing_kept_aloft_by_its_region_says_so():
+    """`always in pad'` (1-1.5 m up) in a land sub-task, which must end on the ground: no
+    plan, and the hint says the region keeps it aloft, not that it needs more time."""
+    text = """
+workspace [0, 4] x [0, 4] x [0, 3]
+timestep 5 Hz
+region pad = box [1, 2] x [1, 2]
+region pad' = pad at altitude [1, 1.5]
+model quad = quadrotor { mass 0.5 kg  inertia (0.0023, 0.0023, 0.004) kg*m^2 }
+vehicle q : quad {
+    start (1.5, 1.5, 0)
+    task up   : takeoff { always in pad and eventually [0, 3 s] in pad' }
+    task down : land { always in pad'  horizon 3 s }
+}"""
+    with pytest.raises(NoPlanError) as e:
+        plan_mission(mission(text), solver="highs")
+    msg, hint = str(e.value), e.value.diagnostics[0].hint
+    assert "on the ground" in msg and "other vehicles" not in msg  # q flies alone
+    assert "at least 1 m above the ground" in hint and "lengthen" not in hint
+
+
 def test_the_second_opinion_is_asked_of_the_milp_proven_infeasible(monkeypatch):
     """a parks in the exclusive goal for good, so b cannot reach it: the round of b's
     search that keeps clear of a is what CBC proves infeasible, and the two other solvers
@@ -217,6 +251,7 @@ priority a > b"""
         plan_mission(mission(text), solver="cbc")
     assert re.search(r"cbc and (scip|highs) agree", str(e.value))
     assert "higher-priority a" in str(e.value)
+    assert "--monolithic" in e.value.diagnostics[0].hint
     at = next(i for i, c in enumerate(calls) if c[3].value == "infeasible")
     proven = calls[at]
     assert all(c[1] == "feasibility" for c in calls[at + 1:])
