@@ -573,39 +573,47 @@ def part_loose(say, out: Path, factors, limit: float) -> None:
 # ------------------------------------------------------------------ fleets that interact
 
 def part_fleets(say, out: Path, sizes, deadline: float, limit: float) -> None:
-    say("## Fleets that interact (benchmarks/generate.py `crossing`, CBC, one run each)")
+    from mtlc.solver import default_solver
+
+    solvers = list(dict.fromkeys(["cbc", default_solver()]))  # the generated file's, the default
+    say("## Fleets that interact (benchmarks/generate.py `crossing`, one run each)")
     say(f"k quadrotors cross one wall by two exclusive windows from both sides, each within "
         f"{deadline:g} s, min separation 0.5 m; {limit:g} s limit per MILP; wall seconds of "
-        "each sub-task's search (builds included)")
+        f"each sub-task's search (builds included), under {' and '.join(solvers)} "
+        "(the generated file says `solver cbc`; the default a mission without one gets)")
     say()
-    say("| vehicles | sub-task | steps | binaries | s | status | cost |")
-    say("|---:|---|---:|---:|---:|---|---:|")
+    say("| vehicles | solver | sub-task | steps | binaries | s | status | answered by | cost |")
+    say("|---:|---|---|---:|---:|---:|---|---|---:|")
     rows = []
     for k in sizes:
-        m = load_text(crossing(k, deadline), f"crossing_{k}.mtl")
-        t0 = time.perf_counter()
-        try:
-            plan = Composer(m, time_limit=limit).plan()
-        except MtlcError as e:
-            say(f"| {k} | - | - | - | {time.perf_counter() - t0:.1f} | {type(e).__name__}: "
-                f"{e.message} | - |")
-            continue
-        wall = time.perf_counter() - t0
-        for vp in plan.vehicles:
-            for sp in vp.subpaths:
-                if not sp.task.name.startswith("cross"):
-                    continue
-                r = sp.result
-                rows.append({"vehicles": k, "subtask": f"{vp.vehicle.name}/{sp.task.name}",
-                             "steps": sp.task.horizon, "binaries": sp.binaries,
-                             "s": round(r.seconds, 3), "status": r.status.value,
-                             "cost": r.objective})
-                say(f"| {k} | {vp.vehicle.name}/{sp.task.name} | {sp.task.horizon} | "
-                    f"{sp.binaries} | {r.seconds:.2f} | {r.status.value} | {r.objective:.4g} |")
-        proven = all(sp.result.status.value == "optimal" for vp in plan.vehicles
-                     for sp in vp.subpaths)
-        say(f"| {k} | **mission** | | | {wall:.1f} | {'all proven' if proven else 'unproven'} "
-            f"| {sum(sp.result.objective for vp in plan.vehicles for sp in vp.subpaths):.4g} |")
+        for name in solvers:
+            m = load_text(crossing(k, deadline), f"crossing_{k}.mtl")
+            t0 = time.perf_counter()
+            try:
+                plan = Composer(m, solver=name, time_limit=limit).plan()
+            except MtlcError as e:
+                say(f"| {k} | {name} | - | - | - | {time.perf_counter() - t0:.1f} | "
+                    f"{type(e).__name__}: {e.message} | - | - |")
+                continue
+            wall = time.perf_counter() - t0
+            for vp in plan.vehicles:
+                for sp in vp.subpaths:
+                    if not sp.task.name.startswith("cross"):
+                        continue
+                    r = sp.result
+                    rows.append({"vehicles": k, "solver": name,
+                                 "subtask": f"{vp.vehicle.name}/{sp.task.name}",
+                                 "steps": sp.task.horizon, "binaries": sp.binaries,
+                                 "s": round(r.seconds, 3), "status": r.status.value,
+                                 "answered_by": r.solver, "cost": r.objective})
+                    say(f"| {k} | {name} | {vp.vehicle.name}/{sp.task.name} | "
+                        f"{sp.task.horizon} | {sp.binaries} | {r.seconds:.2f} | "
+                        f"{r.status.value} | {r.solver} | {r.objective:.4g} |")
+            proven = all(sp.result.status.value == "optimal" for vp in plan.vehicles
+                         for sp in vp.subpaths)
+            say(f"| {k} | {name} | **mission** | | | {wall:.1f} | "
+                f"{'all proven' if proven else 'unproven'} | | "
+                f"{sum(sp.result.objective for vp in plan.vehicles for sp in vp.subpaths):.4g} |")
     write_csv(out / "fleets.csv", rows)
     say()
 
