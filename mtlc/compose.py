@@ -466,7 +466,11 @@ class Composer:
             if r == 0 and first is not None:
                 out = first
             elif r == 0 and start is not None:
-                out = self._from_start(problem.relaxed(dropped=dropped), objective, start, left)
+                # the legs' plan to fall back on, not a MIP start: SCIP started from it
+                # stayed near it (missions/patrol.mtl's tour 0.306 against 0.109 from none;
+                # a three-waypoint sequence 0.028 against 0.016), and CBC ignores it anyway
+                out = self._from_start(problem.relaxed(dropped=dropped), objective, start, left,
+                                       warm=False)
             else:
                 trial = problem.relaxed(separation=_entries(full, kept), dropped=dropped)
                 out = objective.solve(trial, self.solver.limited(left), None)
@@ -543,13 +547,32 @@ class Composer:
             return None
         vehicle = dataclasses.replace(v, tasks=v.tasks[:i] + tuple(tasks) + v.tasks[i + 1:])
         budget = None if limit is None else self.solver.config.tour_share * limit
+        t0 = time.perf_counter()
+        # the legs hand over moving, as the tour flies on; where a leg then has no plan (its
+        # predecessor left it a state it cannot recover from: the third leg of a
+        # three-waypoint sequence), once more with every leg ending at hover rest
+        for rest in (False, True):
+            left = None if budget is None else budget - (time.perf_counter() - t0)
+            if left is not None and left <= 0:
+                return None
+            found = self._legs_plan(problem, vehicle, tasks, left, rest)
+            if found is not None:
+                return found
+        return None
+
+    def _legs_plan(self, problem: SubtaskProblem, vehicle: Vehicle, tasks: list,
+                   budget: float | None, rest: bool):
+        """:meth:`tour_start`'s plan from ``tasks``, the legs, each searched in its share of
+        ``budget``, every one but the last ending at rest when ``rest``; None when a leg has
+        no plan."""
+        mission, i = self.mission, problem.index
         t0, x, begin, states, inputs = time.perf_counter(), problem.x0, 0, [], []
         for j, task in enumerate(tasks):
             T, last = task.horizon, j + 1 == len(tasks)
             leg = SubtaskProblem(
                 mission, vehicle, i + j, np.asarray(x, float), problem.start + begin,
                 {n: traj[begin:begin + T + 1] for n, traj in problem.others.items()},
-                problem.handoff if last else Handoff(),
+                problem.handoff if last else Handoff(rest=rest),
                 {k - begin: polys for k, polys in problem.separation.items()
                  if begin < k <= begin + T}, self.encoding, self.memo)
             left = (None if budget is None
@@ -568,11 +591,12 @@ class Composer:
             x, begin = leg_states[-1], begin + T
         return np.vstack(states), np.vstack(inputs)
 
-    def _from_start(self, problem: SubtaskProblem, objective: Effort, start, left) -> Outcome:
+    def _from_start(self, problem: SubtaskProblem, objective: Effort, start, left,
+                    warm: bool = True) -> Outcome:
         """``problem``'s MILP solved from the plan ``start`` (states, inputs) as a MIP start
-        (mtlc.objectives.solve_from)."""
+        (mtlc.objectives.solve_from; ``warm`` False: the plan only to fall back on)."""
         milp = objective.model(problem)
-        return Outcome(milp, solve_from(milp, self.solver, start, None, left))
+        return Outcome(milp, solve_from(milp, self.solver, start, None, left, warm=warm))
 
     def on_demand(self, problem: SubtaskProblem, objective: Effort) -> frozenset:
         """The avoid items (:meth:`SubtaskProblem.avoid_items`) the search starts without:

@@ -17,7 +17,7 @@ from mtlc.deadlines import deadline_hint, tour_reason
 from mtlc.errors import NoPlanError, SolverError
 from mtlc.formula_text import part_str, part_text
 from mtlc.geometry import Polytope
-from mtlc.legs import tour
+from mtlc.legs import sequence, tour
 from mtlc.milp import conjuncts, step0_obligation
 from mtlc.model import Formula, Op
 from mtlc.problem import PLAIN, Handoff, Margin, SubtaskMILP, SubtaskProblem
@@ -45,6 +45,9 @@ def explain(problem: SubtaskProblem, solver: Solver, res: SolveResult, plan,
             hint = ("it must reach several regions in one window, a search over every order "
                     "and timing: write one sub-task per region, in the order you want, or "
                     "raise `time_limit`")
+        elif sequence(task) is not None:
+            hint = ("it must reach several regions in turn in one window, a search over "
+                    "every timing: write one sub-task per region, or raise `time_limit`")
     return NoPlanError(msg, task.span, hint, partial=plan, source=mission.source)
 
 

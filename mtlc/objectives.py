@@ -94,7 +94,8 @@ def stay(problem: SubtaskProblem, milp: SubtaskMILP, solver: Solver) -> SolveRes
 
 
 def solve_from(milp: SubtaskMILP, solver: Solver, start, bound: float | None = None,
-               left: float | None = None, point: dict | None = None) -> SolveResult:
+               left: float | None = None, point: dict | None = None,
+               warm: bool = True) -> SolveResult:
     """``milp`` solved from the plan ``start`` (states, inputs) as a MIP start, completed
     by HiGHS (solver.complete_start); ``left``: seconds for the solve after it (None: the
     solver's limit). When the completed start costs no more than ``bound`` (a lower bound
@@ -123,7 +124,7 @@ def solve_from(milp: SubtaskMILP, solver: Solver, start, bound: float | None = N
     if bound is not None and cost <= bound + tolerance:
         return SolveResult(Status.OPTIMAL, cost, completing, "highs", bound=min(bound, cost))
     values = snapshot(milp.prob)
-    res = run.solve(milp.prob, warm_start=True)
+    res = run.solve(milp.prob, warm_start=warm)
     if not res.status.has_solution or res.objective > cost:
         restore(milp.prob, values)  # (an optimum above the start is one to tolerance)
         status = Status.OPTIMAL if res.status is Status.OPTIMAL else Status.FEASIBLE

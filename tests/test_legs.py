@@ -8,7 +8,7 @@ import pytest
 
 from mtlc.compose import Composer
 from mtlc.config import SEARCH
-from mtlc.legs import legs, tour
+from mtlc.legs import legs, sequence, tour
 from mtlc.objectives import Effort
 from mtlc.verify import verify_plan
 
@@ -87,3 +87,58 @@ def test_a_tour_out_of_time_is_told_to_split_into_legs():
         plan_mission(mission(TOUR), solver="cbc", time_limit=0.01)
     assert e.value.exit_code == 3
     assert "one sub-task per region" in e.value.diagnostics[0].hint
+
+
+SEQUENCE = """
+workspace [0, 10] x [0, 10]
+timestep 1 s
+region A = box [7, 8] x [1, 2]
+region B = box [7, 8] x [7, 8]
+region C = box [1, 2] x [7, 8]
+region rock = box [4, 5] x [4, 5]
+obstacle rock
+model di = double_integrator { max_accel 1 m/s^2  max_speed 3 m/s }
+vehicle r : di {
+    start (1, 1)
+    task go : move { eventually [0, 8 s] (in A and eventually [2 s, 8 s] (in B and
+                     eventually [0, 8 s] in C)) and always not in rock }
+}
+"""
+
+
+def test_a_sequence_is_its_nested_visits_each_after_the_one_before():
+    task = mission(SEQUENCE).vehicles[0].tasks[0]
+    assert tour(task) is None  # not a tour: one conjunct holds all three visits
+    visits, always = sequence(task)
+    assert [(v.region, v.lo, v.hi) for v in visits] == [("A", 0, 8), ("B", 2, 8), ("C", 0, 8)]
+    assert len(always) == 1
+    two = SEQUENCE.replace("(in B and\n                     eventually [0, 8 s] in C)",
+                           "in B and eventually [0, 8 s] in C")
+    assert sequence(mission(two).vehicles[0].tasks[0]) is None  # A with two later visits
+
+
+def test_a_sequences_legs_keep_its_order_and_every_interval():
+    task = mission(SEQUENCE).vehicles[0].tasks[0]
+    centres = {"A": (7.5, 1.5), "B": (7.5, 7.5), "C": (1.5, 7.5)}
+    out = legs(task, np.array([1.0, 1.0]), lambda r: centres[r])
+    visits = [leg.formula.args[0] for leg in out]  # each leg's eventually
+    assert [v.args[0].region for v in visits] == ["A", "B", "C"]
+    assert sum(leg.horizon for leg in out) == task.horizon == 24
+    # the first two end in their region at their last step, within the interval after the
+    # visit before; the last may visit anywhere in its interval
+    for leg, v, (lo, hi) in zip(out[:2], visits, [(0, 8), (2, 8)]):
+        assert v.lo == v.hi == leg.horizon and lo <= leg.horizon <= hi
+    assert (visits[2].lo, visits[2].hi) == (0, 8)
+
+
+def test_a_sequence_is_planned_from_its_legs():
+    m = mission(SEQUENCE)
+    c = Composer(m, solver="highs", pipeline=False)
+    v = m.vehicles[0]
+    problem = c.problem(v, 0, v.x0, 0, {})
+    start = c.tour_start(problem, Effort(), 30.0)
+    assert start is not None
+    states, inputs = start
+    assert states.shape[0] == problem.task.horizon + 1
+    plan = c.plan()
+    assert all(ch.ok for ch in verify_plan(plan))
