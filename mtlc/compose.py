@@ -467,8 +467,8 @@ class Composer:
                 out = first
             elif r == 0 and start is not None:
                 # the legs' plan to fall back on, not a MIP start: SCIP started from it
-                # stayed near it (missions/patrol.mtl's tour 0.306 against 0.109 from none;
-                # a three-waypoint sequence 0.028 against 0.016), and CBC ignores it anyway
+                # stays near it, with a plan far dearer than it finds from none, and CBC
+                # ignores a start anyway (docs/performance.md, session 23)
                 out = self._from_start(problem.relaxed(dropped=dropped), objective, start, left,
                                        warm=False)
             else:

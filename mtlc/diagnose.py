@@ -77,10 +77,10 @@ def start_violation(problem: SubtaskProblem, plan) -> NoPlanError | None:
 
 
 # Who is asked to confirm a solver's "infeasible": the two other solvers, raced, the first
-# entrant the one a race runs alone on one core or beside busier vehicles. SCIP first: on a
-# patrol that must recur between two regions faster than it can fly (docs/performance.md,
-# session 23) HiGHS proved it infeasible in 6 s, SCIP confirmed it in 3 s, and CBC, the one
-# asked before, could not in 60 s.
+# entrant the one a race runs alone on one core or beside busier vehicles. SCIP first: it
+# proves infeasibility where CBC, the one asked before, ran its whole limit without
+# deciding (a patrol that must recur faster than it can fly: docs/performance.md,
+# session 23).
 CONFIRMERS = {"cbc": ("scip", "highs"), "highs": ("scip", "cbc"), "scip": ("highs", "cbc")}
 
 
