@@ -68,6 +68,8 @@ class Race(Solver):
         # without a free core then runs alone (the rescue with every deadline x3 under the
         # race, two interleaved pairs: 33.5 / 41.9 s with CBC first, 28.8 / 27.9 s)
         self.large = (scip, self.entrants[0]) if scip.available() else None
+        # the entrants of a robustness search: HiGHS twice, in two seeds
+        self.margins = (solver_mod.HiGHS(self.settings), solver_mod.HiGHSReseeded(self.settings))
 
     def solve(self, prob: pulp.LpProblem, search: str = "effort",
               time_limit: float | None = None, warm_start: bool = False) -> SolveResult:
@@ -75,6 +77,8 @@ class Race(Solver):
         if (search == "effort" and self.large is not None
                 and integer_count(prob.variables()) >= SCIP_BINARIES):
             entrants = self.large
+        elif search in ("robustness", "proof"):
+            entrants = self.margins
         # side by side with other vehicles' searches, the cores are theirs already: the
         # first entrant runs alone for the config's hedge (SearchConfig.hedge_seconds);
         # not in a CBC+SCIP race, where SCIP is the one that usually answers
@@ -89,8 +93,9 @@ class Race(Solver):
 # one sooner than HiGHS (the rescue's crossings with doubled deadlines, 214 binaries: 3 s
 # against 11-14 s, CBC 25-34 s; stlpy's DoorPuzzle and NarrowPassage), below it HiGHS did
 # (stlpy's SteppingStones, 158: 0.9 s against 2.7 s). A third entrant instead of a swap
-# slowed the other two more than it won, on two cores. Robustness searches keep HiGHS,
-# which proves stlpy's probes first (docs/performance.md, session 18).
+# slowed the other two more than it won, on two cores. Robustness searches are HiGHS's,
+# which proves stlpy's probes first (docs/performance.md, session 18), raced against
+# itself in another seed (solver.HiGHSReseeded).
 SCIP_BINARIES = 200
 
 

@@ -362,6 +362,7 @@ highs_ran_here = False
 class HiGHS(Solver):
     name = "highs"
     display = "HiGHS"
+    seed: int | None = None  # HiGHS's random_seed (None: its own, 0)
 
     def available(self) -> bool:
         return pulp.HiGHS(msg=False).available()
@@ -381,6 +382,8 @@ class HiGHS(Solver):
         s = self.settings
         kw = _pulp_options(s, limit, tolerance)
         kw["threads"] = max(1, s.threads or 1)
+        if self.seed is not None:
+            kw["random_seed"] = self.seed
         cmd = (_HiGHSFromStart if warm_start else pulp.HiGHS)(**kw)
         if not cmd.available():
             raise SolverError("the HiGHS solver is not available", hint=self.install_hint)
@@ -388,6 +391,16 @@ class HiGHS(Solver):
         # bounded (workspace, mode limits), so "infeasible" can be taken at its word.
         with _silenced_stdout(not s.msg):
             yield cmd, _highs_bound
+
+
+class HiGHSReseeded(HiGHS):
+    """HiGHS with another random seed: the race's second entrant in a robustness search.
+    On a MILP whose relaxation already sits at the optimum (stlpy's probes), finding a plan
+    there is HiGHS's heuristics' luck, and one model's time spreads two-fold over seeds
+    (docs/performance.md, session 23), where CBC, the other entrant before, was slower on
+    every one of them. Reported as HiGHS, which it is."""
+
+    seed = 1
 
 
 class _HiGHSFromStart(pulp.HiGHS):

@@ -87,6 +87,24 @@ def test_the_race_answers_what_each_solver_answers_alone():
         assert pulp.value(raced.objective) == pytest.approx(r.objective)
 
 
+def test_a_robustness_search_is_raced_by_highs_in_two_seeds():
+    """Both entrants are HiGHS, the second with another random_seed; the answer is HiGHS's
+    alone."""
+    from mtlc.solver import HiGHSReseeded
+    race = Race()
+    assert [type(e) for e in race.margins] == [HiGHS, HiGHSReseeded]
+    with HiGHSReseeded()._command((), None) as (cmd, _):
+        assert cmd.optionsDict.get("random_seed") == 1
+    with HiGHS()._command((), None) as (cmd, _):
+        assert "random_seed" not in cmd.optionsDict
+    alone = HiGHS().solve(knapsack(), search="robustness")
+    raced = knapsack()
+    r = race.solve(raced, search="robustness")
+    assert r.status is alone.status is Status.OPTIMAL and r.solver == "highs"
+    assert r.objective == pytest.approx(alone.objective)
+    assert pulp.value(raced.objective) == pytest.approx(r.objective)
+
+
 def test_an_infeasible_milp_is_infeasible_in_the_race():
     prob = knapsack()
     prob += pulp.lpSum(prob.variables()) >= 13

@@ -87,8 +87,8 @@ def _many(n: int) -> pulp.LpProblem:
 
 def test_the_race_gives_large_effort_milps_to_cbc_and_scip(monkeypatch):
     """At SCIP_BINARIES binaries or more, an effort MILP is raced by SCIP and CBC; smaller
-    ones, and every robustness search, by CBC and HiGHS. The large one, raced for real,
-    has the optimum CBC alone finds."""
+    ones by CBC and HiGHS, and every robustness search by HiGHS in two seeds. The large
+    one, raced for real, has the optimum CBC alone finds."""
     from mtlc import race as race_mod
 
     seen = []
@@ -104,7 +104,7 @@ def test_the_race_gives_large_effort_milps_to_cbc_and_scip(monkeypatch):
     r = solver.solve(_many(large))
     solver.solve(_many(large - 1))
     solver.solve(_many(large), search="robustness")
-    assert seen == [("scip", "cbc"), ("cbc", "highs"), ("cbc", "highs")]
+    assert seen == [("scip", "cbc"), ("cbc", "highs"), ("highs", "highs")]
     assert r.status is Status.OPTIMAL
     alone = make_solver("cbc", time_limit=30).solve(_many(large))
     assert r.objective == pytest.approx(alone.objective, abs=1e-6)
