@@ -16,9 +16,8 @@ from mtlc import monitor
 from mtlc.deadlines import deadline_hint, tour_reason
 from mtlc.errors import NoPlanError, SolverError
 from mtlc.formula_text import part_str, part_text
-from mtlc.geometry import Polytope
 from mtlc.legs import sequence, tour
-from mtlc.milp import conjuncts, step0_obligation
+from mtlc.milp import conjuncts, step0_obligation, union_regions
 from mtlc.model import Formula, Op
 from mtlc.problem import PLAIN, Handoff, Margin, SubtaskMILP, SubtaskProblem
 from mtlc.solver import SOLVERS, SolveResult, Solver, Status
@@ -210,12 +209,12 @@ def _until_hint(problem: SubtaskProblem, part: Formula) -> str | None:
         return None
     left, right = part.args
     lefts = [a.region for a in conjuncts(left) if a.op is Op.IN and a.vehicle is None]
-    rights = _regions_of_union(right)
+    rights = union_regions(right)
     if not lefts or not rights:
         return None
     mission, mode = problem.mission, problem.vehicle.modes[problem.task.mode]
     reach = problem.memo.max_step(mode.dynamics, mode)
-    bounds = Polytope.box(mission.workspace_lo, mission.workspace_hi)
+    bounds = mission.workspace
     widest = None  # (gap - reach, L, R, axis, gap) of the pair that fails by the least
     for L in lefts:
         lo1, hi1 = problem.memo.bounding_box(mission.regions[L], bounds)
@@ -237,16 +236,6 @@ def _until_hint(problem: SubtaskProblem, part: Formula) -> str | None:
             f"{L} into {into}; they are {gap:.2f} m apart along {name}, and the "
             f"{problem.task.mode} mode moves at most {reach[axis]:.2f} m in a step: make "
             f"{L} touch or overlap {R}")
-
-
-def _regions_of_union(f: Formula) -> list[str] | None:
-    """The regions of `in R1 or in R2 ...` (this vehicle's), or None for another formula."""
-    if f.op is Op.IN and f.vehicle is None:
-        return [f.region]
-    if f.op is Op.OR:
-        parts = [_regions_of_union(a) for a in f.args]
-        return None if any(p is None for p in parts) else [r for p in parts for r in p]
-    return None
 
 
 def _recurrence_hint(problem: SubtaskProblem, part: Formula) -> str | None:
@@ -346,11 +335,11 @@ def _kept_aloft(problem: SubtaskProblem) -> str | None:
     if len(mission.workspace_lo) < 3:
         return None
     floor = float(mission.workspace_lo[2])
-    bounds = Polytope.box(mission.workspace_lo, mission.workspace_hi)
+    bounds = mission.workspace
     for g in conjuncts(problem.formula):
         if g.op is not Op.ALWAYS or (g.hi is not None and g.hi < task.horizon):
             continue
-        names = _regions_of_union(g.args[0])
+        names = union_regions(g.args[0])
         if not names:
             continue
         lows = [float(problem.memo.bounding_box(mission.regions[n], bounds)[0][2])

@@ -219,6 +219,17 @@ def target_box(mission: Mission, formulas, memo):
     return lo, hi
 
 
+def union_regions(f: Formula) -> list[str] | None:
+    """The regions of `in R` or `in R1 or in R2 ...` (this vehicle's), None for another
+    formula."""
+    if f.op is Op.IN and f.vehicle is None:
+        return [f.region]
+    if f.op is Op.OR:
+        parts = [union_regions(a) for a in f.args]
+        return None if any(p is None for p in parts) else [r for p in parts for r in p]
+    return None
+
+
 def kept_out_from_start(f: Formula) -> tuple[str, ...]:
     """The regions a formula keeps this vehicle out of at its steps 0 and 1 both: the `not
     in R` conjuncts of a top-level `always [0, b]` (b >= 1, or to the end), whose first

@@ -26,7 +26,8 @@ from mtlc.encode import ENCODERS, FormulaEncoder
 from mtlc.geometry import Polytope, Region, segment_meets
 from mtlc.memo import Memo
 from mtlc.milp import (add_end_rows, add_motion, add_rest, and_all, conjuncts, dynamics_axes,
-                       input_variables, obstacle_formulas, state_variables, target_box)
+                       input_variables, obstacle_formulas, state_variables, target_box,
+                       union_regions)
 from mtlc.model import F, Formula, Mission, Op, SubTask, Vehicle
 from mtlc.reach import backward_tighten, free_space_reach, reachable_boxes
 from mtlc import witness
@@ -424,17 +425,8 @@ def _avoided(f: Formula) -> tuple[str, ...] | None:
         return None if any(p is None for p in parts) else tuple(r for p in parts for r in p)
     if f.op is not Op.NOT:
         return None
-    names: list[str] = []
-
-    def union(g: Formula) -> bool:
-        if g.op is Op.OR:
-            return all(union(a) for a in g.args)
-        if g.op is Op.IN and g.vehicle is None:
-            names.append(g.region)
-            return True
-        return False
-
-    return tuple(names) if union(f.args[0]) else None
+    names = union_regions(f.args[0])
+    return None if names is None else tuple(names)
 
 
 def _kept_out(groups, pos: np.ndarray, lo: int, hi: int, eps: float, chord) -> bool:

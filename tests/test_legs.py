@@ -89,18 +89,8 @@ def test_a_tour_out_of_time_is_told_to_split_into_legs():
     assert "one sub-task per region" in e.value.diagnostics[0].hint
 
 
-SEQUENCE = """
-workspace [0, 10] x [0, 10]
-timestep 1 s
-region A = box [7, 8] x [1, 2]
-region B = box [7, 8] x [7, 8]
-region C = box [1, 2] x [7, 8]
-region rock = box [4, 5] x [4, 5]
-obstacle rock
-model di = double_integrator { max_accel 1 m/s^2  max_speed 3 m/s }
-vehicle r : di {
-    start (1, 1)
-    task go : move { eventually [0, 8 s] (in A and eventually [2 s, 8 s] (in B and
+# the tour's workspace, regions and robot, its visits nested in one order instead
+SEQUENCE = TOUR[:TOUR.index("    task go")] + """    task go : move { eventually [0, 8 s] (in A and eventually [2 s, 8 s] (in B and
                      eventually [0, 8 s] in C)) and always not in rock }
 }
 """
