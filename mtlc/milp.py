@@ -232,14 +232,14 @@ def union_regions(f: Formula) -> list[str] | None:
 
 def kept_out_from_start(f: Formula) -> tuple[str, ...]:
     """The regions a formula keeps this vehicle out of at its steps 0 and 1 both: the `not
-    in R` conjuncts of a top-level `always [0, b]` (b >= 1, or to the end), whose first
-    segment an encoding safe between samples keeps out of them."""
+    in R` and `not (in R or in S ...)` conjuncts of a top-level `always [0, b]` (b >= 1, or
+    to the end), whose first segment an encoding safe between samples keeps out of them."""
     out = []
     for g in conjuncts(f):
         if g.op is Op.ALWAYS and g.lo == 0 and (g.hi is None or g.hi >= 1):
             for a in conjuncts(g.args[0]):
-                if a.op is Op.NOT and a.args[0].op is Op.IN and a.args[0].vehicle is None:
-                    out.append(a.args[0].region)
+                if a.op is Op.NOT:
+                    out += union_regions(a.args[0]) or []
     return tuple(dict.fromkeys(out))
 
 

@@ -198,13 +198,15 @@ vehicle r : di {
 """
 
 
-def test_a_handoff_clears_what_the_next_sub_task_keeps_out_by_its_chord(tmp_path):
+@pytest.mark.parametrize("avoid", ["not in zone", "not (in zone or in far)"])
+def test_a_handoff_clears_what_the_next_sub_task_keeps_out_by_its_chord(tmp_path, avoid):
     """`there` would end on zone's face (the nearest of pad outside it, which `back`'s
     step 0 asks for), but `back` holds its first segment out of zone by epsilon plus its
     mode's chord deviation: the hand-off must clear zone by as much, or `back` has no plan
     (it had none, "cannot be met")."""
     path = tmp_path / "edge.mtl"
-    path.write_text(EDGE)
+    path.write_text(EDGE.replace("always not in zone", f"always {avoid}").replace(
+        "region home", "region far  = box [0, 1] x [9, 10]\nregion home"))
     out = tmp_path / "edge.json"
     result = runner.invoke(app, ["solve", str(path), "-q", "--json", str(out)])
     assert result.exit_code == 0, result.output
