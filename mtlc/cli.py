@@ -247,7 +247,7 @@ def _auto_clearance(m, dist, opts, json_path, plot_path) -> None:
     with err.status("planning, flying and re-planning (--clearance auto)"):
         res = _run(auto_clearance, m, dist, opts)
     print_plan(res.plan, res.checks, out)
-    print_simulation(res.doc["simulation"], out)
+    print_simulation(res.doc["simulation"], out, advise=False)
     for n, r in enumerate(res.rounds, 1):
         asked = ", ".join(f"{v}/{t} {c:.3g}" for (v, t), c in r.clearances.items()) or "none"
         out.print(f"clearance auto, round {n}: clearances (m) {asked}; "

@@ -114,9 +114,11 @@ def print_plan(plan, checks, console: Console) -> None:
         console.print(f"  {mark} {c.name}" + (f"  [dim]{c.detail}[/]" if c.detail else ""))
 
 
-def print_simulation(sim: dict, console: Console) -> None:
+def print_simulation(sim: dict, console: Console, advise: bool = True) -> None:
     """The flown plan, per vehicle: tracking error, tilt, saturation and the monitor's verdict
-    on the flown path per sub-task, and whether the plan's margin covers the error."""
+    on the flown path per sub-task, and whether the plan's margin covers the error. With
+    ``advise``, a flown path that fails ends with how to plan one that holds (not said where
+    ``--clearance auto`` already ran: it reports its own rounds)."""
     d = sim["disturbances"]
     parts = [f"wind ({', '.join(f'{w:g}' for w in d['wind'])}) m/s" if any(d["wind"]) else "",
              f"gusts {d['gust']:g} m/s" if d["gust"] else "",
@@ -155,6 +157,10 @@ def print_simulation(sim: dict, console: Console) -> None:
     subs = [st for v in sim["vehicles"] for st in v["subtasks"]]
     console.print(f"flown path: {sum(st['verified'] for st in subs)}/{len(subs)} sub-tasks hold, "
                   f"{sum(st['covered'] for st in subs)}/{len(subs)} covered by their plan's margin")
+    if advise and not all(st["verified"] for st in subs):
+        console.print("  [dim]hint: the tracking error is more than the plan's margin; "
+                      "`mtlc solve MISSION --clearance auto` plans, flies and re-plans with "
+                      "margins the flown error fits in (docs/simulation.md)[/]")
 
 
 def _status_cell(sp) -> str:

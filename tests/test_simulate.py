@@ -209,6 +209,9 @@ def test_simulate_command_writes_the_simulation(rescue_result, tmp_path):
         assert set(row) == {"t", "position", "velocity", "attitude", "thrust", "torque"}
         for st in v["subtasks"]:
             assert {"name", "max_error", "verified", "robustness", "covered"} <= set(st)
+    # a flown path that fails says how to plan one that holds
+    failing = not all(st["verified"] for v in sim["vehicles"] for st in v["subtasks"])
+    assert failing and "--clearance auto" in res.output
 
 
 def test_linear_vehicles_are_not_pretended_to_fly(tmp_path):
@@ -234,6 +237,7 @@ def test_clearance_auto_covers_every_subtask(tmp_path):
                               "--json", str(path)])
     assert res.exit_code == 0, res.output
     assert "every sub-task covered" in res.output
+    assert "hint: the tracking error" not in res.output  # it is what the hint would ask for
     doc = json.loads(path.read_text())
     auto = doc["clearance_auto"]
     assert auto["covered"] and len(auto["rounds"]) >= 2
