@@ -68,17 +68,26 @@ class Checker:
         self.ws_lo = self.ws_hi = None
         self.regions: dict[str, Region] = {}
         self.models: dict[str, dict] = {}
+        self.first: dict[tuple[str, str, str], Span] = {}  # (what, scope, name) -> its span
 
     # ------------------------------------------------------------ reporting
-    def error(self, message: str, span: Span | None, hint: str | None = None) -> None:
+    def error(self, message: str, span: Span | None, hint: str) -> None:
+        """Report ``message`` at ``span``. The hint is required: every error says what to
+        write instead (docs/cli.md, "Errors")."""
         self.diags.append(Diagnostic(message, span if span and span.line else None, hint))
+
+    def defined_twice(self, what: str, name: str, span: Span, scope: str = "") -> None:
+        first = self.first[(what, scope, name)]
+        self.error(f"{what} `{name}` is defined twice" + (f" in {scope}" if scope else ""),
+                   span, f"the first is on line {first.line}; rename one of them")
 
     # ------------------------------------------------------------ values
     def quantity(self, p: ast.Param | ast.Quantity, dim: str, what: str):
         """A scalar in SI units, or None after reporting why not."""
         v = p.value if isinstance(p, ast.Param) else p
         if not isinstance(v, ast.Quantity):
-            self.error(f"`{what}` takes a single number", v.span)
+            self.error(f"`{what}` takes a single number", v.span,
+                       f"write e.g. `{what} 1`, with a unit where it has one")
             return None
         return self._scale(v.value, v.unit, dim, what, v.span)
 
@@ -103,7 +112,8 @@ class Checker:
         elif isinstance(v, ast.Vector):
             items, unit = v.items, v.unit
         else:
-            self.error(f"`{what}` takes a vector such as `(1, 2, 3)`", v.span)
+            self.error(f"`{what}` takes a vector such as `(1, 2, 3)`", v.span,
+                       "write its components in parentheses, separated by commas")
             return None
         if length is not None and len(items) != length:
             self.error(f"`{what}` needs {length} components, got {len(items)}", v.span, why)
@@ -126,13 +136,15 @@ class Checker:
                 self.error(f"unknown parameter `{p.name}` in {context}", p.span, f"known: {known}")
                 continue
             if p.name in seen:
-                self.error(f"`{p.name}` is given twice in {context}", p.span)
+                self.error(f"`{p.name}` is given twice in {context}", p.span,
+                           f"the first is on line {seen[p.name].span.line}; keep one")
                 continue
             spec = allowed[p.name]
             if isinstance(spec, set):
                 if not isinstance(p.value, ast.Ident) or p.value.name not in spec:
                     opts = ", ".join(f"`{s}`" for s in sorted(spec))
-                    self.error(f"`{p.name}` must be one of {opts}", p.value.span)
+                    self.error(f"`{p.name}` must be one of {opts}", p.value.span,
+                               f"write e.g. `{p.name} {sorted(spec)[0]}`")
                     continue
             seen[p.name] = p
         return seen
@@ -148,10 +160,13 @@ class Checker:
             if k is None:
                 return None
         else:
-            self.error(f"{what} must be in seconds or steps, not `{unit}`", span)
+            self.error(f"{what} must be in seconds or steps, not `{unit}`", span,
+                       "write seconds (`5 s`) or steps (`25 steps`)")
             return None
         if value < 0:
-            self.error(f"{what} is negative", span)
+            self.error(f"{what} is negative", span,
+                       "times count from the start of the sub-task (or of the operator): "
+                       "use 0 or more")
             return None
         if abs(k - round(k)) > 1e-6 * max(1.0, abs(k)):
             self.error(f"{what} {value:g} {unit} is not a whole number of time steps",
@@ -217,7 +232,9 @@ class Checker:
             return None
         problem = origin_problem(*(q.value for q in parts))
         if problem is not None:
-            self.error(problem[1], parts[problem[0]].span)
+            self.error(problem[1], parts[problem[0]].span,
+                       "write `origin LAT, LON, ALT`: latitude, longitude in degrees "
+                       "(WGS-84), the ground's altitude in metres")
             return None
         return Origin(*(q.value for q in parts))
 
@@ -229,16 +246,19 @@ class Checker:
         q = d.value
         if q.unit == "Hz":
             if q.value <= 0:
-                self.error("the rate must be positive", q.span)
+                self.error("the rate must be positive", q.span,
+                           "write e.g. `timestep 5 Hz` or `timestep 0.2 s`")
                 return
             self.dt = 1.0 / q.value
         elif q.unit == "s":
             self.dt = q.value
         else:
-            self.error("`timestep` takes seconds (`0.2 s`) or a rate (`5 Hz`)", q.span)
+            self.error("`timestep` takes seconds (`0.2 s`) or a rate (`5 Hz`)", q.span,
+                       f"write `timestep {q.value:g} s` or `timestep {q.value:g} Hz`")
             return
         if self.dt <= 0:
-            self.error("the time step must be positive", q.span)
+            self.error("the time step must be positive", q.span,
+                       "write e.g. `timestep 0.2 s` (5 Hz)")
             self.dt = None
         elif self.dt < MIN_DT:
             self.error(f"a time step of {self.dt:g} s is too small to plan with", q.span,
@@ -253,14 +273,15 @@ class Checker:
             self.ws_lo, self.ws_hi = np.zeros(3), np.full(3, 10.0)
             return
         if len(d.ranges) not in (2, 3):
-            self.error(f"the workspace must be 2-D or 3-D, not {len(d.ranges)}-D", d.span)
-        self.dim = len(d.ranges) if len(d.ranges) in (2, 3) else 3
+            self.error(f"the workspace must be 2-D or 3-D, not {len(d.ranges)}-D", d.span,
+                       "write `workspace [x0, x1] x [y0, y1]` or add `x [z0, z1]`")
+        self.dim = min(max(len(d.ranges), 2), 3)
         lo, hi = [], []
         for r in d.ranges[:self.dim]:
             self.check_range(r, "the workspace")
             lo.append(r.lo); hi.append(r.hi)
-        while len(lo) < self.dim:
-            lo.append(0.0); hi.append(1.0)
+        while len(lo) < self.dim:  # an axis it lacks holds everything: one error, not one per region
+            lo.append(-MAX_COORD); hi.append(MAX_COORD)
         self.ws_lo, self.ws_hi = np.array(lo), np.array(hi)
 
     def check_range(self, r: ast.Range, what: str) -> bool:
@@ -271,10 +292,13 @@ class Checker:
                        "grow with them and the MILP loses precision")
             ok = False
         if r.lo > r.hi:
-            self.error(f"empty range in {what}: {r.lo:g} > {r.hi:g}", r.span)
+            self.error(f"empty range in {what}: {r.lo:g} > {r.hi:g}", r.span,
+                       f"write the lower end first: [{r.hi:g}, {r.lo:g}]")
             ok = False
         elif r.lo == r.hi:
-            self.error(f"degenerate range in {what}: [{r.lo:g}, {r.hi:g}] has no width", r.span)
+            self.error(f"degenerate range in {what}: [{r.lo:g}, {r.hi:g}] has no width", r.span,
+                       "a region needs an interior: give the range some width (a vehicle "
+                       "never sits exactly on a plane)")
             ok = False
         return ok
 
@@ -299,7 +323,10 @@ class Checker:
                 v = self.quantity(ps[key], dim, key)
                 if v is not None:
                     if v < 0 or (key in ("time_limit", "big_m", "epsilon", "threads") and v <= 0):
-                        self.error(f"`{key}` must be positive", ps[key].value.span)
+                        self.error(f"`{key}` must be positive", ps[key].value.span,
+                                   f"remove `{key}` for its default (docs/language.md)"
+                                   if key != "min_separation" else
+                                   "remove `min_separation` to let vehicles pass at any distance")
                     else:
                         kw[key] = int(v) if key == "threads" else v
         if "weights" in ps:
@@ -311,8 +338,9 @@ class Checker:
     # ------------------------------------------------------------ regions
     def check_region(self, d: ast.RegionDecl):
         if d.name in self.regions:
-            self.error(f"region `{d.name}` is defined twice", d.name_span)
+            self.defined_twice("region", d.name, d.name_span)
             return
+        self.first[("region", "", d.name)] = d.name_span
         region = self.region_expr(d.expr)
         if region is None:
             self.regions[d.name] = Region((), ("empty",))
@@ -328,8 +356,11 @@ class Checker:
         ws = Polytope.box(self.ws_lo, self.ws_hi)
         if isinstance(e, ast.Box):
             if len(e.ranges) > self.dim or len(e.ranges) < 2:
-                self.error(f"a box in a {self.dim}-D workspace takes 2 or {self.dim} ranges, "
-                           f"not {len(e.ranges)}", e.span)
+                self.error(f"a box in a {self.dim}-D workspace takes "
+                           + ("2 or 3 ranges" if self.dim == 3 else "2 ranges")
+                           + f", not {len(e.ranges)}", e.span,
+                           "write `box [x0, x1] x [y0, y1]`"
+                           + (" (all altitudes) or add `x [z0, z1]`" if self.dim == 3 else ""))
                 return None
             if not all(self.check_range(r, "the box") for r in e.ranges):
                 return None
@@ -351,7 +382,8 @@ class Checker:
                            "check the direction of each `<=` / `>=`")
                 return None
             if r <= 1e-7:
-                self.error("this polytope is degenerate (it has no interior)", e.span)
+                self.error("this polytope is degenerate (it has no interior)", e.span,
+                           "its halfspaces meet in a plane or a point; loosen one of them")
                 return None
             return Region.convex(P)
         if isinstance(e, ast.RegionRef):
@@ -363,7 +395,8 @@ class Checker:
         if isinstance(e, ast.Band):
             base = self.region_expr(e.base)
             if self.dim != 3:
-                self.error("`at altitude` needs a 3-D workspace", e.span)
+                self.error("`at altitude` needs a 3-D workspace", e.span,
+                           "add an altitude range to the workspace: `x [0, 3]`")
                 return None
             if base is None or not self.check_range(e.altitude, "the altitude band"):
                 return None
@@ -383,14 +416,18 @@ class Checker:
         for sign, side in ((1.0, h.lhs), (-1.0, h.rhs)):
             for coef, coord in side:
                 if abs(coef) > MAX_COORD:
-                    self.error(f"coefficient {coef:g} is too large", h.span)
+                    self.error(f"coefficient {coef:g} is too large", h.span,
+                               f"keep coefficients within ±{MAX_COORD:g}; scale the "
+                               "halfspace down")
                     ok = False
                 if coord is None:
                     const += sign * coef
                 else:
                     i = "xyz".index(coord)
                     if i >= self.dim:
-                        self.error(f"`{coord}` is not a coordinate of a {self.dim}-D workspace", h.span)
+                        self.error(f"`{coord}` is not a coordinate of a {self.dim}-D workspace",
+                                   h.span, "use x and y; give the workspace an altitude "
+                                   "range for z")
                         ok = False
                         continue
                     row[i] += sign * coef
@@ -398,7 +435,8 @@ class Checker:
         if h.op == ">=":
             row, const = -row, -const
         if ok and not np.any(row):
-            self.error("this halfspace does not mention x, y or z", h.span)
+            self.error("this halfspace does not mention x, y or z", h.span,
+                       "write it as e.g. `x + 2 y <= 3`")
             ok = False
         return row, -const, ok
 
@@ -417,8 +455,9 @@ class Checker:
     # ------------------------------------------------------------ models
     def check_model(self, d: ast.ModelDecl):
         if d.name in self.models:
-            self.error(f"model `{d.name}` is defined twice", d.name_span)
+            self.defined_twice("model", d.name, d.name_span)
             return
+        self.first[("model", "", d.name)] = d.name_span
         kind = d.kind.name
         if kind not in MODEL_KINDS:
             self.error(f"unknown model kind `{kind}`", d.kind.span,
@@ -439,7 +478,8 @@ class Checker:
         mass = self.quantity(ps["mass"], "mass", "mass") if "mass" in ps else 0.5
         if mass is None or mass <= 0:
             if mass is not None:
-                self.error(f"mass must be positive, got {mass:g} kg", ps["mass"].value.span)
+                self.error(f"mass must be positive, got {mass:g} kg", ps["mass"].value.span,
+                           "the vehicle's take-off mass, e.g. `mass 0.5 kg`")
             ok = False
         inertia = np.diag([0.0023, 0.0023, 0.004])
         if "inertia" in ps:
@@ -448,7 +488,8 @@ class Checker:
         gravity = self.quantity(ps["gravity"], "accel", "gravity") if "gravity" in ps else 9.81
         if gravity is None or gravity <= 0:
             if gravity is not None:
-                self.error("gravity must be positive", ps["gravity"].value.span)
+                self.error("gravity must be positive", ps["gravity"].value.span,
+                           "it is the magnitude of g, pointing down: `gravity 9.81 m/s^2`")
             ok = False
         drag = np.zeros(3)
         if "drag" in ps:
@@ -457,7 +498,7 @@ class Checker:
                 drag = np.full(3, drag[0])
             if drag is None or len(drag) != 3 or np.any(drag < 0):
                 self.error("drag takes one or three non-negative coefficients (N per m/s)",
-                           ps["drag"].value.span)
+                           ps["drag"].value.span, "write `drag 0.1` or `drag (0.1, 0.1, 0.2)`")
                 ok = False
         weight = (mass or 0.5) * (gravity or 9.81)
         max_thrust = self.quantity(ps["max_thrust"], "force", "max_thrust") if "max_thrust" in ps else 2.0 * weight
@@ -468,7 +509,9 @@ class Checker:
             if t is not None:
                 torque = np.full(3, t[0]) if len(t) == 1 else t
                 if len(torque) != 3 or np.any(torque <= 0):
-                    self.error("max_torque takes one or three positive values", ps["max_torque"].value.span)
+                    self.error("max_torque takes one or three positive values",
+                               ps["max_torque"].value.span,
+                               "write `max_torque 0.1 N*m` or `max_torque (0.1, 0.1, 0.05) N*m`")
                     ok = False
         if max_thrust is None or min_thrust is None:
             ok = False
@@ -498,7 +541,8 @@ class Checker:
                 if v is None:
                     continue
                 if k != "climb_rate" and v < 0:
-                    self.error(f"`{k}` must not be negative", p.value.span)
+                    self.error(f"`{k}` must not be negative", p.value.span,
+                               f"a limit is a magnitude; write `{k} {abs(v):g}`")
                     continue
                 limits[mb.name][k] = v
         edges = set(hybrid.STANDARD_EDGES)
@@ -541,10 +585,12 @@ class Checker:
         elif isinstance(v, ast.Matrix) and len(v.rows) == 3 and all(len(r) == 3 for r in v.rows):
             J = np.array(v.rows, float)
         else:
-            self.error("inertia takes a diagonal `(Jxx, Jyy, Jzz)` or a 3x3 matrix", v.span)
+            self.error("inertia takes a diagonal `(Jxx, Jyy, Jzz)` or a 3x3 matrix", v.span,
+                       "write e.g. `inertia (0.0023, 0.0023, 0.004) kg*m^2`")
             return None
         if not np.allclose(J, J.T, atol=1e-12):
-            self.error("the inertia matrix is not symmetric", v.span)
+            self.error("the inertia matrix is not symmetric", v.span,
+                       "an inertia tensor has J[i][j] = J[j][i]; check the off-diagonal entries")
             return None
         if np.min(np.linalg.eigvalsh(J)) <= 0:
             self.error("the inertia matrix is not positive definite", v.span,
@@ -558,13 +604,15 @@ class Checker:
         dims = int(self.quantity(ps["dims"], "number", "dims") or 0) if "dims" in ps else self.dim
         if dims != self.dim:
             self.error(f"a {dims}-D vehicle cannot fly in a {self.dim}-D workspace",
-                       ps["dims"].value.span if "dims" in ps else d.name_span)
+                       ps["dims"].value.span if "dims" in ps else d.name_span,
+                       f"remove `dims`: the model takes the workspace's {self.dim} axes")
             return None
         acc = self.quantity(ps["max_accel"], "accel", "max_accel") if "max_accel" in ps else 0.5
         spd = self.quantity(ps["max_speed"], "speed", "max_speed") if "max_speed" in ps else 1.0
         if acc is None or spd is None or acc <= 0 or spd <= 0:
             if acc is not None and spd is not None:
-                self.error("max_accel and max_speed must be positive", d.name_span)
+                self.error("max_accel and max_speed must be positive", d.name_span,
+                           "write e.g. `max_accel 0.5 m/s^2  max_speed 1 m/s`")
             return None
         model = dyn.double_integrator(dims, self.dt or 0.2)
         n = model.n
@@ -582,18 +630,22 @@ class Checker:
         mats = {}
         for k in ("A", "B"):
             if k not in ps:
-                self.error(f"linear model `{d.name}` needs `{k}`", d.name_span)
+                self.error(f"linear model `{d.name}` needs `{k}`", d.name_span,
+                           "a linear model is x+ = A x + B u: give `A [[..], ..]` and "
+                           "`B [[..], ..]` (docs/language.md)")
                 return None
             v = ps[k].value
             if not isinstance(v, ast.Matrix) or len({len(r) for r in v.rows}) != 1:
-                self.error(f"`{k}` must be a matrix `[[..], [..]]` with rows of equal length", v.span)
+                self.error(f"`{k}` must be a matrix `[[..], [..]]` with rows of equal length",
+                           v.span, "write one bracketed row per state, e.g. `[[1, 0.2], [0, 1]]`")
                 return None
             mats[k] = np.array(v.rows, float)
         A, B = mats["A"], mats["B"]
         n = A.shape[0]
         if A.shape != (n, n) or B.shape[0] != n:
             self.error(f"A is {A.shape[0]}x{A.shape[1]} and B is {B.shape[0]}x{B.shape[1]}: "
-                       "A must be square with as many rows as B", ps["B"].value.span)
+                       "A must be square with as many rows as B", ps["B"].value.span,
+                       "A is n x n for n states; B is n x m for m inputs")
             return None
         pos = tuple(range(self.dim))
         if "position" in ps:
@@ -602,10 +654,15 @@ class Checker:
                 return None
             pos = tuple(int(i) for i in pv)
             if any(i < 0 or i >= n for i in pos):
-                self.error(f"position indices must be between 0 and {n - 1}", ps["position"].value.span)
+                self.error(f"position indices must be between 0 and {n - 1}",
+                           ps["position"].value.span,
+                           f"they name the states that are x{', y' if self.dim > 1 else ''}"
+                           f"{', z' if self.dim == 3 else ''}, counted from 0")
                 return None
         elif n < self.dim:
-            self.error(f"the model has {n} states, fewer than the workspace's {self.dim} axes", d.name_span)
+            self.error(f"the model has {n} states, fewer than the workspace's {self.dim} axes",
+                       d.name_span, "its position needs one state per axis; add states to A "
+                       "and B, or use a smaller workspace")
             return None
         umax = np.full(B.shape[1], np.inf)
         if "max_input" in ps:
@@ -613,7 +670,8 @@ class Checker:
             if umax is None:
                 return None
             if np.any(umax <= 0):
-                self.error("`max_input` must be positive", ps["max_input"].value.span)
+                self.error("`max_input` must be positive", ps["max_input"].value.span,
+                           "it bounds |u_j| on both sides; `inf` leaves an input unbounded")
                 return None
         bounds = self.state_bounds(ps, n)
         if bounds is None:
@@ -641,31 +699,38 @@ class Checker:
         if bad:
             i = bad[0]
             self.error(f"state {i} has min_state {lo[i]:g} above its max_state {hi[i]:g}",
-                       ps["max_state"].value.span)
+                       ps["max_state"].value.span,
+                       "check the order of the components; `inf` / `-inf` leave a side open")
             return None
         return lo, hi
 
     def no_modes(self, d: ast.ModelDecl):
         for x in (*d.modes, *d.edges, *d.guards):
             self.error(f"a `{d.kind.name}` model has the single mode `move`; it takes no "
-                       "mode, edge or guard blocks", x.span)
+                       "mode, edge or guard blocks", x.span,
+                       "remove the block; bounds go in `max_accel`/`max_speed` or, for "
+                       "`linear`, `max_input` and `min_state`/`max_state`")
 
     # ------------------------------------------------------------ vehicles
     def check_priority(self, decls, vdecls):
         by_name = {}
         for vd in vdecls:
             if vd.name in by_name:
-                self.error(f"vehicle `{vd.name}` is defined twice", vd.name_span)
+                self.defined_twice("vehicle", vd.name, vd.name_span)
             else:
                 by_name[vd.name] = vd
+                self.first[("vehicle", "", vd.name)] = vd.name_span
         order = []
         for d in decls:
             if isinstance(d, ast.PriorityDecl):
                 for n in d.names:
                     if n.name not in by_name:
-                        self.error(f"`priority` names undefined vehicle `{n.name}`", n.span)
+                        self.error(f"`priority` names undefined vehicle `{n.name}`", n.span,
+                                   _suggest(n.name, by_name, "vehicle"))
                     elif n.name in order:
-                        self.error(f"vehicle `{n.name}` appears twice in the priority order", n.span)
+                        self.error(f"vehicle `{n.name}` appears twice in the priority order",
+                                   n.span, "name each vehicle once, highest priority first: "
+                                   "`priority q1 > q2 > q3`")
                     else:
                         order.append(n.name)
         order += [n for n in by_name if n not in order]
@@ -686,9 +751,10 @@ class Checker:
         tasks, names = [], set()
         for td in vd.tasks:
             if td.name in names:
-                self.error(f"sub-task `{td.name}` is defined twice in vehicle `{vd.name}`", td.name_span)
+                self.defined_twice("sub-task", td.name, td.name_span, f"vehicle `{vd.name}`")
                 continue
             names.add(td.name)
+            self.first[("sub-task", f"vehicle `{vd.name}`", td.name)] = td.name_span
             t = self.check_task(td, vd.name, higher, lower, settings, model)
             if t is not None:
                 tasks.append(t)
@@ -706,7 +772,9 @@ class Checker:
         dyn_model = any_mode.dynamics
         if model["kind"] == "linear":
             if "state" not in ps:
-                self.error(f"vehicle `{vd.name}` needs its initial `state`", vd.name_span)
+                self.error(f"vehicle `{vd.name}` needs its initial `state`", vd.name_span,
+                           f"a `linear` vehicle starts from a full state: add `state (..)` with "
+                           f"{dyn_model.n} components")
                 return None, False
             x0 = self.vector(ps["state"], "vector", "state", dyn_model.n,
                              why=f"the model has {dyn_model.n} states (its `A` is "
@@ -725,7 +793,8 @@ class Checker:
             return None, False
         if np.any(pos < self.ws_lo - 1e-9) or np.any(pos > self.ws_hi + 1e-9):
             self.error(f"vehicle `{vd.name}` starts outside the workspace "
-                       f"{_box_text(self.ws_lo, self.ws_hi)}", ps["start"].value.span)
+                       f"{_box_text(self.ws_lo, self.ws_hi)}", ps["start"].value.span,
+                       "move the start inside, or widen the workspace")
             return None, False
         x0 = dyn_model.x_trim.copy()
         x0[list(dyn_model.position)] = pos
@@ -742,7 +811,8 @@ class Checker:
             x0[self.dim:2 * self.dim] = v
         on_ground = model["kind"] == "quadrotor" and pos[2] <= self.ws_lo[2] + 0.05
         if on_ground and "velocity" in ps and np.any(x0[3:6] != 0):
-            self.error("a vehicle on the ground must start at rest", ps["velocity"].value.span)
+            self.error("a vehicle on the ground must start at rest", ps["velocity"].value.span,
+                       "remove `velocity`, or start the vehicle in the air (above 0.05 m)")
         return x0, on_ground
 
     def within_state_bounds(self, x0, model, span) -> bool:
@@ -769,7 +839,9 @@ class Checker:
         if end is not None and any(n.op in (Op.NEXT, Op.EVENTUALLY, Op.ALWAYS, Op.UNTIL)
                                    for n in end.walk()):
             self.error("the `end` condition is about the hand-off state only; it cannot use "
-                       "temporal operators", td.end.span)
+                       "temporal operators", td.end.span,
+                       "write the state it must end in, e.g. `end in C`; a condition over "
+                       "time belongs in the formula")
         if len(self.diags) > n_before or formula is None:
             return None
         need = formula.horizon()
@@ -778,7 +850,8 @@ class Checker:
             if N is None:
                 return None
             if N < 1:
-                self.error("the horizon must be at least one step", td.horizon.span)
+                self.error("the horizon must be at least one step", td.horizon.span,
+                           f"write e.g. `horizon {self.dt or 0.2:g} s` or `horizon 1 steps`")
                 return None
             if need > N:
                 self.interval_beyond(td.formula, N, need)
@@ -793,7 +866,9 @@ class Checker:
         if weights is not None and model is not None:
             m = next(iter(model["modes"].values())).dynamics.m
             if len(weights) != m or any(w < 0 for w in weights):
-                self.error(f"`weights` needs {m} non-negative numbers, one per input", td.weights.span)
+                self.error(f"`weights` needs {m} non-negative numbers, one per input",
+                           td.weights.span, "write e.g. `weights (" + ", ".join("1" * m)
+                           + ")`; a 0 leaves that input free")
                 return None
         objective = clearance = None
         if td.objective is not None:
@@ -807,7 +882,8 @@ class Checker:
                                     td.clearance.span)
             if clearance is None or clearance <= 0:
                 if clearance is not None:
-                    self.error("the clearance must be positive", td.clearance.span)
+                    self.error("the clearance must be positive", td.clearance.span,
+                               "remove `clearance` for plans that may graze the regions' faces")
                 return None
         text = self.source.text if self.source else ""
         return SubTask(td.name, td.mode.name, formula, _source_text(text, td.formula.span), N,
@@ -823,7 +899,8 @@ class Checker:
 
     def formula(self, f: ast.Formula, ctx: dict, depth: int) -> Formula | None:
         if depth > MAX_DEPTH:
-            self.error(f"the formula nests more than {MAX_DEPTH} levels deep", f.span)
+            self.error(f"the formula nests more than {MAX_DEPTH} levels deep", f.span,
+                       "split it into sub-tasks, or name the repeated parts as regions")
             return None
         rec = lambda g: self.formula(g, ctx, depth + 1)  # noqa: E731
         if isinstance(f, ast.TrueF):
@@ -880,21 +957,28 @@ class Checker:
 
     def interval(self, iv: ast.Interval):
         if iv.lo.value is None:
-            self.error("an interval cannot start at `inf`", iv.lo.span)
+            self.error("an interval cannot start at `inf`", iv.lo.span,
+                       "only the upper bound may be `inf`: `[0, inf]`")
             return 0, None, False
+        hi = None
+        if iv.hi.value is not None and iv.hi.unit is None:
+            lo_text = f"{iv.lo.value:g}" + (f" {iv.lo.unit}" if iv.lo.unit else "")
+            self.error("the interval's upper bound needs a unit", iv.hi.span,
+                       f"write `[{lo_text}, {iv.hi.value:g} s]` or `[{lo_text}, "
+                       f"{iv.hi.value:g} steps]`: a unit on the upper bound covers both ends")
+            return 0, None, False
+        if iv.hi.value is not None:
+            hi = self.steps(iv.hi.value, iv.hi.unit, iv.hi.span, "the interval's upper bound")
+            if hi is None:  # its error says it; a lower bound sharing its unit would repeat it
+                return 0, None, False
         # `[0, 5 s]`: a unit written once, on the upper bound, covers both ends
         lo_unit = iv.lo.unit or iv.hi.unit or ("steps" if iv.lo.value == 0 else None)
         lo = self.steps(iv.lo.value, lo_unit, iv.lo.span, "the interval's lower bound")
-        hi = None
-        if iv.hi.value is not None:
-            hi = self.steps(iv.hi.value, iv.hi.unit, iv.hi.span, "the interval's upper bound")
-            if hi is None:
-                return 0, None, False
         if lo is None:
             return 0, None, False
         if hi is not None and lo > hi:
             self.error(f"the interval is empty: its lower bound ({lo} steps) is above its upper "
-                       f"bound ({hi} steps)", iv.span)
+                       f"bound ({hi} steps)", iv.span, "write the smaller bound first")
             return 0, None, False
         return lo, hi, True
 
@@ -972,10 +1056,11 @@ def _suggest(name: str, known, what: str = "region") -> str:
     close = difflib.get_close_matches(name, known, n=1)
     if close:
         return f"did you mean `{close[0]}`?"
+    define = f"`{what} {name} : MODEL {{ ... }}`" if what == "vehicle" else f"`{what} {name} = ...`"
     if not known:
-        return f"no {what} is defined; define it first: `{what} {name} = ...`"
+        return f"no {what} is defined; define it first: {define}"
     shown = ", ".join(f"`{k}`" for k in known[:8]) + (", ..." if len(known) > 8 else "")
-    return f"define it with `{what} {name} = ...`, or use one of {shown}"
+    return f"define it with {define}, or use one of {shown}"
 
 
 def _box_text(lo, hi) -> str:

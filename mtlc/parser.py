@@ -313,6 +313,30 @@ _AFTER = {
 }
 
 
+# ... and an example of it, as the hint.
+_EXAMPLE = {
+    "in": "`in A`, with `A` declared by `region A = ...`",
+    "region": "`region A = box [0, 1] x [0, 1]`",
+    "vehicle": "`vehicle q1 : quad { start (1, 1, 0)  task ... }`",
+    "task": "`task go : steer { eventually [0, 5 s] in C }`",
+    "model": "`model quad = quadrotor { }`",
+    "obstacle": "`obstacle wall, pillar`",
+    "exclusive": "`exclusive door`",
+    "eventually": "`eventually [0, 5 s] in C`",
+    "always": "`always [0, 5 s] not in O`, or `always not in O` for the whole sub-task",
+    "until": "`in D until [0, 8 s] not q1 in C`",
+    "not": "`not in O`",
+    "next": "`next in C`",
+    "and": "`in A and eventually [0, 5 s] in B`",
+    "or": "`in A or in B`",
+    "implies": "`in A implies next in B`",
+    "box": "`box [0, 1] x [0, 1]` (and `x [z0, z1]` for altitudes)",
+    "workspace": "`workspace [0, 10] x [0, 10] x [0, 3]`",
+    "timestep": "`timestep 0.2 s` or `timestep 5 Hz`",
+    "origin": "`origin 47.397742, 8.545594, 488 m`",
+}
+
+
 KEYWORDS = ("eventually", "always", "until", "next", "not", "and", "or", "implies", "true",
             "false", "region", "vehicle", "task", "model", "mission", "workspace", "timestep",
             "origin", "settings", "obstacle", "exclusive", "priority", "polytope", "altitude", "horizon",
@@ -403,7 +427,27 @@ def _to_parse_error(e: UnexpectedInput, source: Source) -> ParseError:
                 f"`{_CLOSING[char]}`")
     elif "UNIT" in expected and prev not in _AFTER:
         hint = "quantities take a unit after the number, e.g. `0.5 m/s`, `5 s`, `10 steps`"
+    elif prev in _AFTER:
+        hint = f"for example {_EXAMPLE[prev]}"
+    else:
+        hint = _syntax_hint(source.text, pos)
     return ParseError(message, span, hint, source=source)
+
+
+# where docs/language.md shows each declaration's syntax
+_SECTIONS = {"region": "Regions", "obstacle": "Regions", "exclusive": "Regions",
+             "model": "Models", "vehicle": "Vehicles and sub-tasks", "task": "Formulas",
+             "priority": "Vehicles and sub-tasks"}
+
+
+def _syntax_hint(text: str, pos: int) -> str:
+    """The hint of a syntax error nothing more specific explains: the section of
+    docs/language.md that shows the syntax of the declaration (or formula) it is in."""
+    words = re.findall(r"(?m)^\s*(\w+)|\b(task)\b", text[:pos])
+    last = next((a or b for a, b in reversed(words) if (a or b) in _DECLARATIONS | {"task"}),
+                None)
+    section = _SECTIONS.get(last, "Declarations")
+    return f"docs/language.md, \"{section}\", shows the syntax with examples"
 
 
 def _inside_polytope(text: str, pos: int) -> bool:
@@ -455,7 +499,8 @@ def parse(text: str, path: str = "<string>") -> ast.MissionFile:
     """Parse mission text into an :class:`ast.MissionFile`; raise :class:`ParseError`."""
     source = Source(path, text)
     if "\x00" in text:
-        raise ParseError("this is not a text file (it contains NUL bytes)", source=source)
+        raise ParseError("this is not a text file (it contains NUL bytes)", source=source,
+                         hint="a mission is a plain-text `.mtl` file; is this the right path?")
     try:
         tree = _lark().parse(text)
     except UnexpectedInput as e:
@@ -480,12 +525,19 @@ def read_source(path: str | Path) -> Source:
         raise UsageError(f"cannot read {p}: {e.strerror}") from None
     if len(data) > MAX_BYTES:
         raise ParseError(f"{p} is {len(data)} bytes; mission files are limited to {MAX_BYTES}",
-                         source=Source(str(p), ""))
+                         source=Source(str(p), ""),
+                         hint="is this the right file? a mission of many vehicles fits in a few "
+                              "kilobytes")
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as e:
+        line = data.count(b"\n", 0, e.start) + 1
+        before = data[data.rfind(b"\n", 0, e.start) + 1:e.start].decode("utf-8")
+        shown = data.decode("utf-8", errors="replace")
         raise ParseError(f"this is not a UTF-8 text file (byte {e.start} is not UTF-8)",
-                         source=Source(str(p), "")) from None
+                         Span.point(line, len(before) + 1),
+                         "save the file with the UTF-8 encoding (an editor's \"save with encoding\")",
+                         source=Source(str(p), shown)) from None
     return Source(str(p), text)
 
 

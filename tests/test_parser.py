@@ -85,3 +85,86 @@ def test_the_parser_tables_are_cached_and_a_broken_cache_is_rebuilt(tmp_path, mo
     assert parse("mission m\nworkspace [0, 1] x [0, 1]\ntimestep 1 s\n", "m.mtl").decls
     mod._lark.cache_clear()
     assert capsys.readouterr() == ("", "")
+
+
+def test_every_golden_error_says_what_to_write_instead():
+    for case in CASES:
+        text = case.with_suffix(".err").read_text()
+        errors = text.count(": error: ")
+        assert errors and text.count("\n  hint: ") >= errors, case.name
+
+
+_BASE = """mission t
+workspace [0, 6] x [0, 6]
+timestep 0.5 s
+settings { min_separation 0.5 m }
+region A = box [1, 2] x [1, 2]
+region B = box [4, 5] x [4, 5]
+model di = double_integrator { max_accel 1 m/s^2  max_speed 1 m/s }
+model lti = linear { A [[1, 0], [0, 1]]  B [[1, 0], [0, 1]]  max_input (1, 1) }
+vehicle r : di { start (1.5, 1.5)  task go : move { eventually [0, 10 s] in B } }
+vehicle s : lti { state (4.5, 1.5)  task go : move { eventually [0, 10 s] in A } }
+priority r > s
+"""
+
+
+@pytest.mark.parametrize("old, new", [
+    ("min_separation 0.5 m", "min_separation -1 m"),
+    ("min_separation 0.5 m", "min_separation 0.5 m  min_separation 1 m"),
+    ("min_separation 0.5 m", "solver gurobi"),
+    ("timestep 0.5 s", "timestep 2 m"),
+    ("timestep 0.5 s", "timestep 0 Hz"),
+    ("workspace [0, 6] x [0, 6]", "workspace [0, 6]"),
+    ("box [4, 5] x [4, 5]", "box [4, 5] x [4, 4]"),
+    ("box [4, 5] x [4, 5]", "box [4, 5]"),
+    ("box [4, 5] x [4, 5]", "polytope { x + y <= 9; x + y >= 9; x >= 0 }"),
+    ("box [4, 5] x [4, 5]", "polytope { x <= 5; 2 >= 1 }"),
+    ("box [4, 5] x [4, 5]", "polytope { x <= 5; z >= 1 }"),
+    ("box [4, 5] x [4, 5]", "A at altitude [0, 1]"),
+    ("region B = box [4, 5] x [4, 5]", "region B = box [4, 5] x [4, 5]\nregion A = box [0, 1] x [0, 1]"),
+    ("max_accel 1 m/s^2", "max_accel -1 m/s^2"),
+    ("max_speed 1 m/s }", "max_speed 1 m/s  mode move { max_speed 1 m/s } }"),
+    ("max_input (1, 1)", "max_input (1, -1)"),
+    ("max_input (1, 1)", "max_input (1, 1)  min_state (0, 5)  max_state (6, 4)"),
+    ("A [[1, 0], [0, 1]]  ", ""),
+    ("A [[1, 0], [0, 1]]", "A [[1, 0], [0]]"),
+    ("B [[1, 0], [0, 1]]", "B [[1, 0]]"),
+    ("max_input (1, 1) }", "max_input (1, 1)  position (0, 5) }"),
+    ("state (4.5, 1.5)  ", ""),
+    ("start (1.5, 1.5)", "start (9, 1.5)"),
+    ("start (1.5, 1.5)", "start 1"),
+    ("task go : move { eventually [0, 10 s] in B } }",
+     "task go : move { eventually [0, 10 s] in B }  task go : move { in B } }"),
+    ("in B } }", "in B  end eventually [0, 1 s] in B } }"),
+    ("in B } }", "in B  horizon 0 steps } }"),
+    ("in B } }", "in B  weights (1, -1) } }"),
+    ("in B } }", "in B  clearance -1 m } }"),
+    ("[0, 10 s] in B", "[-1 s, 10 s] in B"),
+    ("[0, 10 s] in B", "[8 s, 2 s] in B"),
+    ("[0, 10 s] in B", "[0, 10 m] in B"),
+    ("priority r > s", "priority r > t"),
+    ("priority r > s", "priority r > s > r"),
+    ("vehicle s : lti", "vehicle r : lti"),
+])
+def test_every_check_error_has_a_hint(old, new):
+    assert _BASE.count(old) == 1, old
+    text = _BASE.replace(old, new)
+    with pytest.raises(MtlcError) as e:
+        check(parse(text, "t.mtl"))
+    for d in e.value.diagnostics:
+        assert d.hint and d.span is not None, (d.message, d.hint)
+
+
+def test_the_checker_cannot_report_an_error_without_a_hint():
+    """Every call of Checker.error passes a hint (the parameter is required, so a call
+    without one would be a TypeError the user sees only when it is reached)."""
+    import ast as pyast
+    import mtlc.checker
+
+    src = Path(mtlc.checker.__file__).read_text()
+    for node in pyast.walk(pyast.parse(src)):
+        if (isinstance(node, pyast.Call) and isinstance(node.func, pyast.Attribute)
+                and node.func.attr == "error"):
+            assert len(node.args) + len(node.keywords) == 3, node.lineno
+            hint = node.args[2] if len(node.args) == 3 else node.keywords[0].value
+            assert not (isinstance(hint, pyast.Constant) and hint.value is None), node.lineno
