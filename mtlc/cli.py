@@ -109,7 +109,9 @@ def _options(encoding, solver, time_limit, gap, threads, objective=None, clearan
             raise UsageError(f"--clearance `{clearance}` is not a number of metres",
                              hint="e.g. --clearance 0.1, or --clearance auto (on `solve`)") from None
         if not clearance > 0:
-            raise UsageError("--clearance must be positive (metres)")
+            raise UsageError("--clearance must be positive (metres)",
+                             hint="e.g. --clearance 0.1; leave it out for plans that may "
+                                  "graze the regions' faces")
     if encoding is not None and encoding not in ("fast", "paper"):
         raise UsageError(f"unknown encoding `{encoding}`", hint="use `fast` or `paper`")
     from mtlc.solver import SOLVER_NAMES
@@ -118,11 +120,13 @@ def _options(encoding, solver, time_limit, gap, threads, objective=None, clearan
         raise UsageError(f"unknown solver `{solver}`",
                          hint="use `cbc`, `highs`, `scip` or `race`")
     if time_limit is not None and time_limit <= 0:
-        raise UsageError("--time-limit must be positive")
+        raise UsageError("--time-limit must be positive",
+                         hint="seconds per sub-task, e.g. --time-limit 60")
     if gap is not None and not 0 <= gap < 1:
-        raise UsageError("--gap must be in [0, 1)")
+        raise UsageError("--gap must be in [0, 1)",
+                         hint="a relative MIP gap: 0 proves optimality, 0.01 stops within 1 %")
     if threads is not None and threads < 1:
-        raise UsageError("--threads must be at least 1")
+        raise UsageError("--threads must be at least 1", hint="e.g. --threads 1")
     out = dict(encoding=encoding, solver=solver, time_limit=time_limit, gap=gap, threads=threads)
     if objective is not None or clearance is not None:
         out.update(objective=objective, clearance=clearance)
@@ -144,9 +148,12 @@ def _disturbances(wind, gust, mass_error, noise, seed):
         if len(w) != 3:
             raise UsageError(f"--wind `{wind}` is not VX,VY,VZ", hint="e.g. --wind 2,0,0 (m/s)")
     if gust < 0 or noise < 0:
-        raise UsageError("--gust and --noise must not be negative")
+        raise UsageError("--gust and --noise must not be negative",
+                         hint="they are magnitudes (m/s, m); 0 turns one off")
     if mass_error <= -100:
-        raise UsageError("--mass-error must be above -100 %")
+        raise UsageError("--mass-error must be above -100 %",
+                         hint="a percentage of the model's mass: --mass-error 10 flies 10 % "
+                              "heavier, -10 lighter")
     return Disturbances(w, gust, mass_error, noise, seed)
 
 
@@ -310,7 +317,8 @@ def _write_json(path: Path, data: dict) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(data, indent=1, allow_nan=False))
     except OSError as e:
-        raise UsageError(f"cannot write {path}: {e.strerror}") from None
+        raise UsageError(f"cannot write {path}: {e.strerror}",
+                         hint="choose a path in a folder you can write to") from None
 
 
 @app.command()

@@ -87,6 +87,27 @@ class UsageError(MtlcError):
     exit_code = ExitCode.USAGE_ERROR
 
 
+def missing_file(path) -> "UsageError":
+    """``no such file``, with the nearest names in its folder as the hint (a typo is the
+    usual cause) or what the folder holds of the same kind."""
+    import difflib
+    from pathlib import Path
+
+    p = Path(path)
+    folder = p.parent if str(p.parent) else Path(".")
+    try:
+        names = sorted(q.name for q in folder.iterdir() if not q.name.startswith("."))
+    except OSError:
+        return UsageError(f"no such file: {p}", hint=f"there is no folder {folder}")
+    close = difflib.get_close_matches(p.name, names, n=1, cutoff=0.8)
+    if close:
+        return UsageError(f"no such file: {p}", hint=f"did you mean {folder / close[0]}?")
+    same = [n for n in names if p.suffix and n.endswith(p.suffix)]
+    shown = ", ".join(same[:6]) + (", ..." if len(same) > 6 else "")
+    return UsageError(f"no such file: {p}",
+                      hint=f"{folder} has {shown}" if same else "check the path")
+
+
 class NoPlanError(MtlcError):
     """A sub-task has no solution (infeasible, or time-out without an incumbent)."""
 

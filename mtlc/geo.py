@@ -50,7 +50,9 @@ def parse_origin(text: str) -> Origin:
                               "--origin 47.397742,8.545594,488") from None
     problem = origin_problem(lat, lon, alt)
     if problem is not None:
-        raise UsageError(f"--origin: {problem[1]}")
+        raise UsageError(f"--origin: {problem[1]}",
+                         hint="--origin LAT,LON,ALT: latitude in [-90, 90], longitude in "
+                              "[-180, 180] degrees, altitude in metres")
     return Origin(lat, lon, alt)
 
 

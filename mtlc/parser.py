@@ -23,7 +23,7 @@ from lark.exceptions import UnexpectedCharacters, UnexpectedInput, UnexpectedTok
 
 from mtlc import ast
 from mtlc.cache import user_cache_dir
-from mtlc.errors import ParseError, Source, Span, UsageError
+from mtlc.errors import ParseError, Source, Span, UsageError, missing_file
 
 GRAMMAR = "mtl.lark"  # package data of mtlc.grammars (the top-level grammars/ folder)
 MAX_BYTES = 1_000_000  # a mission is a few kB; this bounds the worst-case parse time
@@ -518,11 +518,15 @@ def read_source(path: str | Path) -> Source:
     try:
         data = p.read_bytes()
     except FileNotFoundError:
-        raise UsageError(f"no such file: {p}") from None
+        raise missing_file(p) from None
     except IsADirectoryError:
-        raise UsageError(f"{p} is a directory, not a mission file") from None
+        found = sorted(q.name for q in p.glob("*.mtl"))[:6]
+        raise UsageError(f"{p} is a directory, not a mission file",
+                         hint=f"name one of its missions: {', '.join(found)}" if found
+                         else "name a `.mtl` file") from None
     except OSError as e:
-        raise UsageError(f"cannot read {p}: {e.strerror}") from None
+        raise UsageError(f"cannot read {p}: {e.strerror}",
+                         hint="check the file's permissions") from None
     if len(data) > MAX_BYTES:
         raise ParseError(f"{p} is {len(data)} bytes; mission files are limited to {MAX_BYTES}",
                          source=Source(str(p), ""),

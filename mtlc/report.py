@@ -230,22 +230,25 @@ def plan_to_json(plan, checks=None, status: str = "solved", error: str | None = 
     return out
 
 
+_WRITE_ONE = "write one with `mtlc solve MISSION --json FILE`"
+
+
 def read_result(path) -> dict:
     """A result document written by :func:`plan_to_json` (``mtlc solve --json``), read back;
     :class:`UsageError` when the file is missing or is not one."""
     import json
 
-    from mtlc.errors import UsageError
+    from mtlc.errors import UsageError, missing_file
 
     what = f"{path} is not a result file written by `mtlc solve --json`"
     try:
         doc = json.loads(Path(path).read_text())
     except FileNotFoundError:
-        raise UsageError(f"no such file: {path}") from None
+        raise missing_file(path) from None
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise UsageError(f"{what}: {e}") from None
+        raise UsageError(f"{what}: {e}", hint=_WRITE_ONE) from None
     if not isinstance(doc, dict) or not isinstance(doc.get("vehicles"), list) or "regions" not in doc:
-        raise UsageError(what)
+        raise UsageError(what, hint=_WRITE_ONE)
     return doc
 
 

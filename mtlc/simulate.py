@@ -128,9 +128,10 @@ def simulate(doc: dict, dist: Disturbances = Disturbances(), rate: float = RATE_
                          hint="a double integrator or `linear` vehicle is the model it was "
                               "planned on: its plan is exact, and the monitor has checked it")
     if len(doc["workspace"]["min"]) < 3:
-        raise UsageError("a quadrotor simulation needs a 3-D workspace")
+        raise UsageError("a quadrotor simulation needs a 3-D workspace",
+                         hint="the result's workspace is 2-D: it was not written for a quadrotor")
     if not rate > 0:
-        raise UsageError("--rate must be positive (Hz)")
+        raise UsageError("--rate must be positive (Hz)", hint="e.g. --rate 200")
     flown = [fly(doc, v, dist, rate, seed) for seed, v in enumerate(quads)]
     dt = float(doc["dt"])
     steps = [int(round(k * dt * rate)) for k in range(len(quads[0]["trajectory"]))]

@@ -25,6 +25,27 @@ def test_check_spec_error_exits_1():
 def test_missing_file_exits_2():
     res = runner.invoke(app, ["check", "no/such.mtl"])
     assert res.exit_code == 2 and "no such file" in res.output
+    assert "hint: there is no folder no" in res.output
+
+
+def test_a_mistyped_file_name_gets_the_nearest_one_as_its_hint(tmp_path):
+    res = runner.invoke(app, ["check", str(MISSIONS / "resuce.mtl")])
+    assert res.exit_code == 2 and f"did you mean {MISSIONS / 'rescue.mtl'}?" in res.output
+    res = runner.invoke(app, ["check", str(MISSIONS / "nothing_like_it.mtl")])
+    assert res.exit_code == 2 and "hop.mtl" in res.output and "did you mean" not in res.output
+    res = runner.invoke(app, ["check", str(MISSIONS)])
+    assert res.exit_code == 2 and "name one of its missions" in res.output
+    res = runner.invoke(app, ["simulate", str(tmp_path / "r.jsn")])
+    assert res.exit_code == 2 and "hint: check the path" in res.output
+
+
+def test_every_bad_option_value_has_a_hint(tmp_path):
+    hop = str(MISSIONS / "hop.mtl")
+    for args in (["solve", hop, "--time-limit", "0"], ["solve", hop, "--gap", "1"],
+                 ["solve", hop, "--threads", "0"], ["solve", hop, "--clearance", "-1"],
+                 ["export", hop, "--format", "qgc", "--origin", "91,0,0", "-o", str(tmp_path)]):
+        res = runner.invoke(app, args)
+        assert res.exit_code == 2 and "\n  hint: " in res.output, (args, res.output)
 
 
 def test_bad_option_exits_2():

@@ -102,9 +102,9 @@ def require(formats: list[str], *, origin: Origin | None, dim: int, source: str)
 
 def check_options(options: Options) -> None:
     if not options.rate > 0:
-        raise UsageError("--rate must be positive (Hz)")
+        raise UsageError("--rate must be positive (Hz)", hint="e.g. --rate 50")
     if not options.tolerance > 0 or not options.fit_tolerance > 0:
-        raise UsageError("tolerances must be positive (metres)")
+        raise UsageError("tolerances must be positive (metres)", hint="e.g. --tolerance 0.05 --fit-tolerance 0.01")
     from mtlc.export.mavlink import FIRMWARE
     if options.firmware not in FIRMWARE:
         raise UsageError(f"unknown firmware `{options.firmware}`", hint="use px4 or ardupilot")
@@ -129,7 +129,9 @@ def load_result(path: Path) -> dict:
             if st.get("verified") is not True]
     if bad or not doc.get("checks"):
         raise UsageError(f"{path} holds a plan the monitor did not accept"
-                         + (f" ({', '.join(bad[:3])})" if bad else ""))
+                         + (f" ({', '.join(bad[:3])})" if bad else ""),
+                         hint="only verified plans are exported: solve the mission again "
+                              "with `mtlc solve --json`")
     if any("dynamics" not in v for v in doc["vehicles"]):
         raise UsageError(f"{path} was written by an older mtlc (no `dynamics`)",
                          hint="solve the mission again with `mtlc solve --json`")
@@ -279,7 +281,8 @@ class Staging:
             out.mkdir(parents=True, exist_ok=True)
             self.dir = Path(tempfile.mkdtemp(prefix=".mtlc-export-", dir=out))
         except OSError as e:
-            raise UsageError(f"cannot create {out}: {e.strerror}") from None
+            raise UsageError(f"cannot create {out}: {e.strerror}",
+                             hint="choose an output folder you can write to (-o DIR)") from None
         self.out = out
 
     def __enter__(self) -> "Staging":
@@ -294,7 +297,8 @@ class Staging:
         try:
             yield
         except OSError as e:
-            raise UsageError(f"cannot write into {self.out}: {e.strerror or e}") from None
+            raise UsageError(f"cannot write into {self.out}: {e.strerror or e}",
+                             hint="check the folder's free space and permissions") from None
 
     def commit(self, written: list[Written]) -> list[Written]:
         """Move every written file (or directory) into place; returns them relative to
