@@ -55,7 +55,8 @@ def _run(fn, *args, passthrough: tuple = (), **kw):
 @app.command()
 def check(mission: MissionArg):
     """Parse and check a mission; print a summary. Exit 0 when clean, 1 on spec errors,
-    3 on deadlines the modes' limits rule out (no plan can meet them)."""
+    3 on deadlines the modes' limits rule out or vehicles required in one exclusive
+    region at once (no plan can meet them)."""
     from mtlc.checker import load
     from mtlc.report import print_summary
 
@@ -65,10 +66,11 @@ def check(mission: MissionArg):
 
 
 def _deadlines_met(m) -> None:
+    from mtlc.conflicts import required_conflicts
     from mtlc.deadlines import unmeetable
     from mtlc.errors import NoPlanError
 
-    errors = unmeetable(m)
+    errors = unmeetable(m) + required_conflicts(m)
     if errors:
         raise NoPlanError(errors[0].message, source=m.source, diagnostics=errors)
 

@@ -22,6 +22,7 @@ import numpy as np
 
 from mtlc import monitor
 from mtlc.accept import check_margin, measure
+from mtlc.conflicts import required_conflicts
 from mtlc.deadlines import out_of_reach, unmeetable
 from mtlc.diagnose import (disagreement, explain, explain_clearance, second_opinion,
                             start_violation)
@@ -180,7 +181,7 @@ class Composer:
         """Stop before any MILP on every deadline the modes' limits rule out from where its
         sub-task is known to start (mtlc.deadlines): a NoPlanError naming all of them, with
         nothing planned."""
-        errors = unmeetable(self.mission, self.memo)
+        errors = unmeetable(self.mission, self.memo) + required_conflicts(self.mission)
         if errors:
             empty = Plan(self.mission, [VehiclePlan(v) for v in self.mission.vehicles],
                          self.encoding, self.solver.name)

@@ -7,6 +7,7 @@ import pytest
 
 from mtlc.checker import load
 from mtlc.compose import plan_mission
+from mtlc.conflicts import required_conflicts
 from mtlc.deadlines import unmeetable
 from mtlc.errors import NoPlanError
 
@@ -20,7 +21,8 @@ SHIPPED = sorted(MISSIONS.glob("*.mtl")) + sorted((MISSIONS / "stlpy").glob("*.m
 def test_no_shipped_mission_is_ruled_out(path: Path):
     """Each of these plans (the suite and the benchmarks solve them): a bound that flagged
     one would be wrong."""
-    assert unmeetable(load(path)) == []
+    m = load(path)
+    assert unmeetable(m) == [] and required_conflicts(m) == []
 
 
 def test_every_fixture_that_checks_is_not_ruled_out():
@@ -29,7 +31,7 @@ def test_every_fixture_that_checks_is_not_ruled_out():
             m = load(path)
         except Exception:  # noqa: BLE001 - fixtures of errors the checker reports
             continue
-        assert unmeetable(m) == [], path
+        assert unmeetable(m) == [] and required_conflicts(m) == [], path
 
 
 class NoSolver:

@@ -1,0 +1,77 @@
+"""Vehicles the mission itself puts in each other's way (mtlc.conflicts): reported before
+anything is solved (and never for a mission that plans: tests/test_deadlines.py runs the
+shipped missions and fixtures through both passes)."""
+
+import pytest
+from typer.testing import CliRunner
+
+from mtlc.cli import app
+from mtlc.compose import plan_mission
+from mtlc.conflicts import required_conflicts
+from mtlc.errors import NoPlanError
+
+from conftest import mission
+from test_deadlines import NoSolver
+
+
+def _door(a_window: str, b_window: str, extra: str = "", size: str = "[4.5, 5.5] x [2.5, 3.5]",
+          exclusive: bool = True) -> str:
+    return f"""
+workspace [0, 10] x [0, 6]
+timestep 1 s
+{extra}
+region doorway = box {size}
+{"exclusive doorway" if exclusive else ""}
+region L = box [0.5, 1.5] x [2.5, 3.5]
+region R = box [8.5, 9.5] x [2.5, 3.5]
+model di = double_integrator {{ max_accel 1 m/s^2  max_speed 1 m/s }}
+vehicle a : di {{ start (1, 3)
+    task t : move {{ eventually [8 s, 12 s] in R and always {a_window} in doorway }} }}
+vehicle b : di {{ start (9, 3)
+    task w : move {{ always [0, 2 s] in R }}
+    task t : move {{ eventually [6 s, 10 s] in L and always {b_window} in doorway }} }}
+"""
+
+
+def test_an_exclusive_region_both_must_hold_at_once_is_reported_before_any_solver():
+    """a in the doorway at 4-6 s; b's second sub-task starts at 2 s, so its [3 s, 5 s] is
+    5-7 s of the mission: they overlap at 5-6 s, at b's formula (the lower priority)."""
+    with pytest.raises(NoPlanError) as e:
+        plan_mission(mission(_door("[4 s, 6 s]", "[3 s, 5 s]")), solver=NoSolver())
+    (d,) = e.value.diagnostics
+    assert d.message.startswith("b/t and a/t must both be in doorway at 5–6 s of the mission")
+    assert "exclusive region doorway admits one vehicle at a time" in d.message
+    assert d.span.line == 14 and "(a, line 11)" in d.hint
+
+
+def test_windows_that_only_touch_the_mission_clock_apart_are_not_a_conflict():
+    m = mission(_door("[4 s, 6 s]", "[5 s, 7 s]"))  # b's 7-9 s of the mission
+    assert required_conflicts(m) == []
+
+
+def test_a_region_too_small_for_the_separation_is_a_conflict_only_below_it():
+    small = "[4.8, 5.2] x [2.8, 3.2]"  # 0.4 m a side
+    for sep, found in (("0.5 m", 1), ("0.4 m", 0)):
+        text = _door("[4 s, 6 s]", "[3 s, 5 s]", f"settings {{ min_separation {sep} }}",
+                     size=small, exclusive=False)
+        diags = required_conflicts(mission(text))
+        assert len(diags) == found, sep
+    assert "too small for two vehicles kept 0.5 m apart" in required_conflicts(mission(
+        _door("[4 s, 6 s]", "[3 s, 5 s]", "settings { min_separation 0.5 m }", size=small,
+              exclusive=False)))[0].message
+
+
+def test_a_region_at_every_altitude_leaves_room_above_and_below():
+    text = _door("[4 s, 6 s]", "[3 s, 5 s]", "settings { min_separation 0.5 m }",
+                 size="[4.8, 5.2] x [2.8, 3.2]", exclusive=False)
+    text = text.replace("workspace [0, 10] x [0, 6]", "workspace [0, 10] x [0, 6] x [0, 3]")
+    text = text.replace("start (1, 3)", "start (1, 3, 1)").replace("start (9, 3)", "start (9, 3, 1)")
+    assert required_conflicts(mission(text)) == []
+
+
+def test_check_exits_3_on_a_conflict(tmp_path):
+    path = tmp_path / "door.mtl"
+    path.write_text(_door("[4 s, 6 s]", "[3 s, 5 s]"))
+    res = CliRunner().invoke(app, ["check", str(path)])
+    assert res.exit_code == 3 and "must both be in doorway" in res.output
+    assert "Traceback" not in res.output
