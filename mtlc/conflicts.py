@@ -1,12 +1,15 @@
-"""Vehicles that the mission itself puts in each other's way, found before anything is solved.
+"""Requirements that contradict each other on the mission clock, found before anything is
+solved.
 
 Sub-tasks run back to back on fixed windows (docs/composition.md), so a formula that
 requires a region at fixed steps of its window (`always [a, b] in R`, `in R` at step 0, an
 `end in R`) requires it at known steps of the mission clock, whatever the plan. Two vehicles
 required at one step in the same exclusive region, or in a region too small for two of them
-at `min_separation`, cannot both be planned: no priority, time limit or monolithic MILP
-changes that. `mtlc check` reports it (exit 3) and `mtlc solve` stops on it before its first
-MILP, at the lower-priority vehicle's formula, naming the other's.
+at `min_separation`, cannot both be planned; nor can one vehicle required at one step in
+two regions that do not meet (its own formula, or one sub-task's `end` and the next one's
+start). No priority, time limit or monolithic MILP changes that. `mtlc check` reports them
+(exit 3) and `mtlc solve` stops on them before its first MILP, at the later formula (for two
+vehicles, the lower-priority one's), naming the other.
 """
 
 from __future__ import annotations
@@ -21,17 +24,16 @@ from mtlc.model import Formula, Mission, Op
 
 
 def required_conflicts(mission: Mission) -> list[Diagnostic]:
-    """One diagnostic per pair of vehicles and region they are both required in at some
-    step, where the region is exclusive or smaller than the separation."""
+    """One diagnostic per vehicle and pair of regions it is required in at once that do not
+    meet, and per pair of vehicles and region they are both required in at some step,
+    where the region is exclusive or smaller than the separation."""
+    needs = [_required(mission, v) for v in mission.vehicles]  # in priority order
+    out = [d for v, need in zip(mission.vehicles, needs) for d in _apart(mission, v, need)]
     sep = mission.settings.min_separation
     crowded = {name for name in mission.exclusive}
     if sep > 0:
-        crowded |= {name for name, r in mission.regions.items()
-                    if _too_small(r, sep, mission)}
-    if not crowded:
-        return []
-    needs = [_required(mission, v, crowded) for v in mission.vehicles]  # in priority order
-    out = []
+        crowded |= {name for name in {r for need in needs for r in need}
+                    if _too_small(mission.regions[name], sep, mission)}
     for j, v in enumerate(mission.vehicles):
         for i in range(j):
             for region in sorted(crowded):
@@ -49,9 +51,9 @@ def _too_small(region, sep: float, mission: Mission) -> bool:
     return bool(np.all(np.isfinite(hi - lo)) and np.all(hi - lo < sep - 1e-9))
 
 
-def _required(mission: Mission, v, crowded: set) -> dict:
-    """region -> {mission step: (sub-task, conjunct)} where ``v`` must be in it, for the
-    regions of ``crowded``."""
+def _required(mission: Mission, v) -> dict:
+    """region -> {mission step: (sub-task, conjunct)} where ``v`` must be in it (the first
+    conjunct that asks, where several do)."""
     out: dict = {}
     start = 0
     for task in v.tasks:
@@ -62,10 +64,49 @@ def _required(mission: Mission, v, crowded: set) -> dict:
         if task.end is not None:
             found += [(r, start + k, task, task.end) for r, k in _steps(task.end, N, N)]
         for region, step, t, part in found:
-            if region in crowded:
-                out.setdefault(region, {}).setdefault(step, (t, part))
+            out.setdefault(region, {}).setdefault(step, (t, part))
         start += N
     return out
+
+
+def _apart(mission: Mission, v, need: dict) -> list[Diagnostic]:
+    """``v`` required at one step in two regions with no point in common."""
+    out = []
+    names = sorted(need)
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            both = sorted(need[a].keys() & need[b].keys())
+            if not both or _meet(mission, a, b):
+                continue
+            (task_a, part_a), (task_b, part_b) = need[a][both[0]], need[b][both[0]]
+            if (part_a.span and part_b.span and (part_a.span.line, part_a.span.column)
+                    > (part_b.span.line, part_b.span.column)):
+                a, b, task_a, part_a, task_b, part_b = b, a, task_b, part_b, task_a, part_a
+            text_a, text_b = _text(mission, task_a, part_a), _text(mission, task_b, part_b)
+            if task_a is task_b:
+                who, why = (f"{v.name}/{task_a.name}",
+                            "shorten one of the windows so that they do not overlap, or make "
+                            "the regions meet")
+            else:
+                who, why = (f"{v.name} ({v.name}/{task_a.name}, then {v.name}/{task_b.name})",
+                            "sub-tasks run back to back on fixed windows, so the hand-off "
+                            "needs both: let one sub-task end where the next can start")
+            out.append(Diagnostic(
+                f"{who} must be in {a} and in {b} at {_when(mission, both)} of the mission: "
+                f"{a} and {b} do not meet",
+                part_b.span or task_b.span,
+                f"{text_a}{_line(part_a, task_a)} and {text_b} ask for both at once; {why}"))
+    return out
+
+
+def _text(mission: Mission, task, part) -> str:
+    return f"`end {part_text(part, mission)}`" if part is task.end else f"`{part_text(part, mission)}`"
+
+
+def _meet(mission: Mission, a: str, b: str) -> bool:
+    ws = mission.workspace
+    return any(P.intersect(Q).chebyshev(ws)[0] >= -1e-9
+               for P in mission.regions[a].pieces for Q in mission.regions[b].pieces)
 
 
 def _steps(f: Formula, t: int, N: int):
@@ -83,11 +124,20 @@ def _steps(f: Formula, t: int, N: int):
         yield from _steps(f.args[0], t + 1, N)
 
 
-def _conflict(mission: Mission, a, b, region: str, steps: list, need_a, need_b) -> Diagnostic:
+def _when(mission: Mission, steps: list) -> str:
     dt = mission.dt
     runs = _runs(steps)
-    when = ", ".join(f"{lo * dt:g}–{hi * dt:g} s" if hi > lo else f"{lo * dt:g} s"
+    return ", ".join(f"{lo * dt:g}–{hi * dt:g} s" if hi > lo else f"{lo * dt:g} s"
                      for lo, hi in runs[:3]) + (", ..." if len(runs) > 3 else "")
+
+
+def _line(part, task) -> str:
+    span = part.span or task.span
+    return f" (line {span.line})" if span else ""
+
+
+def _conflict(mission: Mission, a, b, region: str, steps: list, need_a, need_b) -> Diagnostic:
+    when = _when(mission, steps)
     task_a, part_a = need_a
     task_b, part_b = need_b
     if region in mission.exclusive:
@@ -97,12 +147,13 @@ def _conflict(mission: Mission, a, b, region: str, steps: list, need_a, need_b) 
         size = " x ".join(f"{s:.3g}" for s in hi - lo)
         why = (f"{region} ({size} m) is too small for two vehicles kept "
                f"{mission.settings.min_separation:g} m apart (`min_separation`)")
-    line = (part_a.span or task_a.span).line if (part_a.span or task_a.span) else None
+    span_a = part_a.span or task_a.span
+    line = span_a.line if span_a else None
     return Diagnostic(
         f"{b.name}/{task_b.name} and {a.name}/{task_a.name} must both be in {region} at "
         f"{when} of the mission: {why}",
         part_b.span or task_b.span,
-        f"`{part_text(part_b, mission)}` ({b.name}) and `{part_text(part_a, mission)}` "
+        f"{_text(mission, task_b, part_b)} ({b.name}) and {_text(mission, task_a, part_a)} "
         f"({a.name}{f', line {line}' if line else ''}) overlap whatever the plan, as "
         "sub-tasks run back to back on fixed windows: move one of the windows, or let one "
         "of the vehicles wait in a sub-task before it")

@@ -169,6 +169,8 @@ def handoff_errors(mission: Mission, v: Vehicle, i: int, x0, start_in,
     pieces = [mission.regions[n].pieces[0] for n in names]
     where_to = Region.convex(Polytope(np.vstack([P.A for P in pieces]),
                                       np.concatenate([P.b for P in pieces])))
+    if where_to.pieces[0].chebyshev(mission.workspace)[0] < -1e-9:
+        return []  # the regions do not meet: mtlc.conflicts says so, whatever the limits
     steps = least_steps(mission, v.modes[task.mode], x0, [where_to], start_in=start_in)
     if steps is None or steps <= task.horizon:
         return []
@@ -271,6 +273,8 @@ def deadline_hint(mission: Mission, v: Vehicle, task: SubTask, part: Formula,
 
 def _deadline(part: Formula, last: int, mission: Mission) -> str:
     """The deadline ``last`` (steps) of :func:`deadline_steps`, in the formula's terms."""
+    if part.op is Op.ALWAYS:
+        return f"it must be there from {last * mission.dt:g} s on (the `always`'s start)"
     inner = part.args[0]
     if inner.op is Op.ALWAYS and inner.lo and part.hi is not None and last == part.hi + inner.lo:
         return (f"it must be there by {last * mission.dt:g} s (the `eventually`'s "
@@ -283,8 +287,17 @@ def deadline_steps(mission: Mission, v: Vehicle, task: SubTask, part: Formula,
                     x0, start_in=None) -> tuple[str, float, int] | None:
     """For `eventually [a, b] in R`: (R, the least steps to reach it, b in steps, at most
     the horizon); for `eventually [a, b] always [c, d] in R` (reach and stay), R must be
-    reached by b + c. None for another part, or when the mode's limits bound nothing."""
+    reached by b + c; for `always [a, b] in R` with a > 0, by a. None for another part, or
+    when the mode's limits bound nothing."""
     f = part
+    if (f.op is Op.ALWAYS and f.lo > 0 and f.args[0].op is Op.IN
+            and f.args[0].vehicle is None):  # in R from step a on: reached by a
+        name = f.args[0].region
+        steps = least_steps(mission, v.modes[task.mode], x0, [mission.regions[name]],
+                            start_in=start_in)
+        if steps is None or steps <= 0:
+            return None
+        return name, steps, min(f.lo, task.horizon)
     if f.op is not Op.EVENTUALLY:
         return None
     inner, delay = f.args[0], 0

@@ -366,6 +366,8 @@ class SubtaskProblem:
         labels (a grasp inside F, beside the wall)."""
         N = self.task.horizon
         out = list(pos_boxes)
+        if not self.include_formula:  # (mtlc.diagnose's test of the limits alone)
+            return out
         for f in conjuncts(self.formula):
             g = f.args[0] if f.op is Op.ALWAYS else None
             if g is None or g.op is not Op.IN or g.vehicle is not None:

@@ -22,12 +22,12 @@ timestep 1 s
 {extra}
 region doorway = box {size}
 {"exclusive doorway" if exclusive else ""}
-region L = box [0.5, 1.5] x [2.5, 3.5]
-region R = box [8.5, 9.5] x [2.5, 3.5]
+region L = box [2.5, 3.5] x [2.5, 3.5]
+region R = box [6.5, 7.5] x [2.5, 3.5]
 model di = double_integrator {{ max_accel 1 m/s^2  max_speed 1 m/s }}
-vehicle a : di {{ start (1, 3)
+vehicle a : di {{ start (3, 3)
     task t : move {{ eventually [8 s, 12 s] in R and always {a_window} in doorway }} }}
-vehicle b : di {{ start (9, 3)
+vehicle b : di {{ start (7, 3)
     task w : move {{ always [0, 2 s] in R }}
     task t : move {{ eventually [6 s, 10 s] in L and always {b_window} in doorway }} }}
 """
@@ -65,7 +65,7 @@ def test_a_region_at_every_altitude_leaves_room_above_and_below():
     text = _door("[4 s, 6 s]", "[3 s, 5 s]", "settings { min_separation 0.5 m }",
                  size="[4.8, 5.2] x [2.8, 3.2]", exclusive=False)
     text = text.replace("workspace [0, 10] x [0, 6]", "workspace [0, 10] x [0, 6] x [0, 3]")
-    text = text.replace("start (1, 3)", "start (1, 3, 1)").replace("start (9, 3)", "start (9, 3, 1)")
+    text = text.replace("start (3, 3)", "start (3, 3, 1)").replace("start (7, 3)", "start (7, 3, 1)")
     assert required_conflicts(mission(text)) == []
 
 
@@ -75,3 +75,52 @@ def test_check_exits_3_on_a_conflict(tmp_path):
     res = CliRunner().invoke(app, ["check", str(path)])
     assert res.exit_code == 3 and "must both be in doorway" in res.output
     assert "Traceback" not in res.output
+
+
+APART = """
+workspace [0, 10] x [0, 6]
+timestep 1 s
+region A = box [1, 2] x [1, 2]
+region B = box [6, 7] x [1, 2]
+region AB = box [1.5, 6.5] x [1, 2]
+model di = double_integrator { max_accel 1 m/s^2  max_speed 1 m/s }
+vehicle a : di { start (1.5, 1.5)
+  task t : move { always [0, 5 s] in A and always [3 s, 8 s] in B } }
+"""
+
+
+def test_one_vehicle_in_two_regions_that_do_not_meet_is_reported_at_the_later_formula():
+    (d,) = required_conflicts(mission(APART))
+    assert d.message == ("a/t must be in A and in B at 3–5 s of the mission: A and B do not "
+                         "meet")
+    assert d.span.line == 9 and d.span.column == 44 and "(line 9)" in d.hint
+    # regions that meet are no conflict (the plan then has to be in both)
+    assert required_conflicts(mission(APART.replace("in B }", "in AB }"))) == []
+
+
+def test_a_handoff_between_regions_that_do_not_meet_names_both_sub_tasks():
+    text = APART.replace(
+        "task t : move { always [0, 5 s] in A and always [3 s, 8 s] in B } }",
+        "task t : move { eventually [0, 5 s] in A  end in A }\n"
+        "  task u : move { always in B  horizon 5 s } }")
+    (d,) = required_conflicts(mission(text))
+    assert d.message.startswith("a (a/t, then a/u) must be in A and in B at 5 s of the mission")
+    assert "`end in A` (line 9)" in d.hint and d.span.line == 10
+
+
+def test_the_mode_alone_is_not_held_to_the_formula_s_regions():
+    """mtlc.diagnose asks whether the mode's limits alone leave a trajectory (the formula
+    left out); the position boxes an `always [a, b] in R` cuts were kept then, and a
+    formula that could not be met was reported as "even without its formula, the mode's
+    limits ... leave no trajectory"."""
+    from mtlc.compose import Composer
+    from mtlc.problem import PLAIN
+    from mtlc.solver import HiGHS
+
+    m = mission(APART.replace("always [0, 5 s] in A and always [3 s, 8 s] in B",
+                              "always [2 s, 4 s] in B"))
+    v = m.vehicles[0]
+    problem = Composer(m, solver="highs", pipeline=False).problem(v, 0, v.x0, 0, {})
+    alone = problem.relaxed(include_formula=False)
+    assert HiGHS().solve(alone.build(PLAIN).prob).status.has_solution
+    assert not HiGHS().solve(problem.build(PLAIN).prob).status.has_solution

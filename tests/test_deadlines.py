@@ -166,3 +166,11 @@ def test_a_delayed_stay_is_worded_as_the_formula_sets_it():
                        "eventually [0, 1 s] always [1, 2 s] in goal")
     (d,) = unmeetable(mission(late))
     assert "it must be there by 2 s (the `eventually`'s 1 s, then 1 s to its `always`)" in d.hint
+
+
+def test_a_stay_that_starts_before_its_region_can_be_reached_is_ruled_out():
+    text = CARTS.replace("task out : move { eventually [0, 3 s] in mid }",
+                         "task out : move { always [2 s, 3 s] in mid }")
+    diags = unmeetable(mission(text))
+    assert diags and "`always [2 s, 3 s] in mid` cannot be met" in diags[0].message
+    assert "it must be there from 2 s on" in diags[0].hint
