@@ -7,7 +7,9 @@ requires a region at fixed steps of its window (`always [a, b] in R`, `in R` at 
 required at one step in the same exclusive region, or in a region too small for two of them
 at `min_separation`, cannot both be planned; nor can one vehicle required at one step in
 two regions that do not meet (its own formula, or one sub-task's `end` and the next one's
-start). No priority, time limit or monolithic MILP changes that. `mtlc check` reports them
+start), nor in a region that what it must be out of then covers (an obstacle, an `always
+[a, b] not in R`); nor can a top-level `eventually [a, b] in R` be met when that covers R at
+every step of [a, b]. No priority, time limit or monolithic MILP changes that. `mtlc check` reports them
 (exit 3) and `mtlc solve` stops on them before its first MILP, at the later formula (for two
 vehicles, the lower-priority one's), naming the other.
 """
@@ -27,13 +29,17 @@ def required_conflicts(mission: Mission) -> list[Diagnostic]:
     """One diagnostic per vehicle and pair of regions it is required in at once that do not
     meet, and per pair of vehicles and region they are both required in at some step,
     where the region is exclusive or smaller than the separation."""
-    needs = [_required(mission, v) for v in mission.vehicles]  # in priority order
-    out = [d for v, need in zip(mission.vehicles, needs) for d in _apart(mission, v, need)]
+    obligations = [_obligations(mission, v) for v in mission.vehicles]  # in priority order
+    needs = [need for need, _, _ in obligations]
+    out = []
+    for v, (need, out_of, later) in zip(mission.vehicles, obligations):
+        out += _apart(mission, v, need) + _inside_forbidden(mission, v, need, out_of, later)
     sep = mission.settings.min_separation
     crowded = {name for name in mission.exclusive}
     if sep > 0:
         crowded |= {name for name in {r for need in needs for r in need}
                     if _too_small(mission.regions[name], sep, mission)}
+    out.sort(key=lambda d: (d.span.line, d.span.column) if d.span else (0, 0))
     for j, v in enumerate(mission.vehicles):
         for i in range(j):
             for region in sorted(crowded):
@@ -54,19 +60,39 @@ def _too_small(region, sep: float, mission: Mission) -> bool:
 def _required(mission: Mission, v) -> dict:
     """region -> {mission step: (sub-task, conjunct)} where ``v`` must be in it (the first
     conjunct that asks, where several do)."""
-    out: dict = {}
+    return _obligations(mission, v)[0]
+
+
+def _obligations(mission: Mission, v) -> tuple[dict, dict, list]:
+    """What ``v``'s formulas ask of it at known steps of the mission clock: the regions it
+    must be in (region -> {step: (sub-task, conjunct)}), the regions it must be out of
+    (step -> {region: (sub-task, conjunct or None for an obstacle)}), and its top-level
+    `eventually [a, b] in R` as (sub-task, conjunct, R, mission steps)."""
+    need: dict = {}
+    out_of: dict = {}
+    later: list = []
     start = 0
     for task in v.tasks:
         N = task.horizon
         found: list = []
         for part in conjuncts(task.formula):
-            found += [(r, start + k, task, part) for r, k in _steps(part, 0, N)]
+            found += [(r, start + k, sign, task, part) for r, k, sign in _steps(part, 0, N)]
+            inner = part.args[0] if part.op is Op.EVENTUALLY else None
+            if inner is not None and inner.op is Op.IN and inner.vehicle is None:
+                hi = N if part.hi is None else min(part.hi, N)
+                later.append((task, part, inner.region, range(start + part.lo, start + hi + 1)))
         if task.end is not None:
-            found += [(r, start + k, task, task.end) for r, k in _steps(task.end, N, N)]
-        for region, step, t, part in found:
-            out.setdefault(region, {}).setdefault(step, (t, part))
+            found += [(r, start + k, sign, task, task.end) for r, k, sign in _steps(task.end, N, N)]
+        for region, step, sign, t, part in found:
+            if sign > 0:
+                need.setdefault(region, {}).setdefault(step, (t, part))
+            else:
+                out_of.setdefault(step, {}).setdefault(region, (t, part))
+        for k in range(start, start + N + 1):
+            for o in mission.obstacles:
+                out_of.setdefault(k, {}).setdefault(o, (task, None))
         start += N
-    return out
+    return need, out_of, later
 
 
 def _apart(mission: Mission, v, need: dict) -> list[Diagnostic]:
@@ -103,25 +129,106 @@ def _text(mission: Mission, task, part) -> str:
     return f"`end {part_text(part, mission)}`" if part is task.end else f"`{part_text(part, mission)}`"
 
 
-def _meet(mission: Mission, a: str, b: str) -> bool:
-    ws = mission.workspace
-    return any(P.intersect(Q).chebyshev(ws)[0] >= -1e-9
+def _meet(mission: Mission, a: str, b: str, volume: bool = False) -> bool:
+    """Whether regions ``a`` and ``b`` have a point in common (``volume``: more than a
+    face)."""
+    ws, least = mission.workspace, 1e-7 if volume else -1e-9
+    return any(P.intersect(Q).chebyshev(ws)[0] > least
                for P in mission.regions[a].pieces for Q in mission.regions[b].pieces)
 
 
-def _steps(f: Formula, t: int, N: int):
-    """(region, step) pairs ``f`` at step ``t`` requires of the vehicle in any plan."""
+def _steps(f: Formula, t: int, N: int, sign: int = 1):
+    """(region, step, +1) for each region ``f`` at step ``t`` requires the vehicle to be in,
+    (region, step, -1) for each it must be out of, in any plan."""
     if f.op is Op.IN and f.vehicle is None:
-        yield f.region, t
-    elif f.op is Op.AND:
+        yield f.region, t, sign
+    elif f.op is Op.NOT:
+        yield from _steps(f.args[0], t, N, -sign)
+    elif f.op is (Op.AND if sign > 0 else Op.OR):
         for a in f.args:
-            yield from _steps(a, t, N)
-    elif f.op is Op.ALWAYS:
+            yield from _steps(a, t, N, sign)
+    elif f.op is Op.ALWAYS and sign > 0:
         hi = N if f.hi is None else min(t + f.hi, N)
         for k in range(t + f.lo, hi + 1):
-            yield from _steps(f.args[0], k, N)
+            yield from _steps(f.args[0], k, N, sign)
     elif f.op is Op.NEXT and t + 1 <= N:
-        yield from _steps(f.args[0], t + 1, N)
+        yield from _steps(f.args[0], t + 1, N, sign)
+
+
+def _inside_forbidden(mission: Mission, v, need: dict, out_of: dict,
+                      later: list) -> list[Diagnostic]:
+    """``v`` required in a region at steps where what it must be out of then covers it,
+    and a top-level `eventually [a, b] in R` whose R is covered at every step of [a, b]."""
+    ws = mission.workspace
+    covered: dict = {}
+    centres: dict = {}
+
+    def cover(region: str, step: int) -> list | None:
+        """The regions out of bounds at ``step`` that cover ``region``, or None."""
+        banned = out_of.get(step, {})
+        key = (region, frozenset(banned))
+        if key not in covered:
+            if region not in centres:  # a point deep in each piece
+                centres[region] = [P.chebyshev(ws)[1] for P in mission.regions[region].pieces]
+            if any(c is not None and all(mission.regions[n].margin(c) < -1e-9 for n in banned)
+                   for c in centres[region]):
+                covered[key] = None  # a point of it out of all of them: the usual answer
+                return None
+            left = mission.regions[region]
+            for name in banned:
+                left = left.difference(mission.regions[name]).simplified(ws)
+                if not left.pieces:
+                    break
+            # named: the ones that share some volume with it (the others cover none of it)
+            covered[key] = None if left.pieces else [
+                n for n in sorted(banned) if _meet(mission, region, n, volume=True)]
+        return covered[key]
+
+    out = []
+    for region in sorted(need):
+        bad = [k for k in sorted(need[region]) if cover(region, k) is not None]
+        if bad:
+            task, part = need[region][bad[0]]
+            out.append(_covered(mission, v, task, part, region, bad,
+                                out_of[bad[0]], cover(region, bad[0])))
+    for task, part, region, steps in later:
+        if steps and all(cover(region, k) is not None for k in steps):
+            out.append(_covered(mission, v, task, part, region, list(steps),
+                                out_of[steps[0]], cover(region, steps[0])))
+    return out
+
+
+def _covered(mission: Mission, v, task, part, region: str, steps: list, banned: dict,
+             names: list) -> Diagnostic:
+    obstacles = [n for n in names if banned[n][1] is None]
+    kept = [n for n in names if banned[n][1] is not None]
+    what = []
+    if obstacles:
+        what.append(("the obstacle " if len(obstacles) == 1 else "the obstacles ")
+                    + ", ".join(obstacles))
+    for n in kept:
+        t, p = banned[n]
+        what.append(f"{'' if n == region else n + ', '}which {_text(mission, t, p)}"
+                    f"{_line(p, t)} keeps {v.name} out of")
+    inside = " and ".join(what)
+    if region in kept and len(names) == 1:
+        t, p = banned[region]
+        inside = f"{_text(mission, t, p)}{_line(p, t)} keeps {v.name} out of {region}"
+        lies = ""
+    else:
+        lies = f"{region} lies inside "
+    if kept:
+        hint = ("a region cannot be both required and kept out of at once: change one of the "
+                "two formulas or their windows")
+    else:
+        o = obstacles[0]
+        hint = (f"no vehicle may ever be in {', '.join(obstacles)}: move {region} out of it, "
+                f"or cut it out of the obstacle (`region {o}' = {o} - {region}`, then "
+                f"`obstacle {o}'`)")
+    return Diagnostic(
+        f"{v.name}/{task.name}: {_text(mission, task, part)} cannot be met: at "
+        f"{_when(mission, steps)} of the mission {lies}{inside}",
+        part.span or task.span, hint)
 
 
 def _when(mission: Mission, steps: list) -> str:

@@ -124,3 +124,34 @@ def test_the_mode_alone_is_not_held_to_the_formula_s_regions():
     alone = problem.relaxed(include_formula=False)
     assert HiGHS().solve(alone.build(PLAIN).prob).status.has_solution
     assert not HiGHS().solve(problem.build(PLAIN).prob).status.has_solution
+
+
+INWALL = """
+workspace [0, 10] x [0, 6]
+timestep 1 s
+region wall = box [4, 6] x [0, 6]
+obstacle wall
+region goal = box [4.5, 5.5] x [2, 3]
+region edge = box [3.5, 4.5] x [2, 3]
+region home = box [1, 2] x [1, 2]
+model di = double_integrator { max_accel 1 m/s^2  max_speed 1 m/s }
+vehicle a : di { start (1.5, 1.5)
+  task t : move { eventually [0, 10 s] in goal }
+  task u : move { always [0, 2 s] in home and always [1 s, 3 s] not in home } }
+"""
+
+
+def test_a_goal_inside_an_obstacle_and_a_region_required_and_kept_out_of_are_reported():
+    diags = required_conflicts(mission(INWALL))
+    assert [d.span.line for d in diags] == [11, 12]
+    assert diags[0].message == ("a/t: `eventually [0, 10 s] in goal` cannot be met: at 0–10 s "
+                                "of the mission goal lies inside the obstacle wall")
+    assert "`region wall' = wall - goal`" in diags[0].hint
+    assert diags[1].message.endswith(
+        "at 11–12 s of the mission `always [1 s, 3 s] not in home` (line 12) keeps a out of home")
+
+
+def test_a_goal_partly_outside_the_obstacle_is_no_conflict():
+    text = INWALL.replace("in goal }", "in edge }").replace(
+        "and always [1 s, 3 s] not in home", "")
+    assert required_conflicts(mission(text)) == []

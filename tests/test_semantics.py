@@ -166,9 +166,11 @@ def test_an_infeasible_verdict_the_other_solver_refutes_is_a_solver_error():
 
 def test_an_agreed_infeasible_verdict_says_so():
     """The goal is reachable in time (so no bound rules it out before the MILP), but the
-    formula asks for the goal and forbids it: the solvers must say so, and agree."""
+    formula asks for the goal and, in a form the check pass does not read (`always not in
+    goal` it reports itself, tests/test_conflicts.py), forbids it: the solvers must say so,
+    and agree."""
     text = PLANE + DI + ("vehicle r : di { start (1, 2)  task reach : move { "
-                         "eventually [0, 10 s] in goal and always not in goal } }")
+                         "eventually [0, 10 s] in goal and always (not in goal or in home) } }")
     with pytest.raises(NoPlanError) as e:
         plan_mission(mission(text), solver="cbc")
     assert re.search(r"cbc and (scip|highs) agree", str(e.value))

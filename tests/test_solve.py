@@ -92,10 +92,11 @@ def test_impossible_deadline_is_reported_not_crashed():
 
 
 def test_a_sub_task_found_infeasible_while_planning_keeps_what_was_planned():
-    """A contradiction no bound sees (the goal required and forbidden) is found by the
-    solvers once `up` is planned: the error carries that plan (for `--json`)."""
+    """A contradiction no bound sees (the goal required and forbidden, in a form the check
+    pass does not read) is found by the solvers once `up` is planned: the error carries
+    that plan (for `--json`)."""
     body = BODY_GO.replace("eventually [0, 2 s] in goal and always not in wall",
-                           "eventually [0, 9 s] in goal and always not in goal")
+                           "eventually [0, 9 s] in goal and always (not in goal or in pad)")
     with pytest.raises(NoPlanError) as e:
         plan_mission(mission(body))
     assert "q/go" in e.value.message and "infeasible" in e.value.message
