@@ -251,6 +251,7 @@ def least_effort(milp: SubtaskMILP, rho: float, res: SolveResult, solver: Solver
     restore(prob, best)  # a run that ends without a better plan leaves junk
     if effort is None:
         effort = float(milp.effort.value())
+    effort = max(effort, 0.0)  # a sum of magnitudes: below 0 only by the LP's tolerance
     return SolveResult(res.status, effort, spent, res.solver,
                        effort if res.status is Status.OPTIMAL and mip.status is Status.OPTIMAL
                        else None)
