@@ -52,6 +52,8 @@ class SearchConfig:
     # (solver.cost_tolerance): docs/encoding.md, "Optimal, to what".
     input_resolution: float = 1e-7
     # --- separation from other vehicles, added as plans break it (Composer.search)
+    # --- a crossing's race (mtlc.race.Race.crossing): SCIP relieves HiGHS after this long
+    relay_seconds: float = 2.0
     separation_rounds: int = 4  # MILPs with part of it, before one with all of it
     separation_reach: int = 5  # a broken step adds its neighbours this many steps each side
     separation_share: float = 0.5  # of the sub-task's time limit, at most, for those MILPs

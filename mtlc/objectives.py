@@ -49,6 +49,8 @@ class Effort:
     def solve(self, problem: SubtaskProblem, solver: Solver,
               milp: SubtaskMILP | None = None) -> Outcome:
         milp = milp or self.model(problem)
+        if milp.crosses:
+            solver = solver.crossing()
         if milp.start is not None:
             return Outcome(milp, solve_from(milp, solver, milp.start, milp.start_bound,
                                              point=milp.start_point))

@@ -96,6 +96,14 @@ class SubtaskMILP:
     start_point: dict | None = None  # every variable's value in that plan, if it is one
     axes: tuple = ()  # the dynamics' independent parts (milp.dynamics_axes)
 
+    @property
+    def crosses(self) -> bool:
+        """Whether its plans may move among the cells of an obstacle's free space that
+        has three or more (around a wall, through its window): a crossing, as the race
+        sees it. (A step with one possible cell has no choice to make.)"""
+        return any(len(cells) >= 3 and len(labels) >= 2
+                   for cells, labels in getattr(self.encoder, "_labels", {}).values())
+
     def states(self) -> np.ndarray:
         """The state trajectory of the current solution, (N+1) x n."""
         return np.array([[var.value() for var in row] for row in self.x], float)

@@ -70,6 +70,27 @@ class Race(Solver):
         self.large = (scip, self.entrants[0]) if scip.available() else None
         # the entrants of a robustness search: HiGHS twice, in two seeds
         self.margins = (solver_mod.HiGHS(self.settings), solver_mod.HiGHSReseeded(self.settings))
+        # a crossing's relief (Race.crossing): SCIP, in place of HiGHS after relay_seconds
+        self.relief = None
+
+    def limited(self, seconds: float | None) -> "Race":
+        out = super().limited(seconds)
+        out.relief = self.relief
+        return out
+
+    def crossing(self) -> "Race":
+        """The race for a crossing's effort MILP below SCIP_BINARIES: CBC and HiGHS, and
+        when neither has proven it after the config's relay_seconds, SCIP in HiGHS's place
+        (HiGHS's unproven plan, if it had one, goes with it: CBC's and SCIP's remain).
+        On such MILPs CBC answers the short ones (the rescue's, in under half a second)
+        and SCIP the long ones, where HiGHS takes about three times as long (a 12 s
+        crossing of one gate: SCIP 2.1 s, HiGHS 5.9 s, CBC 25 s; docs/performance.md,
+        session 24)."""
+        if self.large is None or self.relief is not None:
+            return self
+        out = type(self)(self.settings, self.config)
+        out.relief = self.large[0]
+        return out
 
     def solve(self, prob: pulp.LpProblem, search: str = "effort",
               time_limit: float | None = None, warm_start: bool = False) -> SolveResult:
@@ -85,7 +106,11 @@ class Race(Solver):
         hedge = (self.config.hedge_seconds.get(search, 0.0)
                  if entrants is self.entrants and getattr(_rank, "side_by_side", False)
                  else 0.0)
-        return race(prob, entrants, search, time_limit or self.time_limit, warm_start, hedge)
+        relief = None
+        if entrants is self.entrants and search == "effort" and self.relief is not None:
+            relief = (self.relief, self.config.relay_seconds)
+        return race(prob, entrants, search, time_limit or self.time_limit, warm_start, hedge,
+                    relief)
 
 
 # An effort MILP with at least this many binaries is raced by CBC and SCIP (when
@@ -186,11 +211,12 @@ CORES = Cores(solver_mod.usable_cores())
 
 
 def race(prob: pulp.LpProblem, entrants, search: str, limit: float | None,
-         warm_start: bool = False, hedge: float = 0.0) -> SolveResult:
+         warm_start: bool = False, hedge: float = 0.0, relief=None) -> SolveResult:
     """Solve ``prob`` with the solvers of ``entrants`` at once, the first always and the
     others on the cores free (see :class:`Race` and :class:`Cores`). ``hedge``: seconds
     the first runs alone before the others join (0: they start with it); they join at
-    once if it answers unproven sooner."""
+    once if it answers unproven sooner. ``relief``: (solver, seconds): the second entrant,
+    if still running then, is stopped after that long and the solver takes its core."""
     t0 = time.perf_counter()
     # Forking is the cheap start (the problem is not copied), but HiGHS's thread pool does
     # not survive a fork: once HiGHS has run in this process, a HiGHS entrant comes from a
@@ -205,7 +231,7 @@ def race(prob: pulp.LpProblem, entrants, search: str, limit: float | None,
             return _forkserver()
         return multiprocessing.get_context("fork")
 
-    if any(s.name == "scip" for s in entrants):
+    if any(s.name == "scip" for s in (*entrants, *(relief or ())[:1])):
         # once here (~0.15 s), not in every forked entrant
         importlib.import_module("pyscipopt")
     tmp = tempfile.mkdtemp(prefix="mtlc-race-")
@@ -216,7 +242,12 @@ def race(prob: pulp.LpProblem, entrants, search: str, limit: float | None,
     entered = False
     rank, cores = getattr(_rank, "value", 0), CORES
 
+    relay_at = math.inf  # when the relief takes the second entrant's core
+
     def launch(i: int, solver: Solver, left: float | None) -> None:  # (cores.lock held)
+        nonlocal relay_at
+        if relief is not None and i == 1 and solver is entrants[1]:
+            relay_at = time.monotonic() + relief[1]  # counted from its own start
         ctx = context(solver)
         recv, send = ctx.Pipe(duplex=False)
         p = ctx.Process(target=_entrant, args=(send, solver, prob, search, left, tmp,
@@ -250,6 +281,20 @@ def race(prob: pulp.LpProblem, entrants, search: str, limit: float | None,
         join_at = started + hedge if later and hedge > 0 else math.inf
         while running or later:
             now = time.monotonic()
+            if now >= relay_at:
+                relay_at = math.inf
+                left = None if limit is None else limit - (now - started)
+                with cores.lock:
+                    # (not one stopped or never started to make room: that core is taken)
+                    second = [(c, p) for c, (p, solver) in running.items()
+                              if solver is entrants[1] and (rank, p) in cores.extra]
+                    if second and (left is None or left > 0):
+                        conn, p = second[0]
+                        running.pop(conn)
+                        conn.close()
+                        cores.extra.remove((rank, p))
+                        _stop(p)
+                        launch(1, relief[0], left)
             if later and (now >= join_at or not running):
                 left = None if limit is None else limit - (now - started)
                 if left is not None and left <= 0:
@@ -261,7 +306,7 @@ def race(prob: pulp.LpProblem, entrants, search: str, limit: float | None,
                 later, join_at = [], math.inf
                 if not running:
                     break
-            left = min(deadline, join_at) - now
+            left = min(deadline, join_at, relay_at) - now
             ready = wait(list(running), timeout=None if math.isinf(left) else max(left, 0))
             if not ready:
                 if time.monotonic() >= deadline:

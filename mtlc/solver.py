@@ -95,6 +95,11 @@ class Solver:
             raise SolverError(f"the {self.display or self.name} solver is not available",
                               hint=self.install_hint)
 
+    def crossing(self) -> "Solver":
+        """The solver for an effort MILP whose plans cross a wall's free-space cells (the
+        race relays there, mtlc.race.Race.crossing); this one for the others."""
+        return self
+
     def limited(self, seconds: float | None) -> "Solver":
         """The same solver with a time limit of ``seconds`` per run (None: its own)."""
         if seconds is None:

@@ -47,6 +47,9 @@ class NoSolver:
     def require(self):
         pass  # (asking whether it is installed runs nothing)
 
+    def crossing(self):
+        return self  # (the race's relief is not what these test)
+
     def limited(self, seconds):
         return self
 

@@ -136,6 +136,9 @@ class StopsFirst:
     def require(self):
         self.real.require()
 
+    def crossing(self):
+        return self  # (the race's relief is not what these test)
+
     def limited(self, seconds):
         return self
 
@@ -175,6 +178,9 @@ class Limits:
 
     def require(self):
         self.real.require()
+
+    def crossing(self):
+        return self  # (the race's relief is not what these test)
 
     def limited(self, seconds):
         return Limits(seconds, self.calls)

@@ -503,3 +503,40 @@ def test_a_race_beside_other_vehicles_hedges_as_its_config_says(tmp_path):
     assert not entered(hedged, True, first=lambda mark: CBC())
     assert entered(hedged, False)  # a vehicle alone: both at once
     assert entered(SearchConfig(hedge_seconds={"robustness": 20.0}), True)  # not this search
+
+
+def test_a_relief_takes_the_second_entrants_core_once_it_has_run_that_long(tmp_path):
+    mark = tmp_path / "pid"
+    t0 = time.perf_counter()
+    r = race(knapsack(), (Slow(40), Sleeper(mark)), "effort", 60, relief=(HiGHS(), 0.5))
+    assert r.status is Status.OPTIMAL and r.solver == "highs"
+    assert time.perf_counter() - t0 < 30  # neither the slow one nor the sleeper waited for
+    assert mark.exists() and not _alive(int(mark.read_text()))
+    assert not multiprocessing.active_children()
+
+
+def test_a_second_entrant_that_answers_in_time_is_not_relieved(tmp_path):
+    mark = tmp_path / "pid"
+    r = race(knapsack(), (Slow(40), HiGHS()), "effort", 60, relief=(Sleeper(mark), 20.0))
+    assert r.status is Status.OPTIMAL and r.solver == "highs"
+    assert not mark.exists()
+
+
+def test_a_crossing_is_raced_with_scip_as_highs_relief():
+    racer = Race()
+    crossing = racer.crossing()
+    assert racer.relief is None and crossing.relief.name == "scip"
+    assert crossing.limited(5.0).relief is crossing.relief  # kept when limited
+    assert crossing.crossing() is crossing and CBC().crossing().name == "cbc"
+    # a crossing's effort MILP is one: its plans move among a wall's free-space cells
+    from mtlc.compose import Composer
+    from mtlc.problem import PLAIN
+
+    m = load(MISSIONS / "rescue.mtl")
+    q1 = m.vehicles[0]
+    composer = Composer(m, solver="highs", pipeline=False)
+    at_c = q1.x0.copy()
+    at_c[:3] = (3.9, 4.2, 1.5)  # in C, in front of the window
+    cf = composer.problem(q1, 2, at_c, 0, {}).build(PLAIN)
+    takeoff = composer.problem(q1, 0, q1.x0, 0, {}).build(PLAIN)
+    assert cf.crosses and not takeoff.crosses

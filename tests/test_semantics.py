@@ -144,6 +144,9 @@ class Liar:
     def require(self):
         pass
 
+    def crossing(self):
+        return self  # (the race's relief is not what these test)
+
     def limited(self, seconds):
         return self
 

@@ -292,6 +292,9 @@ class Recording:
     def require(self):
         self.real.require()
 
+    def crossing(self):
+        return self  # (the race's relief is not what these test)
+
     def limited(self, seconds):
         out = Recording(self.real.limited(seconds), self.answer)
         out.calls = self.calls  # (one record of every call)
