@@ -27,8 +27,10 @@ from mtlc.model import Formula, Mission, Op
 
 def required_conflicts(mission: Mission) -> list[Diagnostic]:
     """One diagnostic per vehicle and pair of regions it is required in at once that do not
-    meet, and per pair of vehicles and region they are both required in at some step,
-    where the region is exclusive or smaller than the separation."""
+    meet, per vehicle and region it is required in where what it must be out of covers it
+    (and per `eventually [a, b] in R` covered so at every step of [a, b]), and per pair of
+    vehicles and region they are both required in at some step, where the region is
+    exclusive or smaller than the separation; in the order of the file."""
     obligations = [_obligations(mission, v) for v in mission.vehicles]  # in priority order
     needs = [need for need, _, _ in obligations]
     out = []
@@ -39,7 +41,6 @@ def required_conflicts(mission: Mission) -> list[Diagnostic]:
     if sep > 0:
         crowded |= {name for name in {r for need in needs for r in need}
                     if _too_small(mission.regions[name], sep, mission)}
-    out.sort(key=lambda d: (d.span.line, d.span.column) if d.span else (0, 0))
     for j, v in enumerate(mission.vehicles):
         for i in range(j):
             for region in sorted(crowded):
@@ -47,7 +48,7 @@ def required_conflicts(mission: Mission) -> list[Diagnostic]:
                 if both:
                     out.append(_conflict(mission, mission.vehicles[i], v, region, both,
                                          needs[i][region][both[0]], needs[j][region][both[0]]))
-    return out
+    return sorted(out, key=lambda d: (d.span.line, d.span.column) if d.span else (0, 0))
 
 
 def _too_small(region, sep: float, mission: Mission) -> bool:
@@ -55,12 +56,6 @@ def _too_small(region, sep: float, mission: Mission) -> bool:
     separation's): every side of its bounding box (within the workspace) is shorter."""
     lo, hi = bounding_box(region, mission.workspace)
     return bool(np.all(np.isfinite(hi - lo)) and np.all(hi - lo < sep - 1e-9))
-
-
-def _required(mission: Mission, v) -> dict:
-    """region -> {mission step: (sub-task, conjunct)} where ``v`` must be in it (the first
-    conjunct that asks, where several do)."""
-    return _obligations(mission, v)[0]
 
 
 def _obligations(mission: Mission, v) -> tuple[dict, dict, list]:
