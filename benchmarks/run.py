@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 import os
 import platform
 import statistics
@@ -618,7 +619,8 @@ def part_fleets(say, out: Path, sizes, deadline: float, limit: float) -> None:
     say()
 
 
-UNDESIGNED = ("patrol", "deliver", "watch", "survey", "hall", "bridge", "aisle", "inspect")
+UNDESIGNED = ("patrol", "deliver", "watch", "survey", "hall", "bridge", "aisle", "inspect",
+              "gate")
 
 
 def part_undesigned(say, out: Path, limit: float) -> None:
@@ -632,7 +634,7 @@ def part_undesigned(say, out: Path, limit: float) -> None:
     from mtlc.solver import default_solver
 
     say("## Missions nobody tuned for (missions/patrol, deliver, watch, survey, hall, bridge, "
-        "aisle, inspect; default "
+        "aisle, inspect, gate; default "
         "solver, one run each)")
     say(f"{limit:g} s limit per sub-task. *off*: regions on demand and a tour's legs turned "
         "off (`regions_on_demand=False, tour_share=0`), as mtlc planned before session 14.")
@@ -829,24 +831,37 @@ def _peer_cell(runs) -> str:
     return f"{t:.2f}"
 
 
-def _peer_run(m, solver: str, objective: str, limit: float):
-    """(seconds building + solving, status, rho, cost, binaries, who answered)."""
+def _peer_run(path: Path, solver: str, objective: str, limit: float):
+    """(seconds building + solving, status, rho, cost, binaries, who answered), from
+    `mtlc solve` in a process of its own, as a user runs it: in this one, after the other
+    columns' solves, a HiGHS entrant would come from the race's fork server (its start and
+    the problem's pickling counted) and SCIP and HiGHS would have warmed up. The seconds
+    are the plan's own (the JSON's `wall_seconds`), not the interpreter's start, except
+    for a run that ends with no plan (the process's)."""
     t0 = time.perf_counter()
-    try:
-        plan = Composer(m, solver=solver, time_limit=limit, objective=objective).plan()
-    except NoPlanError as e:
-        return time.perf_counter() - t0, "no plan", None, None, None, e.message.split(":")[0]
-    wall = time.perf_counter() - t0
-    (sp,) = plan.vehicles[0].subpaths
-    return (wall, sp.result.status.value, sp.spec_robustness, sp.result.objective,
-            sp.binaries, sp.result.solver)
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "r.json"
+        r = subprocess.run([sys.executable, "-m", "mtlc.cli", "solve", str(path), "-q",
+                            "--solver", solver, "--objective", objective,
+                            "--time-limit", f"{limit:g}", "--json", str(out)],
+                           capture_output=True, text=True)
+        if not out.exists():
+            raise RuntimeError(f"mtlc solve {path.name} --solver {solver} failed: "
+                               f"{(r.stderr or r.stdout).strip()[-300:]}")
+        doc = json.loads(out.read_text())
+    if doc["status"] != "solved":  # (no plan: the process's seconds, its start included)
+        return time.perf_counter() - t0, "no plan", None, None, None, doc.get("error")
+    (sp,) = doc["vehicles"][0]["subtasks"]
+    return (doc["wall_seconds"], sp["status"], sp["spec_robustness"], sp["objective"],
+            sp["binaries"], sp["solver"])
 
 
 def part_peers(say, out: Path, repeats: int, limit: float, peer_python: str | None) -> None:
     say("## 7. stlpy's six benchmarks (missions/stlpy/), against stlpy's own MILP")
-    say(f"mtlc's wall seconds for the sub-task's search (MILP builds included), median of "
-        f"{repeats} interleaved runs, {limit:g} s limit per MILP; rho as the monitor "
-        "measures it; `*` = not proven optimal.")
+    say(f"mtlc's wall seconds for the sub-task's search (MILP builds included), each run "
+        "`mtlc solve` in a process of its own as a user runs it (the plan's own seconds, "
+        f"not the interpreter's start), median of {repeats} interleaved runs, {limit:g} s "
+        "limit per MILP; rho as the monitor measures it; `*` = not proven optimal.")
     with tempfile.TemporaryDirectory() as tmp:
         models = _stlpy_models(peer_python, Path(tmp))
         own = {}
@@ -881,11 +896,10 @@ def part_peers(say, out: Path, repeats: int, limit: float, peer_python: str | No
         say("|---|---:|" + "---:|" * len(PEER_SOLVERS) + "---|"
             + ("---:|" * 7 if peers else "---:|"))
         for path in sorted(STLPY.glob("*.mtl")):
-            m = load(path)
             runs = {s: [] for s in PEER_SOLVERS}
             for _ in range(repeats):
                 for s in PEER_SOLVERS:
-                    runs[s].append(_peer_run(m, s, objective, limit))
+                    runs[s].append(_peer_run(path, s, objective, limit))
             cells, row = [], {"scenario": path.stem, "objective": objective}
             for s in PEER_SOLVERS:
                 t = median([r[0] for r in runs[s]])
