@@ -22,6 +22,7 @@ import pulp
 
 from mtlc.atoms import DECIDE_TOL, StepMotion
 from mtlc.compose import Plan, SubPath, VehiclePlan, step0_obligation
+from mtlc.conflicts import required_conflicts
 from mtlc.encode import ENCODERS, FormulaEncoder, VehicleView
 from mtlc.errors import NoPlanError, SolverError, UsageError
 from mtlc.memo import Memo
@@ -318,6 +319,11 @@ def plan_monolithic(mission: Mission, *, encoding: str | None = None, solver: st
             mission.settings, segments=segments))
     s = mission.settings
     supported(mission, encoding, objective, clearance)
+    # what no plan can meet, composed or not: its windows are the composition's (the
+    # deadlines' proofs are not, they assume composition's hand-offs at rest)
+    conflicts = required_conflicts(mission)
+    if conflicts:
+        raise NoPlanError(conflicts[0].message, source=mission.source, diagnostics=conflicts)
     tasks = sum(len(v.tasks) for v in mission.vehicles)
     limit = time_limit if time_limit is not None else s.time_limit * tasks
     slv = make_solver(solver or s.solver, time_limit=limit,

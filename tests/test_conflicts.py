@@ -155,3 +155,17 @@ def test_a_goal_partly_outside_the_obstacle_is_no_conflict():
     text = INWALL.replace("in goal }", "in edge }").replace(
         "and always [1 s, 3 s] not in home", "")
     assert required_conflicts(mission(text)) == []
+
+
+def test_the_monolithic_baseline_stops_on_a_conflict_before_its_milp(monkeypatch):
+    """One MILP has the composition's windows too: it was built, solved and called
+    infeasible."""
+    import mtlc.monolithic
+
+    def no_milp(*a, **k):
+        raise AssertionError("the monolithic MILP was built")
+
+    monkeypatch.setattr(mtlc.monolithic, "build_monolithic", no_milp)
+    with pytest.raises(NoPlanError) as e:
+        mtlc.monolithic.plan_monolithic(mission(_door("[4 s, 6 s]", "[3 s, 5 s]")))
+    assert "must both be in doorway at 5–6 s" in e.value.message
