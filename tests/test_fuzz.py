@@ -6,6 +6,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from mtlc.checker import check
+from mtlc.conflicts import required_conflicts
 from mtlc.errors import MtlcError, render
 from mtlc.parser import parse
 
@@ -14,7 +15,9 @@ MISSIONS = [p.read_text() for p in sorted((Path(__file__).parent.parent / "missi
 
 def compile_text(text: str) -> None:
     try:
-        check(parse(text, "fuzz.mtl"))
+        m = check(parse(text, "fuzz.mtl"))
+        for d in required_conflicts(m):  # (`mtlc check` runs it on what checks)
+            assert d.message and d.hint
     except MtlcError as e:
         assert render(e)  # renders without raising
 
