@@ -494,11 +494,15 @@ class FreeSpace(AtomEncoder):
         it (convex: so is the segment), each by the margin plus how far the path between the
         samples can leave the chord towards the face (``chord`` per axis, weighted by the
         face's normal)."""
-        chord = self._chord_at(k)
+        self._in_cells(cells, labels, (k, k + 1), self._chord_at(k))
+
+    def _in_cells(self, cells, labels: dict, steps, chord: np.ndarray) -> None:
+        """p at each of ``steps`` in the cell labelled (label y = 1 implies it) by the
+        margin plus ``chord`` per axis, weighted by each face's normal."""
         for j, y in labels.items():
             C = cells[j]
             extra = np.abs(C.A) @ chord
-            for step in (k, k + 1):
+            for step in steps:
                 hmax, _ = self._rows(C, step)
                 for i in range(len(C.b)):
                     M = float(hmax[i]) + self.m_out_hi + float(extra[i])
@@ -523,16 +527,7 @@ class FreeSpace(AtomEncoder):
             held = self._widened.get((name, g, t))
             if held is not None and np.all(chord <= held + 1e-12):
                 continue
-            for j, y in labels.items():
-                C = cells[j]
-                extra = np.abs(C.A) @ chord
-                hmax, _ = self._rows(C, t)
-                for i in range(len(C.b)):
-                    M = float(hmax[i]) + self.m_out_hi + float(extra[i])
-                    if M <= DECIDE_TOL:
-                        continue
-                    row = self._lin(C.A[i], t) - float(C.b[i]) + self.m_out + float(extra[i])
-                    self._add(row <= 0 if _is_const(y) else row <= M * (1 - y))
+            self._in_cells(cells, labels, (t,), chord)
 
     def finish(self) -> None:
         """Conflicts at one step between being inside a polytope (required, or an

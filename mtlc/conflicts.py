@@ -9,9 +9,9 @@ at `min_separation`, cannot both be planned; nor can one vehicle required at one
 two regions that do not meet (its own formula, or one sub-task's `end` and the next one's
 start), nor in a region that what it must be out of then covers (an obstacle, an `always
 [a, b] not in R`); nor can a top-level `eventually [a, b] in R` be met when that covers R at
-every step of [a, b]. No priority, time limit or monolithic MILP changes that. `mtlc check` reports them
-(exit 3) and `mtlc solve` stops on them before its first MILP, at the later formula (for two
-vehicles, the lower-priority one's), naming the other.
+every step of [a, b]. No priority, time limit or monolithic MILP changes that. `mtlc check`
+reports them (exit 3) and `mtlc solve` stops on them before its first MILP, at the later
+formula (for two vehicles, the lower-priority one's), naming the other.
 """
 
 from __future__ import annotations
@@ -100,8 +100,8 @@ def _apart(mission: Mission, v, need: dict) -> list[Diagnostic]:
             if not both or _meet(mission, a, b):
                 continue
             (task_a, part_a), (task_b, part_b) = need[a][both[0]], need[b][both[0]]
-            if (part_a.span and part_b.span and (part_a.span.line, part_a.span.column)
-                    > (part_b.span.line, part_b.span.column)):
+            at_a, at_b = _span(part_a, task_a), _span(part_b, task_b)
+            if at_a and at_b and (at_a.line, at_a.column) > (at_b.line, at_b.column):
                 a, b, task_a, part_a, task_b, part_b = b, a, task_b, part_b, task_a, part_a
             text_a, text_b = _text(mission, task_a, part_a), _text(mission, task_b, part_b)
             if task_a is task_b:
@@ -115,7 +115,7 @@ def _apart(mission: Mission, v, need: dict) -> list[Diagnostic]:
             out.append(Diagnostic(
                 f"{who} must be in {a} and in {b} at {_when(mission, both)} of the mission: "
                 f"{a} and {b} do not meet",
-                part_b.span or task_b.span,
+                _span(part_b, task_b),
                 f"{text_a}{_line(part_a, task_a)} and {text_b} ask for both at once; {why}"))
     return out
 
@@ -223,7 +223,7 @@ def _covered(mission: Mission, v, task, part, region: str, steps: list, banned: 
     return Diagnostic(
         f"{v.name}/{task.name}: {_text(mission, task, part)} cannot be met: at "
         f"{_when(mission, steps)} of the mission {lies}{inside}",
-        part.span or task.span, hint)
+        _span(part, task), hint)
 
 
 def _when(mission: Mission, steps: list) -> str:
@@ -233,8 +233,13 @@ def _when(mission: Mission, steps: list) -> str:
                      for lo, hi in runs[:3]) + (", ..." if len(runs) > 3 else "")
 
 
+def _span(part, task):
+    """Where a conjunct is written (its sub-task's name where it has no span)."""
+    return part.span or task.span
+
+
 def _line(part, task) -> str:
-    span = part.span or task.span
+    span = _span(part, task)
     return f" (line {span.line})" if span else ""
 
 
@@ -249,12 +254,12 @@ def _conflict(mission: Mission, a, b, region: str, steps: list, need_a, need_b) 
         size = " x ".join(f"{s:.3g}" for s in hi - lo)
         why = (f"{region} ({size} m) is too small for two vehicles kept "
                f"{mission.settings.min_separation:g} m apart (`min_separation`)")
-    span_a = part_a.span or task_a.span
+    span_a = _span(part_a, task_a)
     line = span_a.line if span_a else None
     return Diagnostic(
         f"{b.name}/{task_b.name} and {a.name}/{task_a.name} must both be in {region} at "
         f"{when} of the mission: {why}",
-        part_b.span or task_b.span,
+        _span(part_b, task_b),
         f"{_text(mission, task_b, part_b)} ({b.name}) and {_text(mission, task_a, part_a)} "
         f"({a.name}{f', line {line}' if line else ''}) overlap whatever the plan, as "
         "sub-tasks run back to back on fixed windows: move one of the windows, or let one "

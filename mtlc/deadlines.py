@@ -290,27 +290,22 @@ def deadline_steps(mission: Mission, v: Vehicle, task: SubTask, part: Formula,
     reached by b + c; for `always [a, b] in R` with a > 0, by a. None for another part, or
     when the mode's limits bound nothing."""
     f = part
-    if (f.op is Op.ALWAYS and f.lo > 0 and f.args[0].op is Op.IN
-            and f.args[0].vehicle is None):  # in R from step a on: reached by a
-        name = f.args[0].region
-        steps = least_steps(mission, v.modes[task.mode], x0, [mission.regions[name]],
-                            start_in=start_in)
-        if steps is None or steps <= 0:
-            return None
-        return name, steps, min(f.lo, task.horizon)
-    if f.op is not Op.EVENTUALLY:
+    if f.op is Op.ALWAYS and f.lo > 0:  # in R from step a on: reached by a
+        inner, last = f.args[0], min(f.lo, task.horizon)
+    elif f.op is Op.EVENTUALLY:
+        inner, delay = f.args[0], 0
+        if inner.op is Op.ALWAYS and inner.args[0].op is Op.IN:
+            inner, delay = inner.args[0], inner.lo  # in R from c steps after the chosen step
+        last = task.horizon if f.hi is None else min(f.hi + delay, task.horizon)
+    else:
         return None
-    inner, delay = f.args[0], 0
-    if inner.op is Op.ALWAYS and inner.args[0].op is Op.IN:
-        inner, delay = inner.args[0], inner.lo  # in R from c steps after the chosen step
     if inner.op is not Op.IN or inner.vehicle is not None:
         return None
     name = inner.region
     steps = least_steps(mission, v.modes[task.mode], x0, [mission.regions[name]],
-                         start_in=start_in)
+                        start_in=start_in)
     if steps is None or steps <= 0:
         return None
-    last = task.horizon if f.hi is None else min(f.hi + delay, task.horizon)
     return name, steps, last
 
 

@@ -120,13 +120,20 @@ def legs(task: SubTask, start: np.ndarray, centre) -> list[SubTask] | None:
     _, order, shares = best
     out, begin = [], 0
     for j, (v, T) in enumerate(zip(order, shares)):
-        lo, hi = max(v.lo - begin, 0), min(v.hi - begin, T)
-        parts = [F(Op.EVENTUALLY, F(Op.IN, region=v.region), lo=lo, hi=hi)]
-        parts += [F(Op.ALWAYS, a, lo=0, hi=None) for a in always]
-        out.append(dataclasses.replace(task, name=f"{task.name}#{j + 1}", formula=and_all(parts),
-                                       horizon=T, end=task.end if j + 1 == len(order) else None))
+        out.append(_leg(task, j, v.region, max(v.lo - begin, 0), min(v.hi - begin, T), T,
+                        always, j + 1 == len(order)))
         begin += T
     return out
+
+
+def _leg(task: SubTask, j: int, region: str, lo: int, hi: int, T: int, always: list,
+         final: bool) -> SubTask:
+    """Leg ``j`` of ``task``: ``T`` steps, reaching ``region`` within [lo, hi], keeping the
+    ``always`` conjuncts; the last one keeps the task's `end`."""
+    parts = [F(Op.EVENTUALLY, F(Op.IN, region=region), lo=lo, hi=hi)]
+    parts += [F(Op.ALWAYS, a, lo=0, hi=None) for a in always]
+    return dataclasses.replace(task, name=f"{task.name}#{j + 1}", formula=and_all(parts),
+                               horizon=T, end=task.end if final else None)
 
 
 def _sequence_legs(task: SubTask, start, centre, visits: list[Visit],
@@ -151,10 +158,7 @@ def _sequence_legs(task: SubTask, start, centre, visits: list[Visit],
     for j, (v, T) in enumerate(zip(visits, steps + [rest])):
         final = j + 1 == len(visits)
         lo, hi = (last.lo, min(last.hi, rest)) if final else (T, T)
-        parts = [F(Op.EVENTUALLY, F(Op.IN, region=v.region), lo=lo, hi=hi)]
-        parts += [F(Op.ALWAYS, a, lo=0, hi=None) for a in always]
-        out.append(dataclasses.replace(task, name=f"{task.name}#{j + 1}", formula=and_all(parts),
-                                       horizon=T, end=task.end if final else None))
+        out.append(_leg(task, j, v.region, lo, hi, T, always, final))
     return out
 
 

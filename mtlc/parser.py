@@ -289,51 +289,47 @@ _TERMINAL_WORDS = {
     "__ANON_0": "`->`", "_INF": "`inf`", "$END": "the end of the file",
 }
 
-# After these words, say what should follow in the user's terms.
+# After these words, say what should follow in the user's terms, and an example of it (the
+# hint).
 _AFTER = {
-    "in": "expected a region name after `in`",
-    "region": "expected a region name after `region`",
-    "vehicle": "expected a vehicle name after `vehicle`",
-    "task": "expected a sub-task name after `task`",
-    "model": "expected a model name after `model`",
-    "obstacle": "expected a region name after `obstacle`",
-    "exclusive": "expected a region name after `exclusive`",
-    "eventually": "expected an interval `[lo, hi]` or a formula after `eventually`",
-    "always": "expected an interval `[lo, hi]` or a formula after `always`",
-    "until": "expected an interval `[lo, hi]` or a formula after `until`",
-    "not": "expected a formula after `not`",
-    "next": "expected a formula after `next`",
-    "and": "expected a formula after `and`",
-    "or": "expected a formula after `or`",
-    "implies": "expected a formula after `implies`",
-    "box": "expected a range `[lo, hi]` after `box`",
-    "workspace": "expected a range `[lo, hi]` after `workspace`",
-    "timestep": "expected a duration such as `0.2 s` or `5 Hz` after `timestep`",
-    "origin": "expected `LAT, LON, ALT` after `origin` (degrees, degrees, metres)",
-}
-
-
-# ... and an example of it, as the hint.
-_EXAMPLE = {
-    "in": "`in A`, with `A` declared by `region A = ...`",
-    "region": "`region A = box [0, 1] x [0, 1]`",
-    "vehicle": "`vehicle q1 : quad { start (1, 1, 0)  task ... }`",
-    "task": "`task go : steer { eventually [0, 5 s] in C }`",
-    "model": "`model quad = quadrotor { }`",
-    "obstacle": "`obstacle wall, pillar`",
-    "exclusive": "`exclusive door`",
-    "eventually": "`eventually [0, 5 s] in C`",
-    "always": "`always [0, 5 s] not in O`, or `always not in O` for the whole sub-task",
-    "until": "`in D until [0, 8 s] not q1 in C`",
-    "not": "`not in O`",
-    "next": "`next in C`",
-    "and": "`in A and eventually [0, 5 s] in B`",
-    "or": "`in A or in B`",
-    "implies": "`in A implies next in B`",
-    "box": "`box [0, 1] x [0, 1]` (and `x [z0, z1]` for altitudes)",
-    "workspace": "`workspace [0, 10] x [0, 10] x [0, 3]`",
-    "timestep": "`timestep 0.2 s` or `timestep 5 Hz`",
-    "origin": "`origin 47.397742, 8.545594, 488 m`",
+    "in": ("expected a region name after `in`",
+          "`in A`, with `A` declared by `region A = ...`"),
+    "region": ("expected a region name after `region`",
+              "`region A = box [0, 1] x [0, 1]`"),
+    "vehicle": ("expected a vehicle name after `vehicle`",
+               "`vehicle q1 : quad { start (1, 1, 0)  task ... }`"),
+    "task": ("expected a sub-task name after `task`",
+            "`task go : steer { eventually [0, 5 s] in C }`"),
+    "model": ("expected a model name after `model`",
+             "`model quad = quadrotor { }`"),
+    "obstacle": ("expected a region name after `obstacle`",
+                "`obstacle wall, pillar`"),
+    "exclusive": ("expected a region name after `exclusive`",
+                 "`exclusive door`"),
+    "eventually": ("expected an interval `[lo, hi]` or a formula after `eventually`",
+                  "`eventually [0, 5 s] in C`"),
+    "always": ("expected an interval `[lo, hi]` or a formula after `always`",
+              "`always [0, 5 s] not in O`, or `always not in O` for the whole sub-task"),
+    "until": ("expected an interval `[lo, hi]` or a formula after `until`",
+             "`in D until [0, 8 s] not q1 in C`"),
+    "not": ("expected a formula after `not`",
+           "`not in O`"),
+    "next": ("expected a formula after `next`",
+            "`next in C`"),
+    "and": ("expected a formula after `and`",
+           "`in A and eventually [0, 5 s] in B`"),
+    "or": ("expected a formula after `or`",
+          "`in A or in B`"),
+    "implies": ("expected a formula after `implies`",
+               "`in A implies next in B`"),
+    "box": ("expected a range `[lo, hi]` after `box`",
+           "`box [0, 1] x [0, 1]` (and `x [z0, z1]` for altitudes)"),
+    "workspace": ("expected a range `[lo, hi]` after `workspace`",
+                 "`workspace [0, 10] x [0, 10] x [0, 3]`"),
+    "timestep": ("expected a duration such as `0.2 s` or `5 Hz` after `timestep`",
+                "`timestep 0.2 s` or `timestep 5 Hz`"),
+    "origin": ("expected `LAT, LON, ALT` after `origin` (degrees, degrees, metres)",
+              "`origin 47.397742, 8.545594, 488 m`"),
 }
 
 
@@ -400,7 +396,7 @@ def _to_parse_error(e: UnexpectedInput, source: Source) -> ParseError:
     if {"REGION", "VEHICLE", "MODEL"} <= expected and prev not in _AFTER:
         message = f"{found}; expected a declaration (`region`, `model`, `vehicle`, `priority`, ...)"
     elif prev in _AFTER:
-        message = f"{_AFTER[prev]}, found {found.removeprefix('unexpected ')}"
+        message = f"{_AFTER[prev][0]}, found {found.removeprefix('unexpected ')}"
     elif expected:
         message = f"{found}; expected {_describe(expected)}"
     else:
@@ -428,7 +424,7 @@ def _to_parse_error(e: UnexpectedInput, source: Source) -> ParseError:
     elif "UNIT" in expected and prev not in _AFTER:
         hint = "quantities take a unit after the number, e.g. `0.5 m/s`, `5 s`, `10 steps`"
     elif prev in _AFTER:
-        hint = f"for example {_EXAMPLE[prev]}"
+        hint = f"for example {_AFTER[prev][1]}"
     else:
         hint = _syntax_hint(source.text, pos)
     return ParseError(message, span, hint, source=source)

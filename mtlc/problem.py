@@ -102,7 +102,7 @@ class SubtaskMILP:
         has three or more (around a wall, through its window): a crossing, as the race
         sees it. (A step with one possible cell has no choice to make.)"""
         return any(len(cells) >= 3 and len(labels) >= 2
-                   for cells, labels in getattr(self.encoder, "_labels", {}).values())
+                   for cells, labels in self.encoder._labels.values())
 
     def states(self) -> np.ndarray:
         """The state trajectory of the current solution, (N+1) x n."""

@@ -62,16 +62,20 @@ def test_legs_visit_in_the_shortest_order_and_share_the_window():
     assert (out[0].formula.args[0].lo, out[0].formula.args[0].hi) == (0, min(3, out[0].horizon))
 
 
-def test_the_tour_is_solved_from_its_legs_plan_and_keeps_the_optimum():
-    m = mission(TOUR)
+def _from_legs(text: str):
+    """The mission's first sub-task's problem, its legs' plan, and the mission planned."""
+    m = mission(text)
     c = Composer(m, solver="highs", pipeline=False)
     v = m.vehicles[0]
     problem = c.problem(v, 0, v.x0, 0, {})
-    start = c.tour_start(problem, Effort(), 30.0)
+    return m, problem, c.tour_start(problem, Effort(), 30.0), c.plan()
+
+
+def test_the_tour_is_solved_from_its_legs_plan_and_keeps_the_optimum():
+    m, problem, start, plan = _from_legs(TOUR)
     assert start is not None
     states, inputs = start
     assert states.shape[0] == problem.task.horizon + 1 and inputs.shape[0] == problem.task.horizon
-    plan = c.plan()
     assert all(ch.ok for ch in verify_plan(plan))
     sp = plan.vehicles[0].subpaths[0]
     off = dataclasses.replace(SEARCH["highs"], tour_share=0.0, regions_on_demand=False)
@@ -122,13 +126,8 @@ def test_a_sequences_legs_keep_its_order_and_every_interval():
 
 
 def test_a_sequence_is_planned_from_its_legs():
-    m = mission(SEQUENCE)
-    c = Composer(m, solver="highs", pipeline=False)
-    v = m.vehicles[0]
-    problem = c.problem(v, 0, v.x0, 0, {})
-    start = c.tour_start(problem, Effort(), 30.0)
+    m, problem, start, plan = _from_legs(SEQUENCE)
     assert start is not None
     states, inputs = start
     assert states.shape[0] == problem.task.horizon + 1
-    plan = c.plan()
     assert all(ch.ok for ch in verify_plan(plan))
