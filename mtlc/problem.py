@@ -178,15 +178,15 @@ class SubtaskProblem:
 
     def in_the_way(self) -> frozenset:
         """The avoid items whose regions the straight segment from the start position to
-        a region the sub-task must reach (a top-level `eventually in R`, the hand-off's
-        target box) meets: a plan without them would most likely fly through them, so a
+        a region the sub-task must reach (a top-level `eventually in R`, each region of an
+        `eventually (in R or in S ...)`, the hand-off's target box) meets: a plan without them would most likely fly through them, so a
         search on demand keeps them from its first MILP (a guess about speed only: what is
         left out is checked all the same)."""
         mission, model = self.mission, self.vehicle.modes[self.task.mode].dynamics
         p0 = self.x0[list(model.position)]
-        boxes = [self.memo.bounding_box(mission.regions[g.args[0].region], mission.workspace)
+        boxes = [self.memo.bounding_box(mission.regions[r], mission.workspace)
                  for g in conjuncts(self.formula) if g.op is Op.EVENTUALLY
-                 and g.args[0].op is Op.IN and g.args[0].vehicle is None]
+                 for r in union_regions(g.args[0]) or ()]
         h = self.handoff
         target = target_box(mission, [h.formula, h.next_start[0] if h.next_start else None],
                             self.memo)

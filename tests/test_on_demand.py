@@ -114,6 +114,16 @@ def test_what_lies_in_the_straight_way_to_the_goal_is_kept_from_the_start():
     assert c.on_demand(cf, Effort()) == frozenset()
 
 
+def test_each_goal_of_a_choice_has_its_straight_way():
+    """`eventually (in goal1 or in goal2)`: the obstacles in the straight way to either goal
+    are kept from the start (stlpy's NarrowPassage: obstacle1 lies towards goal1, obstacle3
+    towards goal2, the other two in neither), not found one round at a time."""
+    m = load(MISSIONS / "stlpy" / "narrow_passage.mtl")
+    c = Composer(m, solver="highs", pipeline=False)
+    v = m.vehicles[0]
+    problem = c.problem(v, 0, v.x0, 0, {})
+    assert {r for (_, _, r) in problem.in_the_way()} == {"obstacle1", "obstacle3"}
+
 def test_segment_meets():
     from mtlc.geometry import segment_meets
     P = Polytope.box(np.array([3.0, 4.0]), np.array([5.0, 6.0]))
