@@ -39,6 +39,7 @@ from multiprocessing.connection import wait
 
 import pulp
 
+from mtlc import lp as lp_mod
 from mtlc.config import SearchConfig
 from mtlc import solver as solver_mod
 from mtlc.solver import SOLVERS, SolveResult, Solver, SolveSettings, Status, integer_count
@@ -94,6 +95,13 @@ class Race(Solver):
 
     def solve(self, prob: pulp.LpProblem, search: str = "effort",
               time_limit: float | None = None, warm_start: bool = False) -> SolveResult:
+        if not any(v.cat == pulp.const.LpInteger and v.lowBound != v.upBound
+                   for v in prob.variables()):
+            # an LP (no binaries, or all fixed: a plan being settled) has nothing to race,
+            # and two processes cost more than its solve
+            lp = solve_lp(prob, self.settings.threads)
+            if lp is not None:
+                return lp
         entrants = self.entrants
         if (search == "effort" and self.large is not None
                 and integer_count(prob.variables()) >= SCIP_BINARIES):
@@ -344,6 +352,25 @@ def race(prob: pulp.LpProblem, entrants, search: str, limit: float | None,
     if res.status is Status.OPTIMAL:
         bound = res.bound
     return SolveResult(res.status, res.objective, time.perf_counter() - t0, res.solver, bound)
+
+
+def solve_lp(prob: pulp.LpProblem, threads: int = 1) -> SolveResult | None:
+    """``prob`` with no integer left free, solved as an LP by HiGHS in process (mtlc.lp,
+    which leaves the race's fork start intact); its values are put in ``prob``. None when
+    HiGHS settles it neither way (the race then runs as for any MILP)."""
+    t0 = time.perf_counter()
+    h, column = lp_mod.relaxation(prob, threads)
+    status, value = lp_mod.outcome(h)
+    if status == lp_mod.INFEASIBLE:
+        prob.status, prob.sol_status = pulp.LpStatusInfeasible, pulp.LpSolutionInfeasible
+        return SolveResult(Status.INFEASIBLE, None, time.perf_counter() - t0, "highs")
+    if status != lp_mod.OPTIMAL:
+        return None
+    x = h.getSolution().col_value
+    for var in prob.variables():
+        var.varValue = x[column[var.name]]
+    prob.status, prob.sol_status = pulp.LpStatusOptimal, pulp.LpSolutionOptimal
+    return SolveResult(Status.OPTIMAL, value, time.perf_counter() - t0, "highs", value)
 
 
 def _forkserver():

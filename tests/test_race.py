@@ -111,6 +111,29 @@ def test_an_infeasible_milp_is_infeasible_in_the_race():
     assert Race().solve(prob).status is Status.INFEASIBLE
 
 
+def test_an_lp_is_solved_in_process_not_raced(monkeypatch):
+    """A problem with no integer left free (a plan being settled: its binaries fixed) is
+    an LP: HiGHS in this process answers it, with no entrant started, the optimum CBC
+    finds, the values in the problem; and an infeasible one is infeasible."""
+    import mtlc.race
+
+    def no_race(*a, **k):
+        raise AssertionError("an LP was raced")
+
+    monkeypatch.setattr(mtlc.race, "race", no_race)
+    prob, alone = knapsack(), knapsack()
+    for p in (prob, alone):
+        for i, v in enumerate(p.variables()):
+            v.lowBound = v.upBound = i % 2
+    res = CBC().solve(alone)
+    r = Race().solve(prob)
+    assert r.status is res.status is Status.OPTIMAL and r.solver == "highs"
+    assert r.objective == pytest.approx(res.objective) == pytest.approx(pulp.value(prob.objective))
+    assert values(prob) == pytest.approx(values(alone))
+    prob += pulp.lpSum(prob.variables()) >= 13
+    assert Race().solve(prob).status is Status.INFEASIBLE
+
+
 def test_the_loser_is_stopped(tmp_path):
     mark = tmp_path / "pid"
     t0 = time.perf_counter()
