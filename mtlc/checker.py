@@ -764,8 +764,10 @@ class Checker:
         if model is None or x0 is None or len(tasks) != len(vd.tasks):
             return None
         self.check_mode_sequence(vd, model["automaton"], on_ground)
+        start = ps.get("state" if model["kind"] == "linear" else "start")
         return Vehicle(vd.name, model["kind"], model["modes"], model["automaton"], x0, on_ground,
-                       tuple(tasks), vd.name_span, physics=model.get("params"))
+                       tuple(tasks), vd.name_span, physics=model.get("params"),
+                       start_span=start.value.span if start is not None else None)
 
     def initial_state(self, vd, ps, model):
         any_mode = next(iter(model["modes"].values()))

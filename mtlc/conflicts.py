@@ -8,7 +8,8 @@ required at one step in the same exclusive region, or in a region too small for 
 at `min_separation`, cannot both be planned; nor can one vehicle required at one step in
 two regions that do not meet (its own formula, or one sub-task's `end` and the next one's
 start), nor in a region that what it must be out of then covers (an obstacle, an `always
-[a, b] not in R`); nor can a top-level `eventually [a, b] in R` be met when that covers R at
+[a, b] not in R`); nor can two vehicles start closer than `min_separation` or in one
+exclusive region; nor can a top-level `eventually [a, b] in R` be met when that covers R at
 every step of [a, b]. No priority, time limit or monolithic MILP changes that. `mtlc check`
 reports them (exit 3) and `mtlc solve` stops on them before its first MILP, at the later
 formula (for two vehicles, the lower-priority one's), naming the other.
@@ -30,7 +31,8 @@ def required_conflicts(mission: Mission) -> list[Diagnostic]:
     meet, per vehicle and region it is required in where what it must be out of covers it
     (and per `eventually [a, b] in R` covered so at every step of [a, b]), and per pair of
     vehicles and region they are both required in at some step, where the region is
-    exclusive or smaller than the separation; in the order of the file."""
+    exclusive or smaller than the separation, and per pair of vehicles that start closer
+    than the separation or in one exclusive region; in the order of the file."""
     obligations = [_obligations(mission, v) for v in mission.vehicles]  # in priority order
     needs = [need for need, _, _ in obligations]
     out = []
@@ -43,12 +45,40 @@ def required_conflicts(mission: Mission) -> list[Diagnostic]:
                     if _too_small(mission.regions[name], sep, mission)}
     for j, v in enumerate(mission.vehicles):
         for i in range(j):
+            out += _starts(mission, mission.vehicles[i], v)
             for region in sorted(crowded):
                 both = sorted(needs[i].get(region, {}).keys() & needs[j].get(region, {}).keys())
                 if both:
                     out.append(_conflict(mission, mission.vehicles[i], v, region, both,
                                          needs[i][region][both[0]], needs[j][region][both[0]]))
     return sorted(out, key=lambda d: (d.span.line, d.span.column) if d.span else (0, 0))
+
+
+def _starts(mission: Mission, a, b) -> list[Diagnostic]:
+    """Higher-priority ``a`` and ``b`` placed where no plan can start from: closer than the
+    separation (inf-norm), or both in one exclusive region."""
+    pa, pb = a.x0[list(a.position)], b.x0[list(b.position)]
+    if len(pa) != len(pb):
+        return []
+    out = []
+    sep = mission.settings.min_separation
+    gap = float(np.max(np.abs(pa - pb)))
+    if sep > 0 and gap < sep - 1e-9:
+        out.append(Diagnostic(
+            f"{b.name} starts {gap:.3g} m from {a.name} (inf-norm, the largest of the axes' "
+            f"distances), closer than `min_separation` {sep:g} m: no plan keeps them apart "
+            "at the first step",
+            b.start_span or b.span,
+            f"move one of the starts at least {sep:g} m away from the other along some "
+            f"axis, or lower `min_separation`"))
+    for region in mission.exclusive:
+        if all(mission.regions[region].margin(p) > 1e-9 for p in (pa, pb)):
+            out.append(Diagnostic(
+                f"{b.name} and {a.name} both start in the exclusive region {region}, which "
+                "admits one vehicle at a time",
+                b.start_span or b.span,
+                f"start one of them outside {region}"))
+    return out
 
 
 def _too_small(region, sep: float, mission: Mission) -> bool:

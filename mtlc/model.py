@@ -168,6 +168,7 @@ class Vehicle:
     tasks: tuple[SubTask, ...]
     span: Span | None = None
     physics: QuadrotorParams | None = None  # a quadrotor's: what a simulation flies
+    start_span: Span | None = None  # where its `start` (or a linear model's `state`) is written
 
     @property
     def position(self) -> tuple[int, ...]:

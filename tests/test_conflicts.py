@@ -169,3 +169,30 @@ def test_the_monolithic_baseline_stops_on_a_conflict_before_its_milp(monkeypatch
     with pytest.raises(NoPlanError) as e:
         mtlc.monolithic.plan_monolithic(mission(_door("[4 s, 6 s]", "[3 s, 5 s]")))
     assert "must both be in doorway at 5–6 s" in e.value.message
+
+
+@pytest.mark.parametrize("b_start,sep,found", [
+    ("(3.3, 3.4)", "0.5 m", "b starts 0.4 m from a"),   # 0.4 m apart along y: too close
+    ("(3.6, 3.4)", "0.5 m", None),                      # 0.6 m along x: the inf-norm's apart
+    ("(3.3, 3.4)", "0.3 m", None),
+])
+def test_vehicles_that_start_closer_than_the_separation_are_reported_at_the_start(
+        b_start, sep, found):
+    text = _door("[4 s, 6 s]", "[5 s, 7 s]", f"settings {{ min_separation {sep} }}")
+    text = text.replace("start (7, 3)", f"start {b_start}")
+    diags = [d for d in required_conflicts(mission(text)) if "start" in d.message]
+    if found is None:
+        assert diags == []
+        return
+    (d,) = diags
+    assert d.message.startswith(found) and "closer than `min_separation` 0.5 m" in d.message
+    assert (d.span.line, d.span.column) == (12, 24) and "at least 0.5 m away" in d.hint
+
+
+def test_vehicles_that_start_in_one_exclusive_region_are_reported():
+    text = _door("[4 s, 6 s]", "[5 s, 7 s]").replace("start (3, 3)", "start (5, 3)")
+    text = text.replace("start (7, 3)", "start (5.2, 3.2)")
+    (d,) = [d for d in required_conflicts(mission(text)) if "start" in d.message]
+    assert d.message == ("b and a both start in the exclusive region doorway, which admits "
+                         "one vehicle at a time")
+    assert (d.span.line, d.span.column) == (12, 24) and d.hint == "start one of them outside doorway"

@@ -60,7 +60,10 @@ def test_monolithic_couples_the_vehicles(swap):
 
 
 def test_impossible_separation_names_the_monolithic_milp():
+    # 4.8 m apart at the start, 4.5 m kept: passing each other in a 4 m high workspace is not
+    # possible, which no check before the MILP sees (starts closer would be: mtlc.conflicts)
     text = (MISSIONS / "swap.mtl").read_text().replace("min_separation 0.5 m", "min_separation 4.5 m")
+    text = text.replace("start (1, 2)", "start (0.6, 2)").replace("start (5, 2)", "start (5.4, 2)")
     m = check(parse(text, "s.mtl"), Source("s.mtl", text))
     with pytest.raises(NoPlanError, match="monolithic MILP of mission swap is infeasible"):
         plan_monolithic(m)
