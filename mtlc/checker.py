@@ -214,7 +214,12 @@ class Checker:
             self.error("the mission declares no vehicle", None,
                        "add `vehicle NAME : MODEL { start (x, y, z) task ... }`")
         if self.diags:
-            raise CheckError(self.diags[0].message, diagnostics=self.diags, source=self.source)
+            # in the order of the file, as the reader meets them (the passes run by kind:
+            # regions and obstacle lists before the vehicles that use them); what has no
+            # place in it (a missing `timestep`) first
+            diags = sorted(self.diags, key=lambda d: (d.span.line, d.span.column)
+                           if d.span else (0, 0))
+            raise CheckError(diags[0].message, diagnostics=diags, source=self.source)
         return Mission(name, self.dt, self.ws_lo, self.ws_hi, self.regions, obstacles, exclusive,
                        tuple(vehicles), settings, self.source, origin=origin)
 

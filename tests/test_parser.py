@@ -52,6 +52,27 @@ def test_errors_are_collected_not_first_only():
     assert len(e.value.diagnostics) >= 3
 
 
+def test_errors_are_reported_in_the_order_of_the_file():
+    """The checker's passes go by kind (region lists before vehicles); its report goes by
+    line, as a reader meets them: an undefined vehicle in a formula (line 6) before a
+    second `priority` (line 8) before an undefined `exclusive` region (line 9)."""
+    text = """workspace [0, 10] x [0, 10]
+timestep 1 s
+region A = box [1, 2] x [1, 2]
+model di = double_integrator { max_accel 1 m/s^2  max_speed 1 m/s }
+vehicle a : di { start (1.5, 1.5)
+    task t : move { eventually [0, 5 s] in A and always not q3 in A } }
+vehicle b : di { start (5, 5)  task t : move { eventually [0, 9 s] in A } }
+priority a > b   priority b > a
+exclusive Z
+"""
+    with pytest.raises(MtlcError) as e:
+        check(parse(text, "x.mtl"))
+    lines = [d.span.line for d in e.value.diagnostics]
+    assert lines == sorted(lines) and lines[0] == 6 and lines[-1] == 9, lines
+    assert e.value.message == e.value.diagnostics[0].message
+
+
 @pytest.mark.parametrize("before", ["solver cbc", "time_limit 60 s", "weights (1, 1, 1)"])
 @pytest.mark.parametrize("key, value", [("objective", "robustness"), ("clearance", "0.1 m"),
                                         ("horizon", "30 steps"), ("weights", "(1, 1, 1)")])
