@@ -6,6 +6,7 @@ with the error's documented code (docs/cli.md); no user input reaches a tracebac
 
 from __future__ import annotations
 
+import inspect
 import sys
 from pathlib import Path
 from typing import Annotated, Optional
@@ -55,8 +56,9 @@ def _run(fn, *args, passthrough: tuple = (), **kw):
 @app.command()
 def check(mission: MissionArg):
     """Parse and check a mission; print a summary. Exit 0 when clean, 1 on spec errors,
-    3 on deadlines the modes' limits rule out or vehicles required in one exclusive
-    region at once (no plan can meet them)."""
+    3 on what no plan can meet: deadlines the modes' limits rule out, requirements that
+    contradict each other (two vehicles in one exclusive region at once, starts closer
+    than the separation, a goal inside an obstacle; docs/composition.md)."""
     from mtlc.checker import load
     from mtlc.report import print_summary
 
@@ -379,6 +381,18 @@ def plot_cmd(result: Annotated[Path, typer.Argument(help="A result written by `m
     data = _run(read_result, result)
     _run(draw, data, output)
     out.print(f"wrote {output}")
+
+
+def _reflow(app: typer.Typer) -> None:
+    """Each command's help from its docstring, every paragraph one line: typer's rich help
+    wraps the first paragraph but keeps a later one's line breaks and then wraps it again,
+    ragged (typer 0.28)."""
+    for info in app.registered_commands:
+        doc = inspect.cleandoc(info.callback.__doc__ or "")
+        info.help = "\n\n".join(" ".join(p.split()) for p in doc.split("\n\n"))
+
+
+_reflow(app)
 
 
 def main() -> None:

@@ -150,3 +150,14 @@ def test_stdout_comes_back_after_hiding_from_two_threads_at_once():
     null = os.stat(os.devnull)
     assert seen == [(null.st_dev, null.st_ino)]
     assert where() == before
+
+
+def test_every_command_s_help_has_its_paragraphs_on_one_line_each():
+    """typer's rich help keeps the line breaks of a docstring's later paragraphs and wraps
+    them again (ragged); the CLI hands typer each paragraph as one line."""
+    from mtlc.cli import app as the_app
+    for info in the_app.registered_commands:
+        paragraphs = info.help.split("\n\n")
+        assert len(paragraphs) >= 1 and all("\n" not in p and p for p in paragraphs), info.help
+    res = CliRunner().invoke(the_app, ["export", "--help"])
+    assert "so the sub-tasks are solved in order to build the next" in " ".join(res.output.split())
