@@ -62,15 +62,17 @@ def start_violation(problem: SubtaskProblem, plan) -> NoPlanError | None:
     for o in mission.obstacles:
         if trace.margin(o, pos) > monitor.TOL:
             return NoPlanError(f"{v.name}/{task.name} ({task.mode}) cannot start: its start "
-                               f"{where} is inside obstacle {o}", task.span,
+                               f"{where} is inside obstacle {o}", v.start_span or task.span,
                                "move the vehicle's start out of the obstacle",
                                partial=plan, source=mission.source)
     for part in conjuncts(problem.formula):
         if not monitor.holds(step0_obligation(part), trace):
             return NoPlanError(
                 f"{v.name}/{task.name} ({task.mode}) cannot start: `{part_text(part, mission)}` "
-                f"is already false at its start {where}", task.span,
-                "move the vehicle's start, or let the formula allow where it starts",
+                f"is already false at its start {where}", part.span or task.span,
+                "move the vehicle's start" + (f" (line {v.start_span.line})" if v.start_span
+                                              else "")
+                + ", or let the formula allow where it starts",
                 partial=plan, source=mission.source)
     return None
 

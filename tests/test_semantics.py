@@ -326,10 +326,18 @@ def test_a_start_that_breaks_step_0_is_reported_without_a_solver():
         plan_mission(mission(text), solver=liar)
     assert liar.calls == 0
     assert "cannot start" in str(e.value) and "not in obstacle" in str(e.value)
+    # shown at the formula's part that is false, the hint pointing at the start's line
+    (d,) = e.value.diagnostics
+    line = text.splitlines()[d.span.line - 1]
+    assert line[d.span.column - 1:].startswith("always [0, 10 s] not in obstacle"), line
+    assert f"move the vehicle's start (line {d.span.line})" in d.hint
     declared = text.replace("region home", "obstacle obstacle\nregion home")
     with pytest.raises(NoPlanError) as e:
         plan_mission(mission(declared.replace(REACH, "eventually [0, 10 s] in goal")), solver=liar)
     assert liar.calls == 0 and "inside obstacle obstacle" in str(e.value)
+    (d,) = e.value.diagnostics  # at the start itself
+    line = declared.splitlines()[d.span.line - 1]
+    assert line[d.span.column - 1:].startswith("(4, 5)"), line
 
 
 def test_a_closed_window_is_blamed_on_the_wall_not_the_deadline():
