@@ -22,7 +22,7 @@ import numpy as np
 from mtlc.errors import Diagnostic
 from mtlc.formula_text import part_text
 from mtlc.geometry import bounding_box
-from mtlc.milp import conjuncts
+from mtlc.milp import conjuncts, step0_obligation
 from mtlc.model import Formula, Mission, Op
 
 
@@ -36,8 +36,13 @@ def required_conflicts(mission: Mission) -> list[Diagnostic]:
     obligations = [_obligations(mission, v) for v in mission.vehicles]  # in priority order
     needs = [need for need, _, _ in obligations]
     out = []
+    starts = {v.name: v.x0[list(v.position)][None, :] for v in mission.vehicles}
     for v, (need, out_of, later) in zip(mission.vehicles, obligations):
         out += _apart(mission, v, need) + _inside_forbidden(mission, v, need, out_of, later)
+        if v.tasks:
+            broken = start_broken(mission, v, v.tasks[0], v.x0[list(v.position)],
+                                  v.tasks[0].formula, starts)
+            out += [broken] if broken is not None else []
     sep = mission.settings.min_separation
     crowded = {name for name in mission.exclusive}
     if sep > 0:
@@ -79,6 +84,31 @@ def _starts(mission: Mission, a, b) -> list[Diagnostic]:
                 b.start_span or b.span,
                 f"start one of them outside {region}"))
     return out
+
+
+def start_broken(mission: Mission, v, task, pos, formula: Formula,
+                 others: dict) -> Diagnostic | None:
+    """What ``v`` starting at ``pos`` already breaks of its first sub-task ``task`` (its
+    formula ``formula``) at step 0: an obstacle it starts inside, or a conjunct whose step-0
+    obligation is false there (``others``: name -> the other vehicles' positions from step
+    0, for their atoms); None when the start is fine."""
+    from mtlc import monitor
+
+    trace = monitor.Trace([pos], monitor.regions_of(mission), others)
+    where = "(" + ", ".join(f"{c:g}" for c in pos) + ")"
+    for o in mission.obstacles:
+        if trace.margin(o, pos) > monitor.TOL:
+            return Diagnostic(f"{v.name}/{task.name} ({task.mode}) cannot start: its start "
+                              f"{where} is inside obstacle {o}", v.start_span or task.span,
+                              "move the vehicle's start out of the obstacle")
+    for part in conjuncts(formula):
+        if not monitor.holds(step0_obligation(part), trace):
+            at = f" (line {v.start_span.line})" if v.start_span else ""
+            return Diagnostic(
+                f"{v.name}/{task.name} ({task.mode}) cannot start: `{part_text(part, mission)}` "
+                f"is already false at its start {where}", part.span or task.span,
+                f"move the vehicle's start{at}, or let the formula allow where it starts")
+    return None
 
 
 def _too_small(region, sep: float, mission: Mission) -> bool:

@@ -13,6 +13,7 @@ import numpy as np
 import pulp
 
 from mtlc import monitor
+from mtlc.conflicts import start_broken
 from mtlc.deadlines import deadline_hint, tour_reason
 from mtlc.errors import NoPlanError, SolverError
 from mtlc.formula_text import part_str, part_text
@@ -53,28 +54,14 @@ def explain(problem: SubtaskProblem, solver: Solver, res: SolveResult, plan,
 def start_violation(problem: SubtaskProblem, plan) -> NoPlanError | None:
     """The error for a first sub-task whose given start already breaks what its formula
     asks of step 0 (e.g. a start inside a region the formula forbids), found without a
-    solver; None when the start is fine."""
-    mission, v, task = problem.mission, problem.vehicle, problem.task
+    solver (:func:`mtlc.conflicts.start_broken`); None when the start is fine."""
+    v, task = problem.vehicle, problem.task
     pos = problem.x0[list(v.modes[task.mode].dynamics.position)]
-    trace = monitor.Trace([pos], monitor.regions_of(mission),
-                          {n: traj[:1] for n, traj in problem.others.items()})
-    where = "(" + ", ".join(f"{c:g}" for c in pos) + ")"
-    for o in mission.obstacles:
-        if trace.margin(o, pos) > monitor.TOL:
-            return NoPlanError(f"{v.name}/{task.name} ({task.mode}) cannot start: its start "
-                               f"{where} is inside obstacle {o}", v.start_span or task.span,
-                               "move the vehicle's start out of the obstacle",
-                               partial=plan, source=mission.source)
-    for part in conjuncts(problem.formula):
-        if not monitor.holds(step0_obligation(part), trace):
-            return NoPlanError(
-                f"{v.name}/{task.name} ({task.mode}) cannot start: `{part_text(part, mission)}` "
-                f"is already false at its start {where}", part.span or task.span,
-                "move the vehicle's start" + (f" (line {v.start_span.line})" if v.start_span
-                                              else "")
-                + ", or let the formula allow where it starts",
-                partial=plan, source=mission.source)
-    return None
+    d = start_broken(problem.mission, v, task, pos, problem.formula,
+                     {n: traj[:1] for n, traj in problem.others.items()})
+    if d is None:
+        return None
+    return NoPlanError(d.message, d.span, d.hint, partial=plan, source=problem.mission.source)
 
 
 # Who is asked to confirm a solver's "infeasible": the two other solvers, raced, the first

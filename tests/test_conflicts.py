@@ -180,7 +180,8 @@ def test_vehicles_that_start_closer_than_the_separation_are_reported_at_the_star
         b_start, sep, found):
     text = _door("[4 s, 6 s]", "[5 s, 7 s]", f"settings {{ min_separation {sep} }}")
     text = text.replace("start (7, 3)", f"start {b_start}")
-    diags = [d for d in required_conflicts(mission(text)) if "start" in d.message]
+    diags = [d for d in required_conflicts(mission(text))
+             if "start" in d.message and "cannot start" not in d.message]
     if found is None:
         assert diags == []
         return
@@ -192,7 +193,22 @@ def test_vehicles_that_start_closer_than_the_separation_are_reported_at_the_star
 def test_vehicles_that_start_in_one_exclusive_region_are_reported():
     text = _door("[4 s, 6 s]", "[5 s, 7 s]").replace("start (3, 3)", "start (5, 3)")
     text = text.replace("start (7, 3)", "start (5.2, 3.2)")
-    (d,) = [d for d in required_conflicts(mission(text)) if "start" in d.message]
+    (d,) = [d for d in required_conflicts(mission(text))
+            if "start" in d.message and "cannot start" not in d.message]
     assert d.message == ("b and a both start in the exclusive region doorway, which admits "
                          "one vehicle at a time")
     assert (d.span.line, d.span.column) == (12, 24) and d.hint == "start one of them outside doorway"
+
+
+def test_a_start_that_breaks_the_first_formula_is_reported_by_check(tmp_path):
+    """The start is known before anything is solved: a first sub-task whose formula is
+    already false there (`always not in ramp`, started on the ramp) is `check`'s exit 3,
+    at the part that is false."""
+    text = _door("[4 s, 6 s]", "[5 s, 7 s]", "region ramp = box [2, 4] x [2, 4]")
+    text = text.replace("always [4 s, 6 s] in doorway", "always [4 s, 6 s] in doorway and always not in ramp")
+    f = tmp_path / "ramp.mtl"
+    f.write_text(text)
+    res = CliRunner().invoke(app, ["check", str(f)])
+    assert res.exit_code == 3, res.output
+    assert "a/t (move) cannot start: `always not in ramp` is already false at its start (3, 3)" in res.output
+    assert "move the vehicle's start (line 10)" in res.output
