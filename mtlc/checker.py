@@ -549,6 +549,12 @@ class Checker:
                     self.error(f"`{k}` must not be negative", p.value.span,
                                f"a limit is a magnitude; write `{k} {abs(v):g}`")
                     continue
+                if k == "max_tilt" and v >= np.pi / 2 - 1e-9:
+                    self.error("`max_tilt` must be below 90 deg: tilted that far, the rotors "
+                               "hold no height at all", p.value.span,
+                               "the modes are linearized about hover, accurate to a few "
+                               "degrees of tilt (docs/dynamics.md); steer's default is 15 deg")
+                    continue
                 limits[mb.name][k] = v
         edges = set(hybrid.STANDARD_EDGES)
         for e in d.edges:
