@@ -520,11 +520,20 @@ class Checker:
                     ok = False
         if max_thrust is None or min_thrust is None:
             ok = False
+        elif ok and min_thrust > max_thrust:  # (a bad mass or gravity: reported already)
+            written = [ps[k].value.span for k in ("min_thrust", "max_thrust") if k in ps]
+            self.error(f"min_thrust {min_thrust:g} N is above max_thrust {max_thrust:g} N",
+                       written[0] if written else d.name_span,
+                       "the rotors' thrust ranges from min_thrust up to max_thrust"
+                       + ("" if "max_thrust" in ps else
+                          f" (2 m g = {max_thrust:g} N when not written)"))
+            ok = False
         if not ok:
             return None
         P = dyn.QuadrotorParams(mass, inertia, gravity, drag, max_thrust, min_thrust, torque)
         limits = {k: dict(v) for k, v in hybrid.DEFAULT_LIMITS.items()}
         mode_spans = {}
+        written = {}  # (mode, parameter) -> where it is written
         for mb in d.modes:
             if mb.name in mode_spans:
                 self.error(f"mode `{mb.name}` is configured twice in model `{d.name}`", mb.span,
@@ -541,6 +550,7 @@ class Checker:
                     v = self.vector(p, "speed", "cruise", 2)
                     if v is not None:
                         limits[mb.name]["cruise"] = tuple(v)
+                        written[(mb.name, k)] = p.value.span
                     continue
                 v = self.quantity(p, MODE_PARAMS[k], k)
                 if v is None:
@@ -556,6 +566,9 @@ class Checker:
                                "degrees of tilt (docs/dynamics.md); steer's default is 15 deg")
                     continue
                 limits[mb.name][k] = v
+                written[(mb.name, k)] = p.value.span
+        if not self.operating_points(limits, written):
+            return None
         edges = set(hybrid.STANDARD_EDGES)
         for e in d.edges:
             bad = [n for n in (e.source, e.target) if n.name not in hybrid.MODE_KINDS]
@@ -779,6 +792,31 @@ class Checker:
         return Vehicle(vd.name, model["kind"], model["modes"], model["automaton"], x0, on_ground,
                        tuple(tasks), vd.name_span, physics=model.get("params"),
                        start_span=start.value.span if start is not None else None)
+
+    def operating_points(self, limits: dict, written: dict) -> bool:
+        """Whether each mode's operating point (take-off's and land's `climb_rate`, steer's
+        `cruise`) lies within the mode's own limits: its linearization is about that
+        state, and a mode that can never be there is linearized about nothing it flies."""
+        ok = True
+        for kind, lim in limits.items():
+            if "climb_rate" in lim and not -lim["max_descent"] <= lim["climb_rate"] <= lim["max_climb"]:
+                at = written.get((kind, "climb_rate")) or written.get((kind, "max_climb")) \
+                    or written.get((kind, "max_descent"))
+                self.error(f"the {kind} mode's `climb_rate` {lim['climb_rate']:g} m/s lies "
+                           f"outside its vertical limits [-{lim['max_descent']:g}, "
+                           f"{lim['max_climb']:g}] m/s", at,
+                           "the mode is linearized about that climb (positive up): keep it "
+                           "within `max_descent` and `max_climb`, or widen them")
+                ok = False
+            speed = float(np.hypot(*lim.get("cruise", (0.0, 0.0))))
+            if speed > lim["max_speed"] + 1e-9:
+                at = written.get((kind, "cruise")) or written.get((kind, "max_speed"))
+                self.error(f"the {kind} mode's `cruise` speed {speed:g} m/s is above its "
+                           f"`max_speed` {lim['max_speed']:g} m/s", at,
+                           "the mode is linearized about cruising at that velocity: keep it "
+                           "within `max_speed`, or raise `max_speed`")
+                ok = False
+        return ok
 
     def initial_state(self, vd, ps, model):
         any_mode = next(iter(model["modes"].values()))
