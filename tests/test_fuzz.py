@@ -61,3 +61,39 @@ def test_deep_nesting():
 
 def test_binary_garbage():
     compile_text(bytes(range(256)).decode("latin-1") * 50)
+
+
+NUMBERS = st.one_of(st.sampled_from([0, -1, 1e-9, 1e9, 0.5, 2, 90, 180]),
+                    st.floats(-50, 50, allow_nan=False).map(lambda v: round(v, 3)))
+QUAD_PARAMS = [("mass", "kg"), ("gravity", "m/s^2"), ("drag", ""), ("max_thrust", "N"),
+               ("min_thrust", "N"), ("max_torque", "N*m")]
+MODE_PARAMS = [("max_speed", "m/s"), ("max_climb", "m/s"), ("max_descent", "m/s"),
+               ("max_tilt", "deg"), ("max_rate", "deg/s"), ("climb_rate", "m/s")]
+
+
+@st.composite
+def quadrotor_models(draw):
+    """A quadrotor model with a few of its physical parameters and one mode's limits set to
+    numbers of any sign and size (the text mutations above seldom reach a model's
+    numbers: a `min_thrust` above a defaulted `max_thrust` once ended in a KeyError)."""
+    params = [f"{k} {draw(NUMBERS)} {u}" for k, u in draw(st.lists(
+        st.sampled_from(QUAD_PARAMS), max_size=3, unique=True))]
+    mode = draw(st.sampled_from(["hover", "takeoff", "land", "steer", "grasp"]))
+    limits = [f"{k} {draw(NUMBERS)} {u}" for k, u in draw(st.lists(
+        st.sampled_from(MODE_PARAMS), max_size=3, unique=True))]
+    if mode == "steer" and draw(st.booleans()):
+        limits.append(f"cruise ({draw(NUMBERS)}, {draw(NUMBERS)}) m/s")
+    return f"""workspace [0, 10] x [0, 10] x [0, 3]
+timestep 0.2 s
+region A = box [1, 2] x [1, 2]
+region A' = A at altitude [1, 2]
+model quad = quadrotor {{ {"  ".join(params)}  mode {mode} {{ {"  ".join(limits)} }} }}
+vehicle q : quad {{ start (1.5, 1.5, 0)
+    task up : takeoff {{ always in A and eventually [0, 5 s] in A' }} }}
+"""
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(quadrotor_models())
+def test_quadrotor_models_of_any_numbers(text):
+    compile_text(text)
