@@ -56,6 +56,8 @@ LINEAR_PARAMS = {"A": "matrix", "B": "matrix", "position": "vector", "max_input"
                  "min_state": "vector", "max_state": "vector"}
 VEHICLE_PARAMS = {"start": "length", "velocity": "speed", "state": "vector"}
 MODEL_KINDS = ("quadrotor", "double_integrator", "linear")
+# the mode parameters that set a mode's operating point, and the modes that have one
+OPERATING_POINTS = {"climb_rate": ("takeoff", "land"), "cruise": ("steer",)}
 
 
 class Checker:
@@ -546,6 +548,14 @@ class Checker:
             mps = self.params(mb.params, MODE_PARAMS, f"mode `{mb.name}`")
             mode_spans[mb.name] = mb.span
             for k, p in mps.items():
+                owners = OPERATING_POINTS.get(k)
+                if owners is not None and mb.name not in owners:
+                    self.error(f"`{k}` sets the operating point of {' and '.join(owners)} "
+                               f"only, not of {mb.name}", p.span,
+                               f"remove it from mode {mb.name}: " + (
+                                   "only steer is linearized about a cruise" if k == "cruise"
+                                   else "only take-off and land are linearized about a climb"))
+                    continue
                 if k == "cruise":
                     v = self.vector(p, "speed", "cruise", 2)
                     if v is not None:

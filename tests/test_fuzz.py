@@ -97,3 +97,37 @@ vehicle q : quad {{ start (1.5, 1.5, 0)
 @given(quadrotor_models())
 def test_quadrotor_models_of_any_numbers(text):
     compile_text(text)
+
+
+@st.composite
+def linear_models(draw):
+    """A `linear` model or a double integrator with numbers of any sign and size, and state
+    bounds that may cross, miss the start or be `inf`."""
+    n = draw(st.integers(1, 5))
+    row = lambda k: "[" + ", ".join(str(draw(NUMBERS)) for _ in range(k)) + "]"  # noqa: E731
+    vec = lambda k: "(" + ", ".join(draw(st.sampled_from(["inf", "-inf", str(draw(NUMBERS))]))  # noqa: E731
+                                     for _ in range(k)) + ")"
+    if draw(st.booleans()):
+        model = f"double_integrator {{ max_accel {draw(NUMBERS)} m/s^2  max_speed {draw(NUMBERS)} m/s }}"
+        start = f"start ({draw(NUMBERS)}, {draw(NUMBERS)})"
+    else:
+        parts = [f"A [{', '.join(row(n) for _ in range(n))}]",
+                 f"B [{', '.join(row(draw(st.integers(1, 2))) for _ in range(n))}]",
+                 f"position ({', '.join(str(i) for i in range(min(n, 2)))})",
+                 f"max_input {vec(draw(st.integers(1, 2)))}"]
+        parts += [f"{k} {vec(draw(st.integers(1, n)))}" for k in ("min_state", "max_state")
+                  if draw(st.booleans())]
+        model = "linear { " + "  ".join(parts) + " }"
+        start = f"state {vec(n)}"
+    return f"""workspace [0, 10] x [0, 10]
+timestep 1 s
+region goal = box [4, 5] x [4, 5]
+model m = {model}
+vehicle r : m {{ {start}  task t : move {{ eventually [0, 8 s] in goal }} }}
+"""
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(linear_models())
+def test_linear_models_of_any_numbers(text):
+    compile_text(text)
