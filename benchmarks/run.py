@@ -620,21 +620,21 @@ def part_fleets(say, out: Path, sizes, deadline: float, limit: float) -> None:
 
 
 UNDESIGNED = ("patrol", "deliver", "watch", "survey", "hall", "bridge", "aisle", "inspect",
-              "gate")
+              "gate", "fetch")
 
 
 def part_undesigned(say, out: Path, limit: float) -> None:
-    """missions/{patrol,deliver,watch,survey,hall,bridge,aisle,inspect}.mtl, written as a new user
-    would write them, with the default solver: as mtlc plans them, and with regions on
-    demand and the tour's legs turned off (docs/composition.md), interleaved, one run
-    each."""
+    """missions/{patrol,deliver,watch,survey,hall,bridge,aisle,inspect,gate,fetch}.mtl,
+    written as a new user would write them, with the default solver: as mtlc plans them,
+    and with regions on demand and the tour's legs turned off (docs/composition.md),
+    interleaved, one run each."""
     import dataclasses
 
     from mtlc.config import SEARCH
     from mtlc.solver import default_solver
 
     say("## Missions nobody tuned for (missions/patrol, deliver, watch, survey, hall, bridge, "
-        "aisle, inspect, gate; default "
+        "aisle, inspect, gate, fetch; default "
         "solver, one run each)")
     say(f"{limit:g} s limit per sub-task. *off*: regions on demand and a tour's legs turned "
         "off (`regions_on_demand=False, tour_share=0`), as mtlc planned before session 14.")
