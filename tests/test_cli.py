@@ -32,7 +32,8 @@ def test_a_mistyped_file_name_gets_the_nearest_one_as_its_hint(tmp_path):
     res = runner.invoke(app, ["check", str(MISSIONS / "resuce.mtl")])
     assert res.exit_code == 2 and f"did you mean {MISSIONS / 'rescue.mtl'}?" in res.output
     res = runner.invoke(app, ["check", str(MISSIONS / "nothing_like_it.mtl")])
-    assert res.exit_code == 2 and "hop.mtl" in res.output and "did you mean" not in res.output
+    first = sorted(p.name for p in MISSIONS.glob("*.mtl"))[0]  # the folder's listing
+    assert res.exit_code == 2 and first in res.output and "did you mean" not in res.output
     res = runner.invoke(app, ["check", str(MISSIONS)])
     assert res.exit_code == 2 and "name one of its missions" in res.output
     res = runner.invoke(app, ["simulate", str(tmp_path / "r.jsn")])
