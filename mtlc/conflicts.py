@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from mtlc import monitor
 from mtlc.errors import Diagnostic
 from mtlc.formula_text import part_text
 from mtlc.geometry import bounding_box
@@ -92,8 +93,6 @@ def start_broken(mission: Mission, v, task, pos, formula: Formula,
     formula ``formula``) at step 0: an obstacle it starts inside, or a conjunct whose step-0
     obligation is false there (``others``: name -> the other vehicles' positions from step
     0, for their atoms); None when the start is fine."""
-    from mtlc import monitor
-
     trace = monitor.Trace([pos], monitor.regions_of(mission), others)
     where = "(" + ", ".join(f"{c:g}" for c in pos) + ")"
     for o in mission.obstacles:
