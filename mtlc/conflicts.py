@@ -101,12 +101,26 @@ def start_broken(mission: Mission, v, task, pos, formula: Formula,
                               f"{where} is inside obstacle {o}", v.start_span or task.span,
                               "move the vehicle's start out of the obstacle")
     for part in conjuncts(formula):
-        if not monitor.holds(step0_obligation(part), trace):
+        obligation = step0_obligation(part)
+        if not monitor.holds(obligation, trace):
             at = f" (line {v.start_span.line})" if v.start_span else ""
+            whose = {n.vehicle for n in obligation.walk() if n.op is Op.IN}
+            when = f"at its start {where}"
+            if None in whose:  # where this vehicle starts decides it
+                hint = f"move the vehicle's start{at}, or let the formula allow where it starts"
+            elif whose:
+                names = ", ".join(sorted(whose))
+                when = "at the first step, where " + ", ".join(
+                    f"{n} starts at (" + ", ".join(f"{c:g}" for c in others[n][0]) + ")"
+                    for n in sorted(whose) if n in others)
+                hint = (f"at the first step it depends on where {names} start"
+                        f"{'s' if len(whose) == 1 else ''}, not {v.name}: move "
+                        f"{'its' if len(whose) == 1 else 'their'} start, or change the formula")
+            else:
+                when, hint = "wherever it starts", "it holds at no start: change the formula"
             return Diagnostic(
                 f"{v.name}/{task.name} ({task.mode}) cannot start: `{part_text(part, mission)}` "
-                f"is already false at its start {where}", part.span or task.span,
-                f"move the vehicle's start{at}, or let the formula allow where it starts")
+                f"is already false {when}", part.span or task.span, hint)
     return None
 
 

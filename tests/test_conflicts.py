@@ -212,3 +212,26 @@ def test_a_start_that_breaks_the_first_formula_is_reported_by_check(tmp_path):
     assert res.exit_code == 3, res.output
     assert "a/t (move) cannot start: `always not in ramp` is already false at its start (3, 3)" in res.output
     assert "move the vehicle's start (line 10)" in res.output
+
+
+@pytest.mark.parametrize("formula,message,hint", [
+    ("false  horizon 2 s", "`false` is already false wherever it starts",
+     "it holds at no start: change the formula"),
+    ("not q1 in A and eventually [0, 8 s] in B",
+     "`not q1 in A` is already false at the first step, where q1 starts at (1.5, 1.5)",
+     "at the first step it depends on where q1 starts, not q2: move its start, or change the formula"),
+])
+def test_a_first_step_no_start_of_this_vehicle_can_mend_says_so(formula, message, hint):
+    """The hint of a first step already broken names what decides it: a constant, or
+    where another vehicle starts, not this vehicle's start."""
+    text = f"""workspace [0, 10] x [0, 10]
+timestep 0.5 s
+region A = box [1, 2] x [1, 2]
+region B = box [6, 7] x [6, 7]
+model di = double_integrator {{ max_accel 1 m/s^2  max_speed 1 m/s }}
+vehicle q1 : di {{ start (1.5, 1.5)  task t : move {{ eventually [0, 8 s] in B }} }}
+vehicle q2 : di {{ start (8, 1.5)  task t : move {{ {formula} }} }}
+priority q1 > q2
+"""
+    (d,) = required_conflicts(mission(text))
+    assert d.message == f"q2/t (move) cannot start: {message}" and d.hint == hint
