@@ -206,15 +206,22 @@ def plot(result: dict, path: str | Path) -> Path:
     flying = "simulation" in result
     ax.set_title(f"{result['mission']}: trajectories by sub-task (rings: steps waiting in hover"
                  + ("; dashed: flown on the nonlinear model)" if flying else ")"))
-    ax.legend(fontsize=6, loc="upper left", ncol=2)
+    _legend(ax, fontsize=6, loc="upper left", ncol=2)
     ax3.set_xlabel("mission time [s]")
     ax3.set_ylabel("tracking error [m] (dotted: each sub-task's planned margin)" if flying
                    else "speed [m/s]")
-    ax3.legend(fontsize=8)
+    _legend(ax3, fontsize=8)
     if three_d:
-        ax2.legend(fontsize=8)
+        _legend(ax2, fontsize=8)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=130)
     plt.close(fig)
     return path
+
+
+def _legend(ax, **kw) -> None:
+    """The axes' legend, when it has anything labelled (a plan that failed before its first
+    sub-task has no path: matplotlib would warn on stderr for an empty legend)."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(**kw)

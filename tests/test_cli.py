@@ -2,6 +2,7 @@
 
 import json
 
+import pytest
 from typer.testing import CliRunner
 
 from conftest import MISSIONS
@@ -71,6 +72,45 @@ def test_plot_of_a_non_result_is_a_usage_error(tmp_path):
     (tmp_path / "x.json").write_text("[1, 2]")
     res = runner.invoke(app, ["plot", str(tmp_path / "x.json")])
     assert res.exit_code == 2
+
+
+@pytest.mark.parametrize("command", [["plot"], ["simulate"], ["export", "-f", "qgc"]])
+@pytest.mark.parametrize("damage,message", [
+    (lambda d: d["vehicles"][0].pop("trajectory"), "vehicle q has no `trajectory`"),
+    (lambda d: d["vehicles"][0]["trajectory"][3]["position"].__setitem__(1, "x"),
+     "vehicle q's trajectory step 3 has a coordinate that is not a number"),
+    (lambda d: d.__setitem__("dt", "fast"), "the document's `dt` is not a number"),
+    (lambda d: d["vehicles"][0]["subtasks"][0].pop("end_step"),
+     "vehicle q's sub-task 1 has no `end_step`"),
+])
+def test_a_damaged_result_is_named_not_a_traceback(tmp_path, command, damage, message):
+    """A result file edited by hand or cut short: what it lacks, exit 2, for every command
+    that reads one back (they had raised KeyError and TypeError tracebacks)."""
+    res = runner.invoke(app, ["solve", str(MISSIONS / "hop.mtl"), "-q", "--json",
+                              str(tmp_path / "r.json")])
+    assert res.exit_code == 0, res.output
+    data = json.loads((tmp_path / "r.json").read_text())
+    damage(data)
+    (tmp_path / "bad.json").write_text(json.dumps(data))
+    res = runner.invoke(app, [command[0], str(tmp_path / "bad.json"), *command[1:],
+                              "-o" if command[0] != "simulate" else "--json",
+                              str(tmp_path / ("out.png" if command[0] == "plot" else "out"))])
+    assert res.exit_code == 2, res.output
+    assert message in res.output and "Traceback" not in res.output
+
+
+def test_a_plan_that_failed_at_once_plots_without_warnings(tmp_path):
+    text = (MISSIONS / "hop.mtl").read_text()
+    bad = tmp_path / "tight.mtl"
+    import re
+    bad.write_text(re.sub(r"eventually \[0, \d+ s\]", "eventually [0, 1 steps]", text, count=1))
+    res = runner.invoke(app, ["solve", str(bad), "-q", "--json", str(tmp_path / "r.json")])
+    assert res.exit_code == 3, res.output
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        res = runner.invoke(app, ["plot", str(tmp_path / "r.json"), "-o", str(tmp_path / "r.png")])
+    assert res.exit_code == 0, res.output
 
 
 def test_clearance_is_in_the_json_and_drawn_as_a_tube(tmp_path):
