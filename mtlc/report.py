@@ -239,6 +239,7 @@ def read_result(path) -> dict:
     import json
 
     from mtlc.errors import UsageError, missing_file
+    from mtlc.schema import problem
 
     what = f"{path} is not a result file written by `mtlc solve --json`"
     try:
@@ -249,59 +250,10 @@ def read_result(path) -> dict:
         raise UsageError(f"{what}: {e}", hint=_WRITE_ONE) from None
     if not isinstance(doc, dict) or not isinstance(doc.get("vehicles"), list) or "regions" not in doc:
         raise UsageError(what, hint=_WRITE_ONE)
-    problem = _result_problem(doc)
-    if problem is not None:
-        raise UsageError(f"{what}: {problem}", hint=_WRITE_ONE)
-    return doc
-
-
-_NUMBER = (int, float)
-# what the commands that read a result back (plot, simulate, export) take from it, by field
-_RESULT = {"dt": _NUMBER, "regions": dict, "workspace": dict, "vehicles": list}
-_VEHICLE = {"name": str, "kind": str, "position_index": list, "subtasks": list,
-            "trajectory": list}
-_SUBTASK = {"name": str, "mode": str, "start_step": int, "end_step": int}
-_OR_NULL = type(None)
-# (a vehicle's last step has no input, and no sub-task after it)
-_POINT = {"step": int, "t": _NUMBER, "position": list, "state": list,
-          "input": (list, _OR_NULL), "mode": str, "subtask": (str, _OR_NULL)}
-
-
-def _result_problem(doc: dict) -> str | None:
-    """What a result document lacks of docs/json.md's fields the commands read back (a
-    file edited by hand, or cut short), in words; None when it has them all."""
-    def lacks(obj, fields: dict, where: str) -> str | None:
-        if not isinstance(obj, dict):
-            return f"{where} is not an object"
-        for key, kind in fields.items():
-            if not isinstance(obj.get(key), kind) or isinstance(obj.get(key), bool):
-                return (f"{where} has no `{key}`" if key not in obj else
-                        f"{where}'s `{key}` is not {_KIND[kind]}")
-        return None
-
-    found = lacks(doc, _RESULT, "the document")
+    found = problem(doc)
     if found is not None:
-        return found
-    for i, v in enumerate(doc["vehicles"]):
-        who = f"vehicle {v.get('name', i + 1) if isinstance(v, dict) else i + 1}"
-        found = lacks(v, _VEHICLE, who)
-        for j, st in enumerate(v.get("subtasks", []) if found is None else []):
-            found = found or lacks(st, _SUBTASK, f"{who}'s sub-task {j + 1}")
-        for k, point in enumerate(v.get("trajectory", []) if found is None else []):
-            found = found or lacks(point, _POINT, f"{who}'s trajectory step {k}")
-            if found is None and not all(isinstance(c, _NUMBER) and not isinstance(c, bool)
-                                         for key in ("position", "state", "input")
-                                         for c in point[key] or ()):
-                found = f"{who}'s trajectory step {k} has a coordinate that is not a number"
-            if found is not None:
-                break
-        if found is not None:
-            return found
-    return None
-
-
-_KIND = {_NUMBER: "a number", int: "a whole number", str: "a string", list: "a list",
-         dict: "an object", (list, _OR_NULL): "a list", (str, _OR_NULL): "a string"}
+        raise UsageError(f"{what}: {found}", hint=_WRITE_ONE)
+    return doc
 
 
 def _physics_json(v) -> dict | None:

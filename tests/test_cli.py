@@ -78,10 +78,15 @@ def test_plot_of_a_non_result_is_a_usage_error(tmp_path):
 @pytest.mark.parametrize("damage,message", [
     (lambda d: d["vehicles"][0].pop("trajectory"), "vehicle q has no `trajectory`"),
     (lambda d: d["vehicles"][0]["trajectory"][3]["position"].__setitem__(1, "x"),
-     "vehicle q's trajectory step 3 has a coordinate that is not a number"),
+     "vehicle q's trajectory step 3's `position` is not a list of numbers"),
     (lambda d: d.__setitem__("dt", "fast"), "the document's `dt` is not a number"),
     (lambda d: d["vehicles"][0]["subtasks"][0].pop("end_step"),
      "vehicle q's sub-task 1 has no `end_step`"),
+    (lambda d: d["vehicles"][0]["trajectory"][4].__setitem__("mode", "fly"),
+     "vehicle q's trajectory step 4 is in mode `fly`, which its `dynamics` does not have"),
+    (lambda d: d["vehicles"][0]["physics"].pop("mass"), "vehicle q's physics has no `mass`"),
+    (lambda d: d["vehicles"][0]["trajectory"][2].__setitem__("state", [1.0]),
+     "vehicle q's trajectory step 2 has a state or position of the wrong length"),
 ])
 def test_a_damaged_result_is_named_not_a_traceback(tmp_path, command, damage, message):
     """A result file edited by hand or cut short: what it lacks, exit 2, for every command
