@@ -28,7 +28,10 @@ import threading
 
 import numpy as np
 
-_ENTRIES = 4096  # a file past this many bounds starts again (one per mode and mission)
+# A file past this many bounds starts again (one per mode and mission). Every store reads
+# and rewrites the whole file: at 4096 entries it was 2.9 MB, and a run that stored a few
+# hundred bounds (the suite's property tests over random models) spent minutes on it
+_ENTRIES = 256
 
 
 @functools.lru_cache(maxsize=None)

@@ -9,11 +9,16 @@ matrices as large as its state, a region's faces as wide as the workspace).
 
 from __future__ import annotations
 
+from mtlc.model import TEMPORAL, Op
+
 _NUMBER = (int, float)
 _NULL = type(None)
 _MATRIX, _VECTOR = "matrix", "vector"  # a list of lists of numbers, a list of numbers
 
-_RESULT = {"dt": _NUMBER, "regions": dict, "workspace": dict, "vehicles": list}
+_RESULT = {"dt": _NUMBER, "regions": dict, "workspace": dict, "vehicles": list,
+           "obstacles": list, "exclusive": list, "checks": list}
+_CHECK = {"name": str, "ok": bool}
+_ORIGIN = {"lat": _NUMBER, "lon": _NUMBER, "alt": _NUMBER}  # or null: no origin
 _WORKSPACE = {"min": _VECTOR, "max": _VECTOR}
 _PIECE = {"A": _MATRIX, "b": _VECTOR}
 _VEHICLE = {"name": str, "kind": str, "position_index": list, "state_names": list,
@@ -25,7 +30,13 @@ _POINT = {"step": int, "t": _NUMBER, "position": _VECTOR, "state": _VECTOR,
 _PHYSICS = {"mass": _NUMBER, "inertia": _MATRIX, "gravity": _NUMBER, "drag": _VECTOR,
             "max_thrust": (_NUMBER, _NULL), "min_thrust": _NUMBER, "max_torque": list,
             "max_tilt": _NUMBER}
-_KIND = {_NUMBER: "a number", int: "a whole number", str: "a string", list: "a list",
+_OPS = {op.value for op in Op}
+# each operator's arguments (`and`, `or`: any number from one)
+_ARITY = {Op.NOT: 1, Op.NEXT: 1, Op.EVENTUALLY: 1, Op.ALWAYS: 1, Op.UNTIL: 2,
+          Op.IMPLIES: 2, Op.TRUE: 0, Op.FALSE: 0}
+# what flying a quadrotor's plan reads of its state (mtlc.simulate)
+_QUADROTOR_STATES = ("x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "p", "q")
+_KIND = {bool: "true or false", _NUMBER: "a number", int: "a whole number", str: "a string", list: "a list",
          dict: "an object", _MATRIX: "a matrix of numbers", _VECTOR: "a list of numbers"}
 
 
@@ -37,14 +48,30 @@ def problem(doc) -> str | None:
     if found:
         return found
     dim = len(doc["workspace"]["min"])
-    if len(doc["workspace"]["max"]) != dim:
-        return "the workspace's `min` and `max` differ in length"
+    if len(doc["workspace"]["max"]) != dim or dim not in (1, 2, 3):
+        return "the workspace's `min` and `max` are not of one length, 1 to 3"
+    if not 0 < doc["dt"] < float("inf"):
+        return "the document's `dt` is not a positive number of seconds"
     for name, pieces in doc["regions"].items():
         found = _region(pieces, f"region {name}", dim)
         if found:
             return found
+    for key in ("obstacles", "exclusive"):
+        unknown = [n for n in doc[key] if not isinstance(n, str) or n not in doc["regions"]]
+        if unknown:
+            return f"the document's `{key}` names {unknown[0]!r}, which `regions` does not have"
+    if doc.get("origin") is not None:
+        found = _fields(doc["origin"], _ORIGIN, "the document's `origin`")
+        if found:
+            return found
+    for j, check in enumerate(doc["checks"]):
+        found = _fields(check, _CHECK, f"the document's check {j + 1}")
+        if found:
+            return found
+    names = {v.get("name") for v in doc["vehicles"] if isinstance(v, dict)}
     for i, v in enumerate(doc["vehicles"]):
-        found = _vehicle(v, f"vehicle {v.get('name', i + 1) if isinstance(v, dict) else i + 1}")
+        found = _vehicle(v, f"vehicle {v.get('name', i + 1) if isinstance(v, dict) else i + 1}",
+                         dim, doc["dt"], doc["regions"], names)
         if found:
             return found
     return None
@@ -57,7 +84,7 @@ def _is(value, kind) -> bool:
         return isinstance(value, list) and all(_is(c, _NUMBER) for c in value)
     if kind == _MATRIX:
         return isinstance(value, list) and all(_is(row, _VECTOR) for row in value)
-    return isinstance(value, kind) and not isinstance(value, bool)
+    return isinstance(value, kind) and (kind is bool or not isinstance(value, bool))
 
 
 def _fields(obj, fields: dict, where: str) -> str | None:
@@ -67,8 +94,7 @@ def _fields(obj, fields: dict, where: str) -> str | None:
         if key not in obj:
             return f"{where} has no `{key}`"
         if not _is(obj[key], kind):
-            first = kind[0] if isinstance(kind, tuple) and not isinstance(kind[0], type) else kind
-            return f"{where}'s `{key}` is not {_KIND[first]}"
+            return f"{where}'s `{key}` is not {_KIND.get(kind) or _KIND[kind[0]]}"
     return None
 
 
@@ -85,27 +111,40 @@ def _region(pieces, where: str, dim: int) -> str | None:
     return None
 
 
-def _vehicle(v, who: str) -> str | None:
+def _vehicle(v, who: str, dim: int, dt: float, regions: dict, names: set) -> str | None:
     found = _fields(v, _VEHICLE, who)
     if found:
         return found
     n = len(v["state_names"])
+    if not all(isinstance(name, str) for name in v["state_names"]):
+        return f"{who}'s `state_names` are not all strings"
+    if v["kind"] == "quadrotor" and not set(_QUADROTOR_STATES) <= set(v["state_names"]):
+        return f"{who}'s `state_names` are not a quadrotor's ({', '.join(_QUADROTOR_STATES)})"
+    index = v["position_index"]
+    if len(index) != dim or not all(_is(i, int) and 0 <= i < n for i in index):
+        return f"{who}'s `position_index` is not {dim} of its {n} states"
     for mode, model in v["dynamics"].items():
         found = _dynamics(model, f"{who}'s {mode} dynamics", n)
         if found:
             return found
+    steps = len(v["trajectory"])
     for j, st in enumerate(v["subtasks"]):
-        found = _fields(st, _SUBTASK, f"{who}'s sub-task {j + 1}")
+        at = f"{who}'s sub-task {j + 1}"
+        found = _fields(st, _SUBTASK, at) or _tree(st.get("tree"), f"{at}'s `tree`", regions, names)
         if found:
             return found
+        if not 0 <= st["start_step"] <= st["end_step"] < steps:
+            return f"{at}'s steps {st['start_step']}..{st['end_step']} are not within its trajectory"
     inputs = None
     for k, point in enumerate(v["trajectory"]):
         at = f"{who}'s trajectory step {k}"
         found = _fields(point, _POINT, at)
         if found:
             return found
-        if len(point["state"]) != n or len(point["position"]) != len(v["position_index"]):
+        if len(point["state"]) != n or len(point["position"]) != dim:
             return f"{at} has a state or position of the wrong length"
+        if point["step"] != k or abs(point["t"] - k * dt) > 1e-6 * max(1.0, k * dt):
+            return f"{at} is not step {k} at {k * dt:g} s (`step`, `t` and `dt` disagree)"
         if point["mode"] not in v["dynamics"]:
             return f"{at} is in mode `{point['mode']}`, which its `dynamics` does not have"
         if point["input"] is not None:
@@ -113,7 +152,48 @@ def _vehicle(v, who: str) -> str | None:
             if len(point["input"]) != inputs:
                 return f"{at} has an input of another length than the steps before"
     if v["kind"] == "quadrotor":
-        return _fields(v.get("physics"), _PHYSICS, f"{who}'s physics")
+        return _physics(v.get("physics"), f"{who}'s physics")
+    return None
+
+
+def _tree(node, where: str, regions: dict, names: set) -> str | None:
+    """A formula's tree (Formula.to_json): known operators, regions and vehicles, and
+    intervals of whole steps."""
+    if not isinstance(node, dict) or node.get("op") not in _OPS:
+        return f"{where} has a node that is not a formula's"
+    op = Op(node["op"])
+    if op is Op.IN:
+        if node.get("region") not in regions:
+            return f"{where} names a region `regions` does not have"
+        if node.get("vehicle") not in names | {None}:
+            return f"{where} names a vehicle the document does not have"
+        return None
+    args = node.get("args")
+    if not isinstance(args, list) or len(args) != _ARITY.get(op, max(len(args), 1)):
+        return f"{where} has a `{op.value}` without its arguments"
+    if op in TEMPORAL:
+        interval = node.get("interval")
+        if not (isinstance(interval, list) and len(interval) == 2 and _is(interval[0], int)
+                and interval[0] >= 0 and (interval[1] is None or _is(interval[1], int)
+                                          and interval[1] >= interval[0])):
+            return f"{where} has a `{op.value}` without an interval of steps"
+    for a in args:
+        found = _tree(a, where, regions, names)
+        if found:
+            return found
+    return None
+
+
+def _physics(physics, where: str) -> str | None:
+    found = _fields(physics, _PHYSICS, where)
+    if found:
+        return found
+    inertia, drag, torque = physics["inertia"], physics["drag"], physics["max_torque"]
+    if not (physics["mass"] > 0 and physics["gravity"] > 0 and len(inertia) == 3
+            and all(len(row) == 3 for row in inertia) and len(drag) in (1, 3)
+            and len(torque) == 3 and all(_is(t, (_NUMBER, _NULL)) for t in torque)):
+        return (f"{where} is not a quadrotor's (a positive mass and gravity, a 3 x 3 inertia, "
+                "one or three drag coefficients, three torques)")
     return None
 
 

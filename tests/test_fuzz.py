@@ -1,7 +1,10 @@
 """No input, however broken, produces anything but an MtlcError (never a traceback)."""
 
+import copy
+import json
 from pathlib import Path
 
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -10,7 +13,8 @@ from mtlc.conflicts import required_conflicts
 from mtlc.errors import MtlcError, render
 from mtlc.parser import parse
 
-MISSIONS = [p.read_text() for p in sorted((Path(__file__).parent.parent / "missions").glob("*.mtl"))]
+MISSIONS_DIR = Path(__file__).parent.parent / "missions"
+MISSIONS = [p.read_text() for p in sorted(MISSIONS_DIR.glob("*.mtl"))]
 
 
 def compile_text(text: str) -> None:
@@ -131,3 +135,51 @@ vehicle r : m {{ {start}  task t : move {{ eventually [0, 8 s] in goal }} }}
 @given(linear_models())
 def test_linear_models_of_any_numbers(text):
     compile_text(text)
+
+
+def _paths(node, path=()):
+    """Every (path, value) of a JSON document, its root first."""
+    yield path, node
+    items = node.items() if isinstance(node, dict) else (
+        enumerate(node) if isinstance(node, list) else ())
+    for key, value in items:
+        yield from _paths(value, path + (key,))
+
+
+@pytest.fixture(scope="module")
+def hop_result(tmp_path_factory):
+    from typer.testing import CliRunner
+
+    from mtlc.cli import app
+    out = tmp_path_factory.mktemp("hop") / "r.json"
+    res = CliRunner().invoke(app, ["solve", str(MISSIONS_DIR / "hop.mtl"), "-q", "--json", str(out)])
+    assert res.exit_code == 0, res.output
+    return json.loads(out.read_text())
+
+
+@settings(max_examples=30, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_a_result_damaged_anywhere_is_read_back_or_refused(hop_result, tmp_path, data):
+    """A result JSON with one field deleted or replaced, anywhere: `simulate` and `export`
+    (setpoints, crazyswarm) either work or refuse it (exit 2), never a traceback."""
+    from typer.testing import CliRunner
+
+    from mtlc.cli import app
+    doc = copy.deepcopy(hop_result)
+    paths = [p for p, _ in _paths(doc) if p]
+    path = data.draw(st.sampled_from(paths))
+    parent = doc
+    for key in path[:-1]:
+        parent = parent[key]
+    if data.draw(st.booleans()) and isinstance(parent, dict):
+        del parent[path[-1]]
+    else:
+        parent[path[-1]] = data.draw(st.sampled_from([None, "x", -1, 0, 1e9, [], {}, [1.0]]))
+    f = tmp_path / "damaged.json"
+    f.write_text(json.dumps(doc))
+    for args in (["simulate", str(f)],
+                 ["export", str(f), "-f", "setpoints,crazyswarm", "-o", str(tmp_path / "o")]):
+        res = CliRunner().invoke(app, args)
+        assert res.exit_code in (0, 2), (path, res.output)
+        assert "Traceback" not in res.output and "internal error" not in res.output, (path, res.output)
