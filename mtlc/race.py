@@ -95,8 +95,9 @@ class Race(Solver):
 
     def solve(self, prob: pulp.LpProblem, search: str = "effort",
               time_limit: float | None = None, warm_start: bool = False) -> SolveResult:
+        variables = prob.variables()  # (each call walks every row)
         if not any(v.cat == pulp.const.LpInteger and v.lowBound != v.upBound
-                   for v in prob.variables()):
+                   for v in variables):
             # an LP (no binaries, or all fixed: a plan being settled) has nothing to race,
             # and two processes cost more than its solve
             lp = solve_lp(prob, self.settings.threads)
@@ -104,7 +105,7 @@ class Race(Solver):
                 return lp
         entrants = self.entrants
         if (search == "effort" and self.large is not None
-                and integer_count(prob.variables()) >= SCIP_BINARIES):
+                and integer_count(variables) >= SCIP_BINARIES):
             entrants = self.large
         elif search in ("robustness", "proof"):
             entrants = self.margins

@@ -11,9 +11,10 @@ from __future__ import annotations
 
 from mtlc.model import TEMPORAL, Op
 
-_NUMBER = (int, float)
 _NULL = type(None)
-_MATRIX, _VECTOR = "matrix", "vector"  # a list of lists of numbers, a list of numbers
+# kinds beyond Python's types: an int or float (not a bool), a list of numbers, a list of
+# lists of numbers; a tuple of kinds is any one of them
+_NUMBER, _VECTOR, _MATRIX = "number", "vector", "matrix"
 
 _RESULT = {"dt": _NUMBER, "regions": dict, "workspace": dict, "vehicles": list,
            "obstacles": list, "exclusive": list, "checks": list}
@@ -78,8 +79,10 @@ def problem(doc) -> str | None:
 
 
 def _is(value, kind) -> bool:
-    if isinstance(kind, tuple) and not isinstance(kind[0], type):
+    if isinstance(kind, tuple):
         return any(_is(value, k) for k in kind)
+    if kind == _NUMBER:
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
     if kind == _VECTOR:
         return isinstance(value, list) and all(_is(c, _NUMBER) for c in value)
     if kind == _MATRIX:
