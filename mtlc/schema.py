@@ -18,6 +18,7 @@ _NUMBER, _VECTOR, _MATRIX = "number", "vector", "matrix"
 
 _RESULT = {"dt": _NUMBER, "regions": dict, "workspace": dict, "vehicles": list,
            "obstacles": list, "exclusive": list, "checks": list}
+_OPTIONAL = {"min_separation": (_NUMBER, _NULL)}  # (simulate reads it as 0 when absent)
 _CHECK = {"name": str, "ok": bool}
 _ORIGIN = {"lat": _NUMBER, "lon": _NUMBER, "alt": _NUMBER}  # or null: no origin
 _WORKSPACE = {"min": _VECTOR, "max": _VECTOR}
@@ -61,6 +62,9 @@ def problem(doc) -> str | None:
         unknown = [n for n in doc[key] if not isinstance(n, str) or n not in doc["regions"]]
         if unknown:
             return f"the document's `{key}` names {unknown[0]!r}, which `regions` does not have"
+    found = _fields({k: doc.get(k) for k in _OPTIONAL}, _OPTIONAL, "the document")
+    if found:
+        return found
     if doc.get("origin") is not None:
         found = _fields(doc["origin"], _ORIGIN, "the document's `origin`")
         if found:
