@@ -9,10 +9,12 @@ and the matrix exponentials of the modes' zero-order holds (:func:`kept_expm`: s
 takes ~0.2 s to import).
 
 A bound is kept under a digest of the function's source text and of every array it reads,
-so an edit to the function or to the mode is a different key; the file is JSON (never
-unpickled), replaced whole on each write with what it held merged in (a concurrent run
-may lose an entry, never the file), and a file that does not parse is read as empty. The folder must belong to the
-user and be closed to others, or nothing is kept (Lark's tables are unpickled).
+so an edit to the function or to the mode is a different key. The file is JSON lines
+(never unpickled), one ``[key, value]`` per line, read once a process; a store appends
+its line in one write, so runs side by side add to it without reading it again, and a
+line that does not parse (one cut short) is skipped. Past twice :data:`_ENTRIES` lines
+the file is rewritten with the newest entries. The folder must belong to the user and be
+closed to others, or nothing is kept (Lark's tables are unpickled).
 ``MTLC_NO_CACHE=1`` turns both off.
 """
 
@@ -28,9 +30,8 @@ import threading
 
 import numpy as np
 
-# A file past this many bounds starts again (one per mode and mission). Every store reads
-# and rewrites the whole file: at 4096 entries it was 2.9 MB, and a run that stored a few
-# hundred bounds (the suite's property tests over random models) spent minutes on it
+# The entries a file keeps when it is compacted (one per mode and mission; a run reads the
+# whole file when it starts: a quadrotor mode's exponential is ~5 kB)
 _ENTRIES = 256
 
 
@@ -66,24 +67,35 @@ class Bounds:
     if a run kept one, ``put(fn, arrays, value)`` keeps it. Arrays of floats only (inf
     round-trip); a value of None is kept too."""
 
-    FILE = "mode-bounds.json"
+    FILE = "mode-bounds.jsonl"
+    _OLD_FILE = "mode-bounds.json"  # one JSON object, rewritten whole on every store
 
     def __init__(self):
         # read once, when made: the pipelined composer's threads share one
         folder = user_cache_dir()
         self._path = None if folder is None else os.path.join(folder, self.FILE)
         self._lock = threading.Lock()
+        self._lines = 0
         self._data: dict = self._read()
 
     def _read(self) -> dict:
+        data: dict = {}
         if self._path is None:
-            return {}
+            return data
         try:
             with open(self._path, encoding="utf-8") as fh:
-                data = json.load(fh)
-        except (OSError, ValueError):
+                for line in fh:
+                    self._lines += 1
+                    try:
+                        entry = json.loads(line)
+                    except ValueError:
+                        continue
+                    if (isinstance(entry, list) and len(entry) == 2
+                            and isinstance(entry[0], str)):
+                        data[entry[0]] = entry[1]
+        except (OSError, UnicodeDecodeError):
             return {}
-        return data if isinstance(data, dict) else {}
+        return data
 
     @staticmethod
     def key(fn, arrays) -> str | None:
@@ -117,24 +129,48 @@ class Bounds:
         key = self.key(fn, arrays)
         if key is None or self._path is None:
             return
+        # (Python's json writes inf and NaN as Infinity and NaN, and reads them back)
+        value = None if value is None else np.asarray(value, float).ravel().tolist()
+        line = json.dumps([key, value]) + "\n"
         with self._lock:
-            # what other stores (another run, the matrix exponentials') kept since
-            self._data = {**self._read(), **self._data}
-            if len(self._data) >= _ENTRIES:
-                self._data.clear()
-            # (Python's json writes inf and NaN as Infinity and NaN, and reads them back)
-            self._data[key] = (None if value is None
-                               else np.asarray(value, float).ravel().tolist())
-            tmp = None
+            self._data[key] = value
             try:
-                fd, tmp = tempfile.mkstemp(prefix=".mode-bounds-",
-                                           dir=os.path.dirname(self._path))
-                with os.fdopen(fd, "w", encoding="utf-8") as fh:
-                    json.dump(self._data, fh)
-                os.replace(tmp, self._path)
+                if self._lines == 0:
+                    self._forget_old_file()
+                if self._lines >= 2 * _ENTRIES:
+                    self._compact()
+                else:
+                    # one write of a whole line, at the end whatever others appended
+                    fd = os.open(self._path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o600)
+                    try:
+                        os.write(fd, line.encode("utf-8"))
+                    finally:
+                        os.close(fd)
+                    self._lines += 1
             except OSError:
-                if tmp is not None and os.path.exists(tmp):
-                    os.remove(tmp)
+                pass
+
+    def _compact(self) -> None:
+        """Rewrite the file with the newest :data:`_ENTRIES` entries (what other runs
+        appended since this one read it is merged in first)."""
+        newest = {**self._read(), **self._data}
+        self._data = dict(list(newest.items())[-_ENTRIES:])
+        tmp = None
+        try:
+            fd, tmp = tempfile.mkstemp(prefix=".mode-bounds-", dir=os.path.dirname(self._path))
+            with os.fdopen(fd, "w", encoding="utf-8") as fh:
+                for k, v in self._data.items():
+                    fh.write(json.dumps([k, v]) + "\n")
+            os.replace(tmp, self._path)
+            self._lines = len(self._data)
+        except OSError:
+            if tmp is not None and os.path.exists(tmp):
+                os.remove(tmp)
+
+    def _forget_old_file(self) -> None:
+        old = os.path.join(os.path.dirname(self._path), self._OLD_FILE)
+        if os.path.exists(old):
+            os.remove(old)
 
 
 _STORES: dict = {}  # cache folder -> the process's store for it (a test may move the folder)

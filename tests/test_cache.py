@@ -111,3 +111,38 @@ def test_the_zero_order_holds_are_kept_exactly_and_with_the_bounds(cache_home, m
     assert Bounds().get(reach.max_step, [np.ones(2)]) == (True, pytest.approx(np.ones(2)))
     with pytest.raises(AssertionError):  # another dt is another key
         kept_expm(np.zeros((2, 2)) + 0.1)
+
+
+def test_runs_side_by_side_each_add_a_line_and_a_torn_one_is_skipped(cache_home):
+    """Two stores made before either wrote (two runs at once) both keep their bound: each
+    appends a line, neither rewrites what the other wrote; a line cut short is skipped."""
+    a, b = Bounds(), Bounds()
+    a.put(reach.max_step, [np.ones(2)], np.ones(2))
+    b.put(reach.max_step, [np.zeros(2)], np.zeros(2))
+    with open(cache_home / Bounds.FILE, "a") as fh:
+        fh.write('["abc", [1.0, 2')
+    later = Bounds()
+    assert later.get(reach.max_step, [np.ones(2)])[0]
+    assert later.get(reach.max_step, [np.zeros(2)])[0]
+    assert len((cache_home / Bounds.FILE).read_text().splitlines()) == 3
+
+
+def test_a_long_file_is_compacted_to_the_newest_entries(cache_home, monkeypatch):
+    import mtlc.cache
+
+    monkeypatch.setattr(mtlc.cache, "_ENTRIES", 4)
+    b = Bounds()
+    for i in range(9):
+        b.put(reach.max_step, [np.full(1, float(i))], np.full(1, float(i)))
+    lines = (cache_home / Bounds.FILE).read_text().splitlines()
+    assert len(lines) <= 8
+    later = Bounds()
+    assert later.get(reach.max_step, [np.full(1, 8.0)]) == (True, pytest.approx([8.0]))
+    assert later.get(reach.max_step, [np.full(1, 0.0)]) == (False, None)
+
+
+def test_the_old_whole_file_store_is_removed(cache_home):
+    cache_home.mkdir(mode=0o700)
+    (cache_home / "mode-bounds.json").write_text("{}")
+    Bounds().put(reach.max_step, [np.ones(2)], np.ones(2))
+    assert not (cache_home / "mode-bounds.json").exists()
