@@ -68,7 +68,10 @@ def print_plan(plan, checks, console: Console) -> None:
         for col in cols:
             t.add_column(col, justify="left" if col in ("sub-task", "mode", "formula", "status",
                                                          "solver", "monitor") else "right",
-                         no_wrap=col != "formula", max_width=46 if col == "formula" else None)
+                         # the two long texts wrap; every other cell keeps to one line
+                         no_wrap=col not in ("formula", "status"),
+                         min_width=20 if col == "formula" else None,
+                         max_width=46 if col == "formula" else None)
         solve = 0.0
         for sp in vp.subpaths:
             verdict = sp.verdict
