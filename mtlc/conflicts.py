@@ -10,7 +10,9 @@ two regions that do not meet (its own formula, or one sub-task's `end` and the n
 start), nor in a region that what it must be out of then covers (an obstacle, an `always
 [a, b] not in R`); nor can two vehicles start closer than `min_separation` or in one
 exclusive region; nor can a top-level `eventually [a, b] in R` be met when that covers R at
-every step of [a, b]. No priority, time limit or monolithic MILP changes that. `mtlc check`
+every step of [a, b]. A vehicle stays where its plan ends, so a region required at its
+last step is required to the end of the mission clock. No priority, time limit or
+monolithic MILP changes that. `mtlc check`
 reports them (exit 3) and `mtlc solve` stops on them before its first MILP, at the later
 formula (for two vehicles, the lower-priority one's), naming the other.
 """
@@ -49,14 +51,20 @@ def required_conflicts(mission: Mission) -> list[Diagnostic]:
     if sep > 0:
         crowded |= {name for name in {r for need in needs for r in need}
                     if _too_small(mission.regions[name], sep, mission)}
+    # after its last sub-task a vehicle stays where it ended (docs/composition.md), so a
+    # region required at its last step is its region to the end of the mission clock
+    ends = [sum(t.horizon for t in v.tasks) for v in mission.vehicles]
+    clock = max(ends, default=0)
     for j, v in enumerate(mission.vehicles):
         for i in range(j):
             out += _starts(mission, mission.vehicles[i], v)
             for region in sorted(crowded):
-                both = sorted(needs[i].get(region, {}).keys() & needs[j].get(region, {}).keys())
+                steps_i = _held(needs[i].get(region, {}), ends[i], clock)
+                steps_j = _held(needs[j].get(region, {}), ends[j], clock)
+                both = sorted(steps_i.keys() & steps_j.keys())
                 if both:
                     out.append(_conflict(mission, mission.vehicles[i], v, region, both,
-                                         needs[i][region][both[0]], needs[j][region][both[0]]))
+                                         steps_i[both[0]], steps_j[both[0]]))
     return sorted(out, key=lambda d: (d.span.line, d.span.column) if d.span else (0, 0))
 
 
@@ -122,6 +130,15 @@ def start_broken(mission: Mission, v, task, pos, formula: Formula,
                 f"{v.name}/{task.name} ({task.mode}) cannot start: `{part_text(part, mission)}` "
                 f"is already false {when}", part.span or task.span, hint)
     return None
+
+
+def _held(need: dict, end: int, clock: int) -> dict:
+    """``need`` (step -> (sub-task, conjunct, parked)) for one region, with every step after
+    ``end`` to ``clock`` where the vehicle is required in it at ``end``: it stays there."""
+    steps = {k: (*why, False) for k, why in need.items()}
+    if end in need:
+        steps.update({k: (*need[end], True) for k in range(end + 1, clock + 1)})
+    return steps
 
 
 def _too_small(region, sep: float, mission: Mission) -> bool:
@@ -318,8 +335,8 @@ def _line(part, task) -> str:
 
 def _conflict(mission: Mission, a, b, region: str, steps: list, need_a, need_b) -> Diagnostic:
     when = _when(mission, steps)
-    task_a, part_a = need_a
-    task_b, part_b = need_b
+    task_a, part_a, parked_a = need_a
+    task_b, part_b, parked_b = need_b
     if region in mission.exclusive:
         why = f"the exclusive region {region} admits one vehicle at a time"
     else:
@@ -329,14 +346,29 @@ def _conflict(mission: Mission, a, b, region: str, steps: list, need_a, need_b) 
                f"{mission.settings.min_separation:g} m apart (`min_separation`)")
     span_a = _span(part_a, task_a)
     line = span_a.line if span_a else None
+    text_a = f"{_text(mission, task_a, part_a)} ({a.name}{f', line {line}' if line else ''})"
+    text_b = f"{_text(mission, task_b, part_b)} ({b.name})"
+    if not (parked_a or parked_b):
+        return Diagnostic(
+            f"{b.name}/{task_b.name} and {a.name}/{task_a.name} must both be in {region} at "
+            f"{when} of the mission: {why}",
+            _span(part_b, task_b),
+            f"{text_b} and {text_a} overlap whatever the plan, as sub-tasks run back to back "
+            "on fixed windows: move one of the windows, or let one of the vehicles wait in a "
+            "sub-task before it")
+    # one of them (or both) ended its plan in the region and stays there
+    stays = [v.name for v, p in ((b, parked_b), (a, parked_a)) if p]
+    after = ("stays in it after its last sub-task" if len(stays) == 1
+             else "stay in it after their last sub-tasks")
     return Diagnostic(
         f"{b.name}/{task_b.name} and {a.name}/{task_a.name} must both be in {region} at "
-        f"{when} of the mission: {why}",
+        f"{when} of the mission: {why}, and {' and '.join(stays)} {after} (a vehicle stays "
+        "where its plan ends)",
         _span(part_b, task_b),
-        f"{_text(mission, task_b, part_b)} ({b.name}) and {_text(mission, task_a, part_a)} "
-        f"({a.name}{f', line {line}' if line else ''}) overlap whatever the plan, as "
-        "sub-tasks run back to back on fixed windows: move one of the windows, or let one "
-        "of the vehicles wait in a sub-task before it")
+        f"{text_b} and {text_a} meet in {region} once {' and '.join(stays)} "
+        f"{'have' if len(stays) == 2 else 'has'} stopped there, whatever the plan or the "
+        f"priority: let {' or '.join(stays)} end outside {region} (a last sub-task that "
+        "leaves it), or give one of them another region")
 
 
 def _runs(steps: list) -> list[tuple[int, int]]:

@@ -49,6 +49,44 @@ def test_windows_that_only_touch_the_mission_clock_apart_are_not_a_conflict():
     assert required_conflicts(m) == []
 
 
+def _pad(b_first: bool = False, b_leaves: bool = False) -> str:
+    """a lands on the exclusive pad at 0-4 s and stays; b is there later (or first)."""
+    wait_a = "task w : move { always [0, 6 s] in L }" if b_first else ""
+    wait_b = "" if b_first else "task w : move { always [0, 6 s] in R }"
+    leave_b = "task off : move { eventually [0, 4 s] in R and always [4 s, 4 s] in R }" if b_leaves else ""
+    return f"""
+workspace [0, 10] x [0, 6]
+timestep 1 s
+region pad = box [4.5, 5.5] x [2.5, 3.5]
+exclusive pad
+region L = box [2.5, 3.5] x [2.5, 3.5]
+region R = box [6.5, 7.5] x [2.5, 3.5]
+model di = double_integrator {{ max_accel 1 m/s^2  max_speed 1 m/s }}
+vehicle a : di {{ start (3, 3)
+    {wait_a}
+    task t : move {{ eventually [0, 3 s] in pad and always [3 s, 4 s] in pad }} }}
+vehicle b : di {{ start (7, 3)
+    {wait_b}
+    task t : move {{ eventually [0, 3 s] in pad and always [3 s, 4 s] in pad }}
+    {leave_b} }}
+"""
+
+
+def test_a_vehicle_parked_in_an_exclusive_region_keeps_the_others_out_to_the_end():
+    """A vehicle stays where its plan ends (docs/composition.md): a ends in the pad at 4 s,
+    and b is required there at 9-10 s; the message says a stays, the hint that no window
+    or priority helps. The same with b parked first and a there later."""
+    (d,) = required_conflicts(mission(_pad()))
+    assert d.message.startswith("b/t and a/t must both be in pad at 9–10 s of the mission")
+    assert "and a stays in it after its last sub-task" in d.message
+    assert "let a end outside pad" in d.hint and "whatever the plan or the priority" in d.hint
+    assert "move one of the windows" not in d.hint
+    (d,) = required_conflicts(mission(_pad(b_first=True)))
+    assert "b stays in it after its last sub-task" in d.message and "9–10 s" in d.message
+    # b leaving the pad before a comes is no conflict; only b parked after a's end is
+    assert required_conflicts(mission(_pad(b_first=True, b_leaves=True))) == []
+
+
 def test_a_region_too_small_for_the_separation_is_a_conflict_only_below_it():
     small = "[4.8, 5.2] x [2.8, 3.2]"  # 0.4 m a side
     for sep, found in (("0.5 m", 1), ("0.4 m", 0)):
