@@ -156,12 +156,42 @@ def culprit(problem: SubtaskProblem, solver: Solver) -> tuple[str, str | None]:
     if toured is not None:
         return toured
     parts = conjuncts(task.formula)
-    for j, part in enumerate(parts):
-        if len(parts) > 1 and _feasible(alone.relaxed(drop_conjunct=j), solver):
-            return (f"`{part_text(part, mission)}` cannot be met",
-                    _hint(alone, solver, part))
+    needed = _needed(alone, len(parts), solver) if len(parts) > 1 else []
+    if len(needed) == 1:
+        part = parts[needed[0]]
+        return f"`{part_text(part, mission)}` cannot be met", _hint(alone, solver, part)
+    if needed:
+        texts = [f"`{part_text(parts[j], mission)}`" for j in needed]
+        listed = ", ".join(texts[:-1]) + f" and {texts[-1]}"
+        # what the first of them needs, said as for it alone (a deadline whose distance
+        # fits, and the region that cuts every path), or else that they disagree
+        hint = _hint(alone, solver, parts[needed[0]]) or (
+            f"each of them holds in some plan of the {task.mode} mode, but no plan meets "
+            "them all at once: change one of them (its interval, its regions) so that "
+            "they agree")
+        return f"{listed} cannot be met together", hint
     text = task.text or part_text(task.formula, mission)
     return f"`{text}` cannot be met", _hint(alone, solver, task.formula)
+
+
+def _needed(problem: SubtaskProblem, count: int, solver: Solver) -> list[int]:
+    """Indices of top-level conjuncts that cannot hold together while each subset of them
+    can (a deletion filter: a conjunct without which the rest still has no plan is dropped
+    for good). The first conjunct whose dropping gives a plan is tried alone first, so a
+    single culprit costs two solves past the search for it."""
+    every = frozenset(range(count))
+
+    def infeasible(kept) -> bool:
+        return not _feasible(problem.relaxed(drop_conjuncts=every - kept), solver)
+
+    first = next((j for j in range(count) if not infeasible(every - {j})), None)
+    if first is not None and infeasible({first}):
+        return [first]
+    keep = set(every)
+    for i in range(count):
+        if i != first and infeasible(keep - {i}):
+            keep -= {i}
+    return sorted(keep)
 
 
 def _hint(problem: SubtaskProblem, solver: Solver, part: Formula) -> str | None:

@@ -120,7 +120,7 @@ class SubtaskProblem:
 
     ``others``: other vehicles' positions on the window (row k: window step k);
     ``separation``: window step k -> (polytope, label) to avoid there. ``include_formula``
-    and ``drop_conjunct`` relax the formula (diagnosis)."""
+    and ``drop_conjuncts`` (indices of top-level conjuncts) relax the formula (diagnosis)."""
 
     mission: Mission
     vehicle: Vehicle
@@ -133,7 +133,7 @@ class SubtaskProblem:
     encoding: str
     memo: Memo
     include_formula: bool = True
-    drop_conjunct: int | None = None
+    drop_conjuncts: frozenset = frozenset()
     without: frozenset = frozenset()  # regions taken out of the world (diagnosis)
     # keys of avoid_items() not kept out of in this relaxation (regions on demand)
     dropped: frozenset = frozenset()
@@ -145,11 +145,11 @@ class SubtaskProblem:
     @property
     def formula(self) -> Formula:
         f = _without(self.task.formula, self.without)
-        if self.drop_conjunct is None and not self.dropped:
+        if not self.drop_conjuncts and not self.dropped:
             return f
         parts = []
         for i, g in enumerate(conjuncts(f)):
-            if i == self.drop_conjunct:
+            if i in self.drop_conjuncts:
                 continue
             names = _avoided(g.args[0]) if g.op is Op.ALWAYS and self.dropped else None
             if names:  # only the regions on demand that are not left out

@@ -179,6 +179,32 @@ def test_an_agreed_infeasible_verdict_says_so():
     assert re.search(r"cbc and (scip|highs) agree", str(e.value))
 
 
+def test_parts_that_fail_only_together_are_named_together_and_only_they():
+    """B by 6 s, not in C before, and C by 8 s: each holds in some plan, not both (B to C
+    is 3.5 m); the third conjunct is not part of it. Before, the first part whose dropping
+    gave a plan was named alone, as if it "cannot be met"."""
+    text = """
+workspace [0, 8] x [0, 8]
+timestep 0.5 s
+region B = box [5, 6] x [5, 6]
+region C = box [5, 6] x [0.5, 1.5]
+region F = box [0.5, 1.5] x [6, 7]
+model di = double_integrator { max_accel 1 m/s^2  max_speed 1 m/s }
+vehicle r : di { start (1, 1)
+    task t : move { always [0, 2 s] not in F and (not in C until [0, 6 s] in B)
+                    and eventually [0, 8 s] in C } }
+"""
+    with pytest.raises(NoPlanError) as e:
+        plan_mission(mission(text), solver="highs")
+    (d,) = e.value.diagnostics
+    msg, hint = d.message, d.hint
+    assert ("`not in C until [0, 6 s] in B` and `eventually [0, 8 s] in C` cannot be met "
+            "together") in msg, msg
+    assert "not in F" not in msg and "no plan meets them all at once" in hint
+    # with the window a second longer it plans: the verdict was about the two together
+    plan_mission(mission(text.replace("[0, 8 s] in C", "[0, 9 s] in C")), solver="highs")
+
+
 def test_a_recurrence_too_fast_to_fly_names_what_recurs():
     """home and goal are at least 5 s apart at the mode's speed, but both must be visited
     within every 4 s: confirmed infeasible, and the hint says what must recur, how often,
