@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from mtlc import lp
 from mtlc.errors import Diagnostic, NoPlanError
 from mtlc.formula_text import part_text
 from mtlc.geometry import Polytope, Region
@@ -45,6 +46,10 @@ def unmeetable(mission: Mission, memo: Memo | None = None) -> list[Diagnostic]:
     out = []
     for v in mission.vehicles:
         ends = None  # the box of positions the sub-task before can end at
+        stuck = start_out_of_limits(mission, v)
+        if stuck is not None:  # every deadline after it would be blamed for it
+            out.append(stuck)
+            continue
         for i, task in enumerate(v.tasks):
             start = _known_start(mission, v, i, ends)
             ends = None
@@ -54,6 +59,47 @@ def unmeetable(mission: Mission, memo: Memo | None = None) -> list[Diagnostic]:
                         or handoff_errors(mission, v, i, *start))
                 ends = _end_box(mission, v, i, start, memo)
     return out
+
+
+# the limits a mode keeps its states to, as the mission file writes them
+_LIMIT_UNITS = {"max_speed": ("m/s", 1.0), "max_climb": ("m/s", 1.0),
+                "max_descent": ("m/s", 1.0), "max_tilt": ("deg", 180 / math.pi),
+                "max_rate": ("deg/s", 180 / math.pi)}
+
+
+def start_out_of_limits(mission: Mission, v: Vehicle) -> Diagnostic | None:
+    """``v``'s start state when no input of its first mode brings it within the mode's
+    limits at the first step (the MILP holds every step from the first on to them, so a
+    start a step can mend is fine): a double integrator started at 5 m/s under a 1 m/s
+    `max_speed`, say. None otherwise."""
+    if not v.tasks:
+        return None
+    task = v.tasks[0]
+    mode = v.modes[task.mode]
+    model = mode.dynamics
+    m = model.m
+    x1 = model.Ad @ v.x0 + model.cd  # the first step's state without input, then + Bd du
+    for G, h in mode.phases:
+        # least t with G (x1 + Bd du) - h <= t over the mode's inputs
+        A = np.hstack([G @ model.Bd, -np.ones((len(h), 1))])
+        status, t = lp.minimize(np.r_[np.zeros(m), 1.0], A, h - G @ x1,
+                                lo=np.r_[mode.du_lo, -np.inf], hi=np.r_[mode.du_hi, np.inf])
+        if status != lp.OPTIMAL or t <= 1e-7:
+            return None
+    n_pos = len(v.position)
+    rest = v.x0[n_pos:2 * n_pos] if v.kind in ("quadrotor", "double_integrator") else None
+    moving = rest is not None and np.any(rest != 0)
+    what = ("velocity (" + ", ".join(f"{c:g}" for c in rest) + ") m/s" if moving
+            else "state (" + ", ".join(f"{c:g}" for c in v.x0) + ")")
+    limits = ", ".join(f"{k} {val * scale:.3g} {unit}" for k, val in mode.limits.items()
+                       if k in _LIMIT_UNITS for unit, scale in [_LIMIT_UNITS[k]])
+    return Diagnostic(
+        f"{v.name}/{task.name} ({task.mode}) cannot start: from its start {what}, no input "
+        f"of the {task.mode} mode keeps it within the mode's limits at the first step",
+        v.start_span or task.span,
+        f"start within what the {task.mode} mode allows"
+        + (f" ({limits}; docs/dynamics.md)" if limits else " (docs/dynamics.md)")
+        + ", or one step of its inputs away from it")
 
 
 def _known_start(mission: Mission, v: Vehicle, i: int, ends):

@@ -89,6 +89,24 @@ def test_every_ruled_out_deadline_is_reported_before_any_solver():
     assert e.value.exit_code == 3
 
 
+@pytest.mark.parametrize("speed, stuck", [("5", True), ("2.4", False)])
+def test_a_start_no_input_brings_within_the_mode_s_limits_is_reported_at_the_start(
+        speed, stuck):
+    """At 5 m/s under a 2 m/s `max_speed` and 1 m/s² a 0.5 s step cannot get back within
+    it (the deadlines after it were blamed instead: "no trajectory within the move mode's
+    limits reaches it"); at 2.4 m/s one step can, and the mission plans as before."""
+    text = CARTS.replace("start (1.5, 1.5)", f"start (1.5, 1.5)  velocity ({speed}, 0)")
+    diags = unmeetable(mission(text))
+    if not stuck:
+        assert not any("cannot start" in d.message for d in diags)
+        return
+    (d,) = diags
+    assert d.message == ("c/out (move) cannot start: from its start velocity (5, 0) m/s, no "
+                         "input of the move mode keeps it within the mode's limits at the "
+                         "first step")
+    assert d.span.line == 9 and "max_speed 2 m/s" in d.hint  # at `start`
+
+
 def test_a_start_known_only_as_a_region_is_bounded_from_its_best_point():
     """From the best point of mid, far is 15 m along y: 8 s at least with the
     acceleration, so 10 s is not ruled out and 4 s is; a start no region pins is not
