@@ -68,9 +68,9 @@ def print_plan(plan, checks, console: Console) -> None:
         for col in cols:
             t.add_column(col, justify="left" if col in ("sub-task", "mode", "formula", "status",
                                                          "solver", "monitor") else "right",
-                         # the two long texts wrap; every other cell keeps to one line
+                         # the two long texts wrap and share what the others leave
+                         # (a minimum width would crop the table's right edge instead)
                          no_wrap=col not in ("formula", "status"),
-                         min_width=20 if col == "formula" else None,
                          max_width=46 if col == "formula" else None)
         solve = 0.0
         for sp in vp.subpaths:
