@@ -158,8 +158,55 @@ def _vehicle(v, who: str, dim: int, dt: float, regions: dict, names: set) -> str
             inputs = inputs if inputs is not None else len(point["input"])
             if len(point["input"]) != inputs:
                 return f"{at} has an input of another length than the steps before"
+    found = _follows(v, dt, who)
+    if found:
+        return found
     if v["kind"] == "quadrotor":
         return _physics(v.get("physics"), f"{who}'s physics")
+    return None
+
+
+# How far a step may be from what its mode's dynamics make of the step before, relative
+# to the state's size: the verified plan's own residual is ~1e-7 (mtlc.verify allows 1e-4)
+_RESIDUAL = 1e-4
+
+
+def _follows(v, dt: float, who: str) -> str | None:
+    """Whether every step of ``v``'s trajectory that holds an input is what the step's mode
+    makes of it by the next step, with every number finite: an edited or damaged state,
+    input or matrix would be flown between the samples (mtlc.export.flight) as written."""
+    import numpy as np
+
+    from mtlc.dynamics import zoh
+
+    rows = v["trajectory"]
+    maps: dict = {}
+    for k, (row, nxt) in enumerate(zip(rows, rows[1:])):
+        if row["input"] is None:
+            continue
+        mode = row["mode"]
+        model = v["dynamics"][mode]
+        if mode not in maps:
+            continuous = model.get("time") == "continuous"
+            A, B, c = (np.asarray(model[key], float) for key in
+                       (("A", "B", "c") if continuous else ("Ad", "Bd", "cd")))
+            if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B)) and np.all(np.isfinite(c))):
+                return f"{who}'s {mode} dynamics has a number that is not finite"
+            if B.shape[1:] != (len(row["input"]),) and B.size:
+                return f"{who}'s {mode} dynamics takes {B.shape[1]} inputs, step {k} holds {len(row['input'])}"
+            with np.errstate(all="ignore"):
+                maps[mode] = zoh(A, B.reshape(len(A), -1), c, dt) if continuous else (A, B, c)
+        Phi, Gu, g = maps[mode]
+        x, u, x1 = (np.asarray(row["state"], float), np.asarray(row["input"], float),
+                    np.asarray(nxt["state"], float))
+        with np.errstate(all="ignore"):
+            off = float(np.max(np.abs(Phi @ x + Gu @ u + g - x1), initial=0.0))
+            scale = 1.0 + float(np.max(np.abs(x1), initial=0.0))
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(u)) and np.isfinite(off)
+                and off <= _RESIDUAL * scale):
+            by = f"off by {off:.3g}" if np.isfinite(off) else "not a finite state"
+            return (f"{who}'s trajectory does not follow its {mode} dynamics from step {k} "
+                    f"to step {k + 1} ({by}): the file was edited or is damaged")
     return None
 
 

@@ -87,6 +87,13 @@ def test_plot_of_a_non_result_is_a_usage_error(tmp_path):
     (lambda d: d["vehicles"][0]["physics"].pop("mass"), "vehicle q's physics has no `mass`"),
     (lambda d: d["vehicles"][0]["trajectory"][2].__setitem__("state", [1.0]),
      "vehicle q's trajectory step 2 has a state or position of the wrong length"),
+    # numbers of the right shape that the plan never had: flown between the samples as
+    # written, they gave setpoints of 1e18 and NaN (exit 0)
+    (lambda d: d["vehicles"][0]["trajectory"][5]["state"].__setitem__(0, 3.0),
+     "vehicle q's trajectory does not follow its takeoff dynamics from step 4 to step 5"),
+    (lambda d: d["vehicles"][0]["dynamics"]["takeoff"]["A"][0].__setitem__(0, 1e9),
+     "vehicle q's trajectory does not follow its takeoff dynamics from step 0 to step 1 "
+     "(not a finite state): the file was edited or is damaged"),
 ])
 def test_a_damaged_result_is_named_not_a_traceback(tmp_path, command, damage, message):
     """A result file edited by hand or cut short: what it lacks, exit 2, for every command
