@@ -407,7 +407,11 @@ def _to_parse_error(e: UnexpectedInput, source: Source) -> ParseError:
     unclosed = _unclosed(source.text, pos)
     declaring = (isinstance(e, UnexpectedToken) and not at_end
                  and str(e.token) in _DECLARATIONS)
-    if close:
+    odd = source.text[pos] if isinstance(e, UnexpectedCharacters) and pos < len(source.text) else ""
+    if odd.isalpha() and not odd.isascii():
+        hint = (f"names are ASCII letters, digits and `_` (primes may end one: `A'`); "
+                f"`{odd}` is not one of them")
+    elif close:
         hint = f"`{prev}` is not a keyword; did you mean `{close[0]}`?"
     elif (isinstance(e, UnexpectedToken) and str(e.token) in ("<=", ">=", "=", "<", ">")
           and _inside_polytope(source.text, pos)):
@@ -529,7 +533,8 @@ def read_source(path: str | Path) -> Source:
                          hint="is this the right file? a mission of many vehicles fits in a few "
                               "kilobytes")
     try:
-        text = data.decode("utf-8")
+        # (a byte-order mark, as some Windows editors write first, is not part of the text)
+        text = data.decode("utf-8").removeprefix("\ufeff")
     except UnicodeDecodeError as e:
         line = data.count(b"\n", 0, e.start) + 1
         before = data[data.rfind(b"\n", 0, e.start) + 1:e.start].decode("utf-8")

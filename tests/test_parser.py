@@ -189,3 +189,13 @@ def test_the_checker_cannot_report_an_error_without_a_hint():
             assert len(node.args) + len(node.keywords) == 3, node.lineno
             hint = node.args[2] if len(node.args) == 3 else node.keywords[0].value
             assert not (isinstance(hint, pyast.Constant) and hint.value is None), node.lineno
+
+
+def test_a_byte_order_mark_is_not_part_of_the_text(tmp_path):
+    """Some Windows editors save UTF-8 with a byte-order mark first: it was an "unexpected
+    character '\\ufeff'" at 1:1; now the file reads as without it, columns included."""
+    text = (FIXTURES / "interval-empty.mtl").read_text()
+    plain, marked = tmp_path / "plain.mtl", tmp_path / "marked.mtl"
+    plain.write_text(text)
+    marked.write_bytes(b"\xef\xbb\xbf" + text.encode())
+    assert read_source(marked).text == read_source(plain).text == text
