@@ -996,10 +996,28 @@ class Checker:
         if isinstance(f, ast.Next):
             a = rec(f.arg)
             return F(Op.NEXT, a, span=f.span) if a else None
-        if isinstance(f, (ast.And, ast.Or, ast.Implies)):
+        if isinstance(f, (ast.And, ast.Or)):
+            # a chain of one operator (`A and B and C ...`) counts one level deep however
+            # long (a list of 100 visits nests nothing), and keeps the grammar's shape,
+            # left-nested pairs, built without recursion
+            chain, parts = [], []
+            g = f
+            while type(g) is type(f):
+                chain.append(g)
+                parts.append(g.right)
+                g = g.left
+            parts.append(g)
+            args = [rec(g) for g in reversed(parts)]
+            if not all(args):
+                return None
+            op = Op.AND if isinstance(f, ast.And) else Op.OR
+            out = args[0]
+            for node, right in zip(reversed(chain), args[1:]):
+                out = F(op, out, right, span=node.span)
+            return out
+        if isinstance(f, ast.Implies):
             a, b = rec(f.left), rec(f.right)
-            op = {ast.And: Op.AND, ast.Or: Op.OR, ast.Implies: Op.IMPLIES}[type(f)]
-            return F(op, a, b, span=f.span) if a and b else None
+            return F(Op.IMPLIES, a, b, span=f.span) if a and b else None
         if isinstance(f, (ast.Eventually, ast.Always, ast.Until)):
             lo, hi, ok = 0, None, True
             if f.interval is not None:

@@ -199,3 +199,26 @@ def test_a_byte_order_mark_is_not_part_of_the_text(tmp_path):
     plain.write_text(text)
     marked.write_bytes(b"\xef\xbb\xbf" + text.encode())
     assert read_source(marked).text == read_source(plain).text == text
+
+
+def test_a_long_chain_of_one_operator_is_not_deep_nesting():
+    """`eventually in G and eventually in G and ...` 100 times was "the formula nests more
+    than 60 levels deep", reported at two places: a chain of `and` (or of `or`) counts
+    one level, and keeps the grammar's left-nested pairs."""
+    from mtlc.model import Op
+
+    head = ("workspace [0, 10] x [0, 10]\ntimestep 0.5 s\nregion G = box [7, 8] x [7, 8]\n"
+            "model di = double_integrator { max_accel 1 m/s^2  max_speed 1 m/s }\n")
+    for word in ("and", "or"):
+        body = f" {word} ".join(["eventually [0, 10 s] in G"] * 100)
+        text = head + f"vehicle r : di {{ start (1, 1)  task t : move {{ {body} }} }}\n"
+        f = check(parse(text)).vehicles[0].tasks[0].formula
+        depth = 0
+        while f.op in (Op.AND, Op.OR):
+            assert len(f.args) == 2 and f.args[1].op is Op.EVENTUALLY
+            f, depth = f.args[0], depth + 1
+        assert depth == 99
+    deep = head + ("vehicle r : di { start (1, 1)  task t : move { " + "not " * 70
+                   + "in G } }\n")
+    with pytest.raises(MtlcError, match="nests more than 60 levels deep"):
+        check(parse(deep))
