@@ -620,11 +620,12 @@ def part_fleets(say, out: Path, sizes, deadline: float, limit: float) -> None:
 
 
 UNDESIGNED = ("patrol", "deliver", "watch", "survey", "hall", "bridge", "aisle", "inspect",
-              "gate", "fetch")
+              "gate", "fetch", "response", "ring", "trio")
 
 
 def part_undesigned(say, out: Path, limit: float) -> None:
-    """missions/{patrol,deliver,watch,survey,hall,bridge,aisle,inspect,gate,fetch}.mtl,
+    """missions/{patrol,deliver,watch,survey,hall,bridge,aisle,inspect,gate,fetch,response,
+    ring,trio}.mtl,
     written as a new user would write them, with the default solver: as mtlc plans them,
     and with regions on demand and the tour's legs turned off (docs/composition.md),
     interleaved, one run each."""
