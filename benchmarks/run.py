@@ -634,9 +634,8 @@ def part_undesigned(say, out: Path, limit: float) -> None:
     from mtlc.config import SEARCH
     from mtlc.solver import default_solver
 
-    say("## Missions nobody tuned for (missions/patrol, deliver, watch, survey, hall, bridge, "
-        "aisle, inspect, gate, fetch; default "
-        "solver, one run each)")
+    say(f"## Missions nobody tuned for (missions/{', '.join(UNDESIGNED)}; default solver, "
+        "one run each)")
     say(f"{limit:g} s limit per sub-task. *off*: regions on demand and a tour's legs turned "
         "off (`regions_on_demand=False, tour_share=0`), as mtlc planned before session 14.")
     say()
