@@ -305,15 +305,19 @@ def _covered(mission: Mission, v, task, part, region: str, steps: list, banned: 
     if kept:
         hint = ("a region cannot be both required and kept out of at once: change one of the "
                 "two formulas or their windows")
+    elif region in obstacles:  # the goal is itself declared an obstacle, at every step
+        inside, lies, steps = f"{region} is declared an obstacle (`obstacle {region}`)", "", []
+        hint = (f"no vehicle may ever be in an obstacle: remove `obstacle {region}`, or ask "
+                "for another region")
     else:
         o = obstacles[0]
         hint = (f"no vehicle may ever be in {', '.join(obstacles)}: move {region} out of it, "
                 f"or cut it out of the obstacle (`region {o}' = {o} - {region}`, then "
                 f"`obstacle {o}'`)")
+    when = f"at {_when(mission, steps)} of the mission " if steps else ""
     return Diagnostic(
-        f"{v.name}/{task.name}: {_text(mission, task, part)} cannot be met: at "
-        f"{_when(mission, steps)} of the mission {lies}{inside}",
-        _span(part, task), hint)
+        f"{v.name}/{task.name}: {_text(mission, task, part)} cannot be met: "
+        f"{when}{lies}{inside}", _span(part, task), hint)
 
 
 def _when(mission: Mission, steps: list) -> str:

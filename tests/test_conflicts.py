@@ -273,3 +273,12 @@ priority q1 > q2
 """
     (d,) = required_conflicts(mission(text))
     assert d.message == f"q2/t (move) cannot start: {message}" and d.hint == hint
+
+
+def test_a_goal_declared_an_obstacle_itself_says_so():
+    """`eventually in G` with `obstacle G`: the hint told the user to cut G out of G."""
+    text = _door("[4 s, 6 s]", "[5 s, 7 s]", "", exclusive=False) + "obstacle R\n"
+    diags = [d for d in required_conflicts(mission(text)) if "in R" in d.message]
+    assert diags and diags[0].message.endswith(
+        "cannot be met: R is declared an obstacle (`obstacle R`)"), diags[0].message
+    assert "remove `obstacle R`" in diags[0].hint and "R - R" not in diags[0].hint
