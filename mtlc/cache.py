@@ -13,7 +13,8 @@ so an edit to the function or to the mode is a different key. The file is JSON l
 (never unpickled), one ``[key, value]`` per line, read once a process; a store appends
 its line in one write, so runs side by side add to it without reading it again, and a
 line that does not parse (one cut short) is skipped. Past twice :data:`_ENTRIES` lines
-the file is rewritten with the newest entries. The folder must belong to the user and be
+the file is rewritten with the newest entries (a line another run appends meanwhile may
+be lost, never the file). The folder must belong to the user and be
 closed to others, or nothing is kept (Lark's tables are unpickled).
 ``MTLC_NO_CACHE=1`` turns both off.
 """
