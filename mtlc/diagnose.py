@@ -144,11 +144,15 @@ def culprit(problem: SubtaskProblem, solver: Solver) -> tuple[str, str | None]:
         if not _feasible(problem.relaxed(separation={}), solver):
             return _end_reason(problem)
         names = ", ".join(problem.others) or "other vehicles"
+        fixed = (f"{names}'s plan is" if len(problem.others) == 1
+                 else f"the plans of {names} are")
         return (f"it conflicts with the plan of higher-priority {names} "
                 "(minimum separation or an exclusive region)",
-                "give this sub-task more time (a longer interval or a waiting sub-task), "
-                "put it first in `priority`, or plan every vehicle as one MILP with "
-                "`mtlc solve --monolithic`, which does not fix the others' plans first")
+                f"{fixed} fixed when this one is made, and each vehicle stays where its "
+                "plan ends: put this vehicle first in `priority`, give this sub-task more "
+                "time (a longer interval or a waiting sub-task), or plan every vehicle as "
+                "one MILP with `mtlc solve --monolithic`, which does not fix the others' "
+                "plans first")
     if not _feasible(alone.relaxed(include_formula=False), solver):
         return ("even without its formula, the mode's limits and the obstacles leave no "
                 "trajectory", "check the start state against the mode's limits")

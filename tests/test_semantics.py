@@ -462,3 +462,30 @@ def test_a_clearance_on_a_sub_task_with_no_plan_at_all_says_why():
         plan_mission(mission(text))
     msg = str(e.value)
     assert "r/a (move) is infeasible, with or without a clearance: it cannot end as r/b" in msg
+
+
+PARKED = """
+workspace [0, 10] x [0, 6]
+timestep 0.5 s
+settings { min_separation 0.8 m }
+region dock = box [4.7, 5.3] x [2.7, 3.3]
+region R = box [8, 9] x [2.5, 3.5]
+model di = double_integrator { max_accel 1 m/s^2  max_speed 1 m/s }
+vehicle a : di { start (1.5, 3)  task go : move { eventually [0, 8 s] in dock } }
+vehicle b : di { start (8.5, 3)
+    task wait : move { always in R  horizon 10 s }
+    task go : move { eventually [0, 8 s] in dock } }
+"""
+
+
+def test_a_conflict_with_a_vehicle_parked_where_its_plan_ended_names_what_helps():
+    """a's cheapest plan ends in the small dock and a stays there, so b, planned after it,
+    never gets in: more time cannot help, a priority the other way does (the first the
+    hint names)."""
+    with pytest.raises(NoPlanError) as e:
+        plan_mission(mission(PARKED), solver="highs")
+    (d,) = e.value.diagnostics
+    assert "conflicts with the plan of higher-priority a" in d.message
+    assert d.hint.startswith("a's plan is fixed when this one is made, and each vehicle "
+                             "stays where its plan ends: put this vehicle first in `priority`")
+    plan_mission(mission(PARKED + "priority b > a\n"), solver="highs")
