@@ -80,23 +80,38 @@ class Bounds:
         self._data: dict = self._read()
 
     def _read(self) -> dict:
-        data: dict = {}
+        """The file's entries, and its line count in ``_lines``. What this process read of
+        the same file before is kept (:data:`_READ`), and only the lines appended since are
+        parsed: a process makes a store per solve, and a full file takes ~40 ms to parse."""
         if self._path is None:
-            return data
-        try:
-            with open(self._path, encoding="utf-8") as fh:
-                for line in fh:
-                    self._lines += 1
-                    try:
-                        entry = json.loads(line)
-                    except ValueError:
-                        continue
-                    if (isinstance(entry, list) and len(entry) == 2
-                            and isinstance(entry[0], str)):
-                        data[entry[0]] = entry[1]
-        except (OSError, UnicodeDecodeError):
             return {}
-        return data
+        try:
+            with open(self._path, "rb") as fh:
+                st = os.fstat(fh.fileno())
+                with _READ_LOCK:
+                    known = _READ.get(self._path)
+                if known is not None and known[0] == st.st_ino and known[1] <= st.st_size:
+                    _ino, offset, lines, data = known
+                    data = dict(data)
+                    fh.seek(offset)
+                else:
+                    offset, lines, data = 0, 0, {}
+                tail = fh.read()
+        except OSError:
+            return {}
+        whole = tail[:tail.rfind(b"\n") + 1]  # (a line being written is read next time)
+        for line in whole.splitlines():
+            lines += 1
+            try:
+                entry = json.loads(line)
+            except ValueError:  # (UnicodeDecodeError is one)
+                continue
+            if isinstance(entry, list) and len(entry) == 2 and isinstance(entry[0], str):
+                data[entry[0]] = entry[1]
+        with _READ_LOCK:
+            _READ[self._path] = (st.st_ino, offset + len(whole), lines, data)
+        self._lines = lines
+        return dict(data)
 
     @staticmethod
     def key(fn, arrays) -> str | None:
@@ -173,6 +188,10 @@ class Bounds:
         if os.path.exists(old):
             os.remove(old)
 
+
+# path -> (inode, bytes read, lines, entries) of what this process has read of a file
+_READ: dict = {}
+_READ_LOCK = threading.Lock()
 
 _STORES: dict = {}  # cache folder -> the process's store for it (a test may move the folder)
 _STORES_LOCK = threading.Lock()

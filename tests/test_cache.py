@@ -146,3 +146,20 @@ def test_the_old_whole_file_store_is_removed(cache_home):
     (cache_home / "mode-bounds.json").write_text("{}")
     Bounds().put(reach.max_step, [np.ones(2)], np.ones(2))
     assert not (cache_home / "mode-bounds.json").exists()
+
+
+def test_a_later_store_in_the_process_reads_what_was_appended_since(cache_home):
+    """A process keeps what it read of the file and parses only the lines appended since
+    (by itself or another run); a file rewritten in place is read again from its start."""
+    first = Bounds()
+    first.put(reach.max_step, [np.ones(2)], np.ones(2))
+    other = Bounds.key(reach.max_step, [np.zeros(2)])
+    with open(cache_home / Bounds.FILE, "a") as fh:  # another run's line
+        fh.write(json.dumps([other, [3.0, 4.0]]) + "\n")
+    later = Bounds()
+    assert later.get(reach.max_step, [np.ones(2)])[0]
+    assert later.get(reach.max_step, [np.zeros(2)]) == (True, pytest.approx([3.0, 4.0]))
+    (cache_home / Bounds.FILE).write_text(json.dumps([other, [5.0]]) + "\n")
+    again = Bounds()
+    assert again.get(reach.max_step, [np.ones(2)]) == (False, None)
+    assert again.get(reach.max_step, [np.zeros(2)]) == (True, pytest.approx([5.0]))
