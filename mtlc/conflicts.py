@@ -133,8 +133,9 @@ def start_broken(mission: Mission, v, task, pos, formula: Formula,
 
 
 def _held(need: dict, end: int, clock: int) -> dict:
-    """``need`` (step -> (sub-task, conjunct, parked)) for one region, with every step after
-    ``end`` to ``clock`` where the vehicle is required in it at ``end``: it stays there."""
+    """``need`` (step -> (sub-task, conjunct)) for one region as step -> (sub-task,
+    conjunct, parked), with every step after ``end`` to ``clock`` added (parked) when the
+    vehicle is required in the region at its last step ``end``: it stays there."""
     steps = {k: (*why, False) for k, why in need.items()}
     if end in need:
         steps.update({k: (*need[end], True) for k in range(end + 1, clock + 1)})
