@@ -56,9 +56,10 @@ def _run(fn, *args, passthrough: tuple = (), **kw):
 @app.command()
 def check(mission: MissionArg):
     """Parse and check a mission; print a summary. Exit 0 when clean, 1 on spec errors,
-    3 on what no plan can meet: deadlines the modes' limits rule out, requirements that
-    contradict each other (two vehicles in one exclusive region at once, starts closer
-    than the separation, a goal inside an obstacle; docs/composition.md)."""
+    3 on what no plan can meet: deadlines the modes' limits rule out, a start they cannot
+    hold, requirements that contradict each other (two vehicles in one exclusive region at
+    once, also one parked there after its plan, starts closer than the separation, a goal
+    inside an obstacle; docs/composition.md)."""
     from mtlc.checker import load
     from mtlc.report import print_summary
 
