@@ -624,11 +624,9 @@ UNDESIGNED = ("patrol", "deliver", "watch", "survey", "hall", "bridge", "aisle",
 
 
 def part_undesigned(say, out: Path, limit: float) -> None:
-    """missions/{patrol,deliver,watch,survey,hall,bridge,aisle,inspect,gate,fetch,response,
-    ring,trio}.mtl,
-    written as a new user would write them, with the default solver: as mtlc plans them,
-    and with regions on demand and the tour's legs turned off (docs/composition.md),
-    interleaved, one run each."""
+    """The missions of UNDESIGNED, written as a new user would write them, with the default
+    solver: as mtlc plans them, and with regions on demand and the tour's legs turned off
+    (docs/composition.md), interleaved, one run each."""
     import dataclasses
 
     from mtlc.config import SEARCH

@@ -523,9 +523,9 @@ class Checker:
         if max_thrust is None or min_thrust is None:
             ok = False
         elif ok and min_thrust > max_thrust:  # (a bad mass or gravity: reported already)
-            written = [ps[k].value.span for k in ("min_thrust", "max_thrust") if k in ps]
+            spans = [ps[k].value.span for k in ("min_thrust", "max_thrust") if k in ps]
             self.error(f"min_thrust {min_thrust:g} N is above max_thrust {max_thrust:g} N",
-                       written[0] if written else d.name_span,
+                       spans[0] if spans else d.name_span,
                        "the rotors' thrust ranges from min_thrust up to max_thrust"
                        + ("" if "max_thrust" in ps else
                           f" (2 m g = {max_thrust:g} N when not written)"))

@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from mtlc import lp
+from mtlc.checker import MODE_PARAMS, UNITS
 from mtlc.errors import Diagnostic, NoPlanError
 from mtlc.formula_text import part_text
 from mtlc.geometry import Polytope, Region
@@ -61,12 +62,6 @@ def unmeetable(mission: Mission, memo: Memo | None = None) -> list[Diagnostic]:
     return out
 
 
-# the limits a mode keeps its states to, as the mission file writes them
-_LIMIT_UNITS = {"max_speed": ("m/s", 1.0), "max_climb": ("m/s", 1.0),
-                "max_descent": ("m/s", 1.0), "max_tilt": ("deg", 180 / math.pi),
-                "max_rate": ("deg/s", 180 / math.pi)}
-
-
 def start_out_of_limits(mission: Mission, v: Vehicle) -> Diagnostic | None:
     """``v``'s start state when no input of its first mode brings it within the mode's
     limits at the first step (the MILP holds every step from the first on to them, so a
@@ -91,8 +86,8 @@ def start_out_of_limits(mission: Mission, v: Vehicle) -> Diagnostic | None:
     moving = rest is not None and np.any(rest != 0)
     what = ("velocity (" + ", ".join(f"{c:g}" for c in rest) + ") m/s" if moving
             else "state (" + ", ".join(f"{c:g}" for c in v.x0) + ")")
-    limits = ", ".join(f"{k} {val * scale:.3g} {unit}" for k, val in mode.limits.items()
-                       if k in _LIMIT_UNITS for unit, scale in [_LIMIT_UNITS[k]])
+    limits = ", ".join(_limit_text(k, val) for k, val in mode.limits.items()
+                       if k.startswith("max_") and k in MODE_PARAMS)
     return Diagnostic(
         f"{v.name}/{task.name} ({task.mode}) cannot start: from its start {what}, no input "
         f"of the {task.mode} mode keeps it within the mode's limits at the first step",
@@ -100,6 +95,13 @@ def start_out_of_limits(mission: Mission, v: Vehicle) -> Diagnostic | None:
         f"start within what the {task.mode} mode allows"
         + (f" ({limits}; docs/dynamics.md)" if limits else " (docs/dynamics.md)")
         + ", or one step of its inputs away from it")
+
+
+def _limit_text(name: str, value: float) -> str:
+    """A mode's limit as a mission file writes it, in the first unit the checker accepts
+    for it (`max_tilt 15 deg`)."""
+    unit, factor = next(iter(UNITS[MODE_PARAMS[name]].items()))
+    return f"{name} {value / factor:.3g} {unit}"
 
 
 def _known_start(mission: Mission, v: Vehicle, i: int, ends):

@@ -184,9 +184,13 @@ def _needed(problem: SubtaskProblem, count: int, solver: Solver) -> list[int]:
     for good). The first conjunct whose dropping gives a plan is tried alone first, so a
     single culprit costs two solves past the search for it."""
     every = frozenset(range(count))
+    known: dict = {}  # (the filter's first test can be the search's: solved once)
 
     def infeasible(kept) -> bool:
-        return not _feasible(problem.relaxed(drop_conjuncts=every - kept), solver)
+        kept = frozenset(kept)
+        if kept not in known:
+            known[kept] = not _feasible(problem.relaxed(drop_conjuncts=every - kept), solver)
+        return known[kept]
 
     first = next((j for j in range(count) if not infeasible(every - {j})), None)
     if first is not None and infeasible({first}):

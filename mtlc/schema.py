@@ -3,8 +3,9 @@
 `mtlc plot`, `simulate` and `export` take a file written by `mtlc solve --json`; one edited
 by hand or cut short must end in a message naming what it lacks, not in a KeyError deep in
 a plot or an integrator. :func:`problem` checks the fields those commands read, their
-kinds, and that their sizes agree (a state as long as the vehicle's state names, a mode's
-matrices as large as its state, a region's faces as wide as the workspace).
+kinds, that their sizes agree (a state as long as the vehicle's state names, a mode's
+matrices as large as its state, a region's faces as wide as the workspace), and that each
+step is what its mode's dynamics make of the one before.
 """
 
 from __future__ import annotations
@@ -202,8 +203,8 @@ def _follows(v, dt: float, who: str) -> str | None:
         with np.errstate(all="ignore"):
             off = float(np.max(np.abs(Phi @ x + Gu @ u + g - x1), initial=0.0))
             scale = 1.0 + float(np.max(np.abs(x1), initial=0.0))
-        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(u)) and np.isfinite(off)
-                and off <= _RESIDUAL * scale):
+        # (a state or input that is not finite leaves `off` not finite, even times a zero)
+        if not (np.isfinite(off) and off <= _RESIDUAL * scale):
             by = f"off by {off:.3g}" if np.isfinite(off) else "not a finite state"
             return (f"{who}'s trajectory does not follow its {mode} dynamics from step {k} "
                     f"to step {k + 1} ({by}): the file was edited or is damaged")
