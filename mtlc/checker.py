@@ -1056,8 +1056,12 @@ class Checker:
         if lo is None:
             return 0, None, False
         if hi is not None and lo > hi:
-            self.error(f"the interval is empty: its lower bound ({lo} steps) is above its upper "
-                       f"bound ({hi} steps)", iv.span, "write the smaller bound first")
+            def written(bound, unit, steps):  # as the user wrote it, then in steps if not
+                return (f"{steps} steps" if unit in ("step", "steps")
+                        else f"{bound.value:g} {unit} ({steps} steps)")
+            self.error(f"the interval is empty: its lower bound, {written(iv.lo, lo_unit, lo)}, "
+                       f"is above its upper bound, {written(iv.hi, iv.hi.unit, hi)}",
+                       iv.span, "write the smaller bound first")
             return 0, None, False
         return lo, hi, True
 
