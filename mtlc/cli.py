@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import inspect
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated, Optional
 
@@ -297,8 +298,20 @@ def _with_progress(m, opts, quiet, monolithic=False):
                                                  f"({milp.binaries} binaries)")
 
             return _run(plan_monolithic, m, progress=built, passthrough=(NoPlanError,), **opts)
+    with _planning(quiet, total) as tick:
+        return _run(plan_mission, m, progress=tick, passthrough=(NoPlanError,), **opts)
+
+
+@contextmanager
+def _planning(quiet: bool, total: int | None = None):
+    """The progress display of a command that plans: yields the planner's ``progress``
+    callback (None when ``quiet``), which names the sub-task being solved and, when
+    ``total`` sub-tasks are known, how far along the mission is."""
+    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
     if quiet:
-        return _run(plan_mission, m, progress=None, passthrough=(NoPlanError,), **opts)
+        yield None
+        return
     with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
                   console=err, transient=True) as progress:
         bar = progress.add_task("planning", total=total)
@@ -306,12 +319,12 @@ def _with_progress(m, opts, quiet, monolithic=False):
 
         def tick(v, task, i):
             started.append(task)
-            done = len(started) - 1
-            progress.update(bar, completed=done,
+            n = len(started)
+            progress.update(bar, completed=n - 1,
                             description=f"solving {v.name}/{task.name} ({task.mode}) "
-                                        f"[{done + 1}/{total}]")
+                                        + (f"[{n}/{total}]" if total else f"[{n}]"))
 
-        return _run(plan_mission, m, progress=tick, passthrough=(NoPlanError,), **opts)
+        yield tick
 
 
 def _write_json(path: Path, data: dict) -> None:
@@ -348,7 +361,8 @@ def export(source: Annotated[Path, typer.Argument(
            gap: Gap = None, threads: Threads = None, objective: Objective = None,
            clearance: Clearance = None, segments: Segments = None,
            monolithic: Annotated[bool, typer.Option(
-               "--monolithic", help="lp/mps: the whole mission's one MILP instead (no solve).")] = False):
+               "--monolithic", help="lp/mps: the whole mission's one MILP instead (no solve).")] = False,
+           quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress display.")] = False):
     """Write the mission's MILPs (lp, mps: one `<vehicle>_<subtask>` file per sub-task) or its
     verified plan for flight stacks (qgc, wpl, setpoints, crazyswarm, rosbag, geojson).
 
@@ -363,8 +377,10 @@ def export(source: Annotated[Path, typer.Argument(
     opts = _run(_options, encoding, solver, time_limit, gap, threads, objective, clearance,
                 segments)
     options = Options(rate=rate, tolerance=tolerance, fit_tolerance=fit_tolerance, firmware=firmware)
-    written = _run(export_files, source, names, output, origin=origin, options=options,
-                   solve_options=opts, monolithic=monolithic)
+    plans = source.suffix.lower() != ".json" and not monolithic  # a result is not re-solved
+    with _planning(quiet or not plans) as tick:
+        written = _run(export_files, source, names, output, origin=origin, options=options,
+                       solve_options={**opts, "progress": tick}, monolithic=monolithic)
     for w in written:
         if str(w.path) in ("", "."):
             out.print(f"note: {w.note}")

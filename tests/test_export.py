@@ -276,10 +276,12 @@ def test_geojson_paths_and_regions(exported, result):
     assert byname["goal'"]["properties"]["altitudes"] == [[0.9, 1.1]]
 
 
-def test_export_from_the_mission_file_solves_first(tmp_path):
+@pytest.mark.parametrize("quiet", [[], ["-q"]], ids=["progress", "quiet"])
+def test_export_from_the_mission_file_solves_first(tmp_path, quiet):
+    """It plans as `solve` does, with its progress display unless -q (as solve's)."""
     hop = Path(__file__).parents[1] / "missions" / "hop.mtl"  # no origin of its own
     res = runner.invoke(app, ["export", str(hop), "-f", "lp,wpl,setpoints", "--origin",
-                              "47.4,8.5,400", "-o", str(tmp_path)])
+                              "47.4,8.5,400", "-o", str(tmp_path), *quiet])
     assert res.exit_code == 0, res.output
     names = sorted(p.name for p in tmp_path.iterdir())
     assert names == ["q.setpoints.csv", "q.waypoints", "q_go.lp", "q_up.lp"]
