@@ -203,9 +203,10 @@ def handoff_errors(mission: Mission, v: Vehicle, i: int, x0, start_in,
                    where: str) -> list[Diagnostic]:
     """Sub-task ``i`` must end in every region the next one requires at its step 0 and its
     own `end` asks for (the hand-off rule): when its mode's limits cannot get there within
-    its window, no plan of it can hand over."""
+    its window, no plan of it can hand over. A last sub-task whose mode ends the mission on
+    the ground (land) must reach the floor within its window."""
     if i + 1 >= len(v.tasks):
-        return []
+        return _touchdown_errors(mission, v, i, x0, start_in, where)
     task, nxt = v.tasks[i], v.tasks[i + 1]
     names = [c.region for part in conjuncts(nxt.formula)
              for c in conjuncts(step0_obligation(part)) if c.op is Op.IN and c.vehicle is None]
@@ -231,6 +232,29 @@ def handoff_errors(mission: Mission, v: Vehicle, i: int, x0, start_in,
         f"from {where}, reaching {target} {need}; the sub-task's window is "
         f"{task.horizon * mission.dt:g} s: give it a later deadline or a longer `horizon`, or "
         "let the next sub-task start where this one can end")]
+
+
+def _touchdown_errors(mission: Mission, v: Vehicle, i: int, x0, start_in,
+                      where: str) -> list[Diagnostic]:
+    """The last sub-task ``i``, when its mode ends the mission on the ground: no plan of it
+    when its mode's limits cannot bring it down to the floor within its window."""
+    task = v.tasks[i]
+    if task.mode not in v.automaton.final or len(mission.workspace_lo) < 3:
+        return []
+    lo, hi = np.array(mission.workspace_lo, float), np.array(mission.workspace_hi, float)
+    hi[2] = lo[2]
+    steps = least_steps(mission, v.modes[task.mode], x0, [Region.convex(Polytope.box(lo, hi))],
+                        start_in=start_in)
+    if steps is None or steps <= task.horizon:
+        return []
+    need = ("cannot get there" if not np.isfinite(steps)
+            else f"takes at least {steps * mission.dt:.1f} s at the {task.mode} mode's limits "
+                 f"({_limit_text('max_descent', v.modes[task.mode].limits['max_descent'])})")
+    return [Diagnostic(
+        f"{v.name}/{task.name} ({task.mode}) is infeasible (its mode's limits rule it out): it "
+        f"cannot touch down within its window, as the vehicle's last sub-task must", task.span,
+        f"from {where}, reaching the ground {need}; the sub-task's window is "
+        f"{task.horizon * mission.dt:g} s: give it a longer `horizon`")]
 
 
 def out_of_reach(problem: SubtaskProblem, plan) -> NoPlanError | None:

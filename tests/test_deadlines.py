@@ -162,6 +162,40 @@ def test_a_hand_off_region_out_of_reach_in_the_window_is_reported(monkeypatch):
     assert e.value.diagnostics[0].hint.startswith("from where it starts (1.5, 1.5), reaching F")
 
 
+LANDING = """
+workspace [0, 10] x [0, 10] x [0, 6]
+timestep 4 Hz
+region pad = box [2, 3] x [2, 3]
+region high = pad at altitude [4, 5]
+model quad = quadrotor { mass 1.5 kg }
+vehicle p : quad {
+  start (2.5, 2.5, 0)
+  task rise : takeoff { always in pad and eventually [0, 12 s] in high }
+  task hold : hover { always in high  horizon 1 s }
+  task down : land { always in pad  horizon 5 s }
+}
+"""
+
+
+def test_a_landing_the_window_is_too_short_for_is_reported(monkeypatch):
+    """The last sub-task lands, so it must reach the floor: from 4 m at the land mode's
+    0.6 m/s it needs more than 6.7 s of its 5 s. Reported by the check pass (from the
+    lowest point of where `hold` hands over), and before its MILP from its exact start,
+    where the solver once ran to "cannot end as the vehicle's last sub-task must"."""
+    (d,) = unmeetable(mission(LANDING))
+    assert d.message == ("p/down (land) is infeasible (its mode's limits rule it out): it "
+                         "cannot touch down within its window, as the vehicle's last "
+                         "sub-task must")
+    assert "reaching the ground takes at least" in d.hint and "window is 5 s" in d.hint
+    assert unmeetable(mission(LANDING.replace("horizon 5 s", "horizon 12 s"))) == []
+    import mtlc.compose
+    monkeypatch.setattr(mtlc.compose, "unmeetable", lambda m, memo=None: [])
+    with pytest.raises(NoPlanError) as e:
+        plan_mission(mission(LANDING))  # (rise and hold are solved: down's start is known)
+    assert e.value.message == d.message
+    assert e.value.diagnostics[0].hint.startswith("from where it starts (")
+
+
 HOP = (MISSIONS / "hop.mtl").read_text()
 
 
