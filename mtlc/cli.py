@@ -179,6 +179,7 @@ def simulate(result: Annotated[Path, typer.Argument(help="A result written by `m
     from mtlc.simulate import simulate as fly
 
     dist = _run(_disturbances, wind, gust, mass_error, noise, seed)
+    _run(_writable, json_path, plot_path)
     doc = _run(read_result, result)
     if doc.get("status") != "solved" or "dynamics" not in doc["vehicles"][0]:
         _fail(_usage(f"{result} has no plan to fly (status {doc.get('status')}, or written by "
@@ -186,6 +187,27 @@ def simulate(result: Annotated[Path, typer.Argument(help="A result written by `m
     doc["simulation"] = _run(fly, doc, dist)
     print_simulation(doc["simulation"], out)
     _outputs(doc, json_path, plot_path)
+
+
+def _writable(*paths) -> None:
+    """Fail now, before any planning or flying, when an output file cannot be written: the
+    path is a folder, or the nearest folder that exists on the way to it is a file or not
+    writable (what this cannot see, e.g. a read-only mount, the write itself reports)."""
+    import os
+
+    from mtlc.errors import UsageError
+    for path in paths:
+        if path is None:
+            continue
+        if path.is_dir():
+            raise UsageError(f"cannot write {path}: it is a folder", hint="name a file in it")
+        folder = path.absolute().parent
+        while not folder.exists():
+            folder = folder.parent
+        if not folder.is_dir() or not os.access(folder, os.W_OK):
+            why = "is a file" if not folder.is_dir() else "is not writable"
+            raise UsageError(f"cannot write {path}: {folder} {why}",
+                             hint="choose a path in a folder you can write to")
 
 
 def _outputs(doc: dict, json_path, plot_path) -> None:
@@ -232,6 +254,7 @@ def solve(mission: MissionArg,
     m = _run(load, mission)
     if plot_path is not None and plot_path.suffix.lower() not in (".png", ".svg", ".pdf"):
         _fail(_usage(f"cannot draw to `{plot_path.name}`", "use a .png, .svg or .pdf file name"))
+    _run(_writable, json_path, plot_path)
     if auto:
         return _auto_clearance(m, dist, opts, json_path, plot_path)
     try:
@@ -395,6 +418,7 @@ def plot_cmd(result: Annotated[Path, typer.Argument(help="A result written by `m
     from mtlc.plot import plot as draw
     from mtlc.report import read_result
 
+    _run(_writable, output)
     data = _run(read_result, result)
     _run(draw, data, output)
     out.print(f"wrote {output}")

@@ -214,9 +214,14 @@ def plot(result: dict, path: str | Path) -> Path:
     if three_d:
         _legend(ax2, fontsize=8)
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(path, dpi=130)
+    except OSError as e:
+        raise UsageError(f"cannot write {path}: {e.strerror or e}",
+                         hint="choose a path in a folder you can write to") from None
+    finally:
+        plt.close(fig)
     return path
 
 

@@ -68,6 +68,30 @@ def test_solve_json_and_replot(tmp_path):
     assert (tmp_path / "again.pdf").stat().st_size > 1000
 
 
+def test_an_output_that_cannot_be_written_is_refused_before_planning(tmp_path):
+    """A folder, or a path under a file, was found only after the solve: the plot's an
+    internal error with a traceback (exit 4). Now a usage error (exit 2) before anything is
+    planned; a write that fails anyway (the drawing's own) is one too."""
+    (tmp_path / "afile").write_text("")
+    hop = str(MISSIONS / "hop.mtl")
+    for option, path, why in (("--plot", tmp_path / "afile" / "p.png", "is a file"),
+                              ("--json", tmp_path, "it is a folder")):
+        res = runner.invoke(app, ["solve", hop, "-q", option, str(path)])
+        assert res.exit_code == 2 and why in res.output, res.output
+        assert "hint: " in res.output and "mission:" not in res.output  # nothing planned
+    res = runner.invoke(app, ["plot", str(tmp_path / "r.json"), "-o", str(tmp_path / "afile" / "p.png")])
+    assert res.exit_code == 2 and "is a file" in res.output
+
+    from mtlc.checker import load
+    from mtlc.compose import plan_mission
+    from mtlc.errors import UsageError
+    from mtlc.plot import plot
+    from mtlc.report import plan_to_json
+    doc = plan_to_json(plan_mission(load(MISSIONS / "hop.mtl")), [])
+    with pytest.raises(UsageError, match="cannot write"):
+        plot(doc, tmp_path / "afile" / "p.png")
+
+
 def test_plot_of_a_non_result_is_a_usage_error(tmp_path):
     (tmp_path / "x.json").write_text("[1, 2]")
     res = runner.invoke(app, ["plot", str(tmp_path / "x.json")])
