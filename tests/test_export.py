@@ -293,6 +293,13 @@ def _nothing_in(d: Path) -> bool:
     return not d.exists() or not any(d.iterdir())
 
 
+def test_an_output_folder_that_is_a_file_exits_2(result, tmp_path):
+    (tmp_path / "o").write_text("mine")
+    res = runner.invoke(app, ["export", str(result[0]), "-f", "setpoints", "-o", str(tmp_path / "o")])
+    assert res.exit_code == 2 and "it is a file" in res.output and "hint: " in res.output
+    assert (tmp_path / "o").read_text() == "mine"
+
+
 def test_unknown_format_exits_2(result, tmp_path):
     res = runner.invoke(app, ["export", str(result[0]), "-f", "qgc,kml", "-o", str(tmp_path / "o")])
     assert res.exit_code == 2 and "unknown export format `kml`" in res.output

@@ -281,7 +281,8 @@ class Staging:
             out.mkdir(parents=True, exist_ok=True)
             self.dir = Path(tempfile.mkdtemp(prefix=".mtlc-export-", dir=out))
         except OSError as e:
-            raise UsageError(f"cannot create {out}: {e.strerror}",
+            why = "it is a file" if out.is_file() else e.strerror
+            raise UsageError(f"cannot write into {out}: {why}",
                              hint="choose an output folder you can write to (-o DIR)") from None
         self.out = out
 
