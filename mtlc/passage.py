@@ -33,7 +33,8 @@ import pulp
 
 from mtlc import lp
 from mtlc.config import SearchConfig
-from mtlc.solver import SolveResult, Solver, Status, cost_tolerance, restore, snapshot
+from mtlc.solver import (SolveResult, Solver, Status, complete_start, cost_tolerance,
+                         make_solver, plan_pins, restore, snapshot)
 
 # Off only to measure what the narrowing does (benchmarks, tests)
 CUTS = True
@@ -134,6 +135,18 @@ class Sweep:
         return min(out, default=float("inf"))
 
 
+@dataclass(frozen=True)
+class Drift:
+    """A passage that a plan may first pass at ``labels[at]`` for a bound within the cost's
+    tolerance of the relaxation's own, ``root``: no step is worth narrowing away, but the
+    whole LP with the passage first there may be a plan, then an optimal one (a crossing
+    whose optimum is a drift through the window, below what the solvers tell apart)."""
+
+    labels: list
+    at: int
+    root: float
+
+
 def parts_of(milp) -> tuple[dict, int]:
     """Each state and input variable of ``milp`` by its independent part, and how many
     parts: the parts of its dynamics (:func:`mtlc.milp.dynamics_axes`), joined where a row
@@ -175,10 +188,11 @@ def parts_of(milp) -> tuple[dict, int]:
 
 def sweep(milp, found: list, threads: int = 1, work: int = WORK,
           tolerance: float = 0.0, share: float = 1.0) -> list:
-    """A :class:`Sweep` for each passage of ``found``, or None for one that narrows nothing
-    worth its solve: its LPs did not finish within ``work``, or a plan may first pass at
-    some step at a bound within ``tolerance`` of the relaxation's own, or of the root bound
-    over ``share`` (the sweep stops at the first such step). Each
+    """A :class:`Sweep` for each passage of ``found``, or, for one that narrows nothing
+    worth its solve, a :class:`Drift` when a plan may first pass at some step at a bound
+    within ``tolerance`` of the relaxation's own, and None when its LPs did not finish
+    within ``work`` or a bound is below the root bound over ``share`` (the sweep stops at
+    the first such step). Each
     bound is the sum over the parts of ``milp``'s dynamics (:func:`parts_of`) of their LP
     relaxations' least cost, re-solved from the last basis with the labels' bounds changed:
     a part keeps only the rows within it and the shared ones, with its own copy of the
@@ -212,8 +226,12 @@ def sweep(milp, found: list, threads: int = 1, work: int = WORK,
         found_bounds = _bounds(parts, columns, labels, used, iterations, binaries,
                                max(root + tolerance,
                                    root / share if share > 0 else float("inf")))
-        out.append(None if found_bounds is None else Sweep(labels, found_bounds[0], root,
-                                                           found_bounds[1]))
+        if isinstance(found_bounds, tuple):
+            out.append(Sweep(labels, found_bounds[0], root, found_bounds[1]))
+        elif found_bounds is not None and found_bounds[1] <= root + tolerance:
+            out.append(Drift(labels, found_bounds[0], root))
+        else:
+            out.append(None)
         for (h, _), cols in zip(parts, columns):  # as they were, for the next passage
             h.changeColsBounds(len(cols), cols, np.zeros(len(cols)), np.ones(len(cols)))
     return out
@@ -222,8 +240,8 @@ def sweep(milp, found: list, threads: int = 1, work: int = WORK,
 def _bounds(parts, columns: list, labels: list, used: list, iterations: int,
             binaries: list, useless: float):
     """(bounds, whole) of :func:`sweep` for one passage's ``labels`` (their columns in each
-    part: ``columns``), or None when a bound is at most ``useless`` or the LPs run out of
-    their iterations."""
+    part: ``columns``); [step, bound] for the first step found whose bound is at most
+    ``useless``; None when the LPs run out of their iterations."""
     n = len(labels)
     known = n if labels[-1] is not None else n - 1  # (the certain last step has no column)
     bounds, whole = [float("inf")] * n, [False] * n
@@ -263,7 +281,7 @@ def _bounds(parts, columns: list, labels: list, used: list, iterations: int,
                                for j in binaries[p])
             total += value
         if total <= useless:
-            return None
+            return [i, total]
         bounds[i], whole[i] = total, integral and total != float("inf")
     return bounds, whole
 
@@ -310,9 +328,17 @@ def solve_narrowed(milp, solver: Solver) -> SolveResult | None:
         return None
     tolerance = cost_tolerance(prob, solver.config.input_resolution) or 0.0
     threads = solver.settings.threads or 1
-    sweeps = [s for s in sweep(milp, found, threads, tolerance=tolerance,
-                               share=solver.config.passage_root_share) if s is not None]
+    swept = sweep(milp, found, threads, tolerance=tolerance,
+                  share=solver.config.passage_root_share)
+    sweeps = [s for s in swept if isinstance(s, Sweep)]
     if not sweeps:
+        drift = next((s for s in swept if isinstance(s, Drift)), None)
+        if drift is not None:
+            cost = _completed_at(milp, drift.labels, drift.at, threads)
+            if cost is not None and cost <= drift.root + tolerance:
+                # every plan costs at least the root's bound: optimal to the tolerance
+                return SolveResult(Status.OPTIMAL, cost, time.perf_counter() - t0, "highs",
+                                   bound=drift.root)
         return None
     binding = max(sweeps, key=lambda s: min(s.bounds))
     least = min(binding.bounds)
@@ -361,20 +387,53 @@ def solve_narrowed(milp, solver: Solver) -> SolveResult | None:
                        bound=min(bounds) if bounds else None)
 
 
+def _lp_at(prob: pulp.LpProblem, labels: list, at: int, threads: int):
+    """The whole LP relaxation of ``prob`` with the passage first at ``labels[at]``:
+    (its value, every column's value, the column of each variable by name), or None
+    when it has no optimum."""
+    h, index = lp.relaxation(prob, threads)
+    for y in labels[:at]:
+        h.changeColBounds(index[y.name], 0.0, 0.0)
+    if labels[at] is not None:
+        h.changeColBounds(index[labels[at].name], 1.0, 1.0)
+    h.run()
+    status, value = lp.outcome(h)
+    if status != lp.OPTIMAL:
+        return None
+    return value, h.getSolution().col_value, index
+
+
+def _completed_at(milp, labels: list, at: int, threads: int) -> float | None:
+    """The cost of the plan whose states and inputs are the whole LP's with the passage
+    first at ``labels[at]``, its binaries and slacks completed by HiGHS (the MILP's
+    variables then hold it), or None when that path is no point of the MILP (it cuts
+    through the wall where the LP's labels are fractional)."""
+    found = _lp_at(milp.prob, labels, at, threads)
+    if found is None:
+        return None
+    _, values, index = found
+
+    def value(e) -> float:
+        if isinstance(e, pulp.LpVariable):
+            return values[index[e.name]]
+        if isinstance(e, pulp.LpAffineExpression):
+            return e.constant + sum(c * values[index[v.name]] for v, c in e.items())
+        return float(e)
+
+    states = [[value(e) for e in row] for row in milp.x]
+    inputs = [[value(e) for e in row] for row in milp.du]
+    return complete_start(milp.prob, plan_pins(milp.x, milp.du, states, inputs),
+                          make_solver("highs", time_limit=60.0, threads=threads))
+
+
 def _plan_at(prob: pulp.LpProblem, s: Sweep, at: int, most: float, threads: int) -> bool:
     """Whether the whole LP relaxation of ``prob`` with the passage first at ``s.labels[at]``
     is a plan costing at most ``most`` (its binaries whole); if so, ``prob``'s variables
     hold it (the binaries rounded)."""
-    h, index = lp.relaxation(prob, threads)
-    for y in s.labels[:at]:
-        h.changeColBounds(index[y.name], 0.0, 0.0)
-    if s.labels[at] is not None:
-        h.changeColBounds(index[s.labels[at].name], 1.0, 1.0)
-    h.run()
-    status, value = lp.outcome(h)
-    if status != lp.OPTIMAL or value > most:
+    found = _lp_at(prob, s.labels, at, threads)
+    if found is None or found[0] > most:
         return False
-    values = h.getSolution().col_value
+    _, values, index = found
     variables = prob.variables()
     for var in variables:
         v = values[index[var.name]]

@@ -193,6 +193,51 @@ def test_a_sweep_that_cannot_pay_is_dropped():
     assert passage.sweep(milp, found, share=demand * 0.999)[0] is None
 
 
+DRIFT = """
+workspace [0, 10] x [0, 10] x [0, 3]
+timestep 5 Hz
+region W = box [4.8, 5.2] x [0, 10] x [0, 3]
+region E = box [4.5, 5.5] x [4.4, 5.6] x [1.0, 2.0]
+region O = W - E
+obstacle O
+region A = box [2.0, 3.0] x [2.5, 3.5]
+region A' = A at altitude [1.3, 1.7]
+region C = box [3.5, 4.3] x [3.8, 4.6]
+region F = box [6.2, 7.0] x [3.4, 4.2]
+region F' = F at altitude [0.0, 0.3]
+model quad = quadrotor { mass 0.5 kg  inertia (0.0023, 0.0023, 0.004) kg*m^2
+                         max_thrust 9.81 N  max_torque 0.1 N*m
+                         mode steer { max_speed 0.5 m/s  max_tilt 15 deg } }
+vehicle q : quad {
+  start (2.5, 3.0, 0.0)
+  task up : takeoff { always in A and eventually [0, 5 s] in A' }
+  task toC : steer { eventually [0, 5 s] in C and always not in O  end in C }
+  task CF : steer { eventually [0, 30 s] in F and always not in O }
+  task grab : grasp { always in F and eventually [0, 10 s] in F' }
+}
+"""
+
+
+def test_a_drift_through_the_window_is_its_lp_completed(monkeypatch):
+    """The rescue's q1/CF given 30 s drifts through the window for ~5e-5, within the
+    cost's tolerance of the root bound: no step is worth narrowing away (a Drift, not a
+    Sweep), and the whole LP with the passage first at that step, its binaries completed,
+    is a plan within the tolerance of the root, so optimal with no MILP search (CBC took
+    3.5 s to prove a plan a third dearer). Its cost is the plain MILP's optimum, to the
+    tolerance."""
+    costs = {}
+    for on in (True, False):
+        monkeypatch.setattr(passage, "CUTS", on)
+        sp = plan_mission(mission(DRIFT), solver="cbc").vehicles[0].subpaths[2]
+        assert sp.result.status is Status.OPTIMAL
+        costs[on] = sp
+    drift, plain = costs[True], costs[False]
+    assert drift.result.solver == "highs" and plain.result.solver == "cbc"
+    assert drift.result.objective <= drift.result.bound + drift.tolerance
+    assert drift.result.objective == pytest.approx(plain.result.objective,
+                                                   abs=2 * drift.tolerance)
+
+
 def test_the_dynamics_split_by_axis():
     m = mission(crossing())
     v = m.vehicles[0]
