@@ -145,6 +145,7 @@ class Drift:
     labels: list
     at: int
     root: float
+    values: dict  # the parts' LPs there: each variable's value by name (states, inputs)
 
 
 def parts_of(milp) -> tuple[dict, int]:
@@ -229,7 +230,7 @@ def sweep(milp, found: list, threads: int = 1, work: int = WORK,
         if isinstance(found_bounds, tuple):
             out.append(Sweep(labels, found_bounds[0], root, found_bounds[1]))
         elif found_bounds is not None and found_bounds[1] <= root + tolerance:
-            out.append(Drift(labels, found_bounds[0], root))
+            out.append(Drift(labels, found_bounds[0], root, found_bounds[2]))
         else:
             out.append(None)
         for (h, _), cols in zip(parts, columns):  # as they were, for the next passage
@@ -240,8 +241,9 @@ def sweep(milp, found: list, threads: int = 1, work: int = WORK,
 def _bounds(parts, columns: list, labels: list, used: list, iterations: int,
             binaries: list, useless: float):
     """(bounds, whole) of :func:`sweep` for one passage's ``labels`` (their columns in each
-    part: ``columns``); [step, bound] for the first step found whose bound is at most
-    ``useless``; None when the LPs run out of their iterations."""
+    part: ``columns``); [step, bound, values] for the first step found whose bound is at
+    most ``useless``, with every variable's value in the parts' LPs there; None when the
+    LPs run out of their iterations."""
     n = len(labels)
     known = n if labels[-1] is not None else n - 1  # (the certain last step has no column)
     bounds, whole = [float("inf")] * n, [False] * n
@@ -281,7 +283,11 @@ def _bounds(parts, columns: list, labels: list, used: list, iterations: int,
                                for j in binaries[p])
             total += value
         if total <= useless:
-            return [i, total]
+            values = {}
+            for h, index in parts:  # (a shared variable's is the last part's: unused)
+                col = h.getSolution().col_value
+                values.update((name, col[j]) for name, j in index.items())
+            return [i, total, values]
         bounds[i], whole[i] = total, integral and total != float("inf")
     return bounds, whole
 
@@ -334,7 +340,11 @@ def solve_narrowed(milp, solver: Solver) -> SolveResult | None:
     if not sweeps:
         drift = next((s for s in swept if isinstance(s, Drift)), None)
         if drift is not None:
-            cost = _completed_at(milp, drift.labels, drift.at, threads)
+            cost = _completed(milp, drift.values, threads)
+            if cost is None:  # the parts' paths do not fit together: the whole LP's
+                whole = _lp_at(prob, drift.labels, drift.at, threads)
+                cost = None if whole is None else _completed(
+                    milp, {name: whole[1][j] for name, j in whole[2].items()}, threads)
             if cost is not None and cost <= drift.root + tolerance:
                 # every plan costs at least the root's bound: optimal to the tolerance
                 return SolveResult(Status.OPTIMAL, cost, time.perf_counter() - t0, "highs",
@@ -403,21 +413,16 @@ def _lp_at(prob: pulp.LpProblem, labels: list, at: int, threads: int):
     return value, h.getSolution().col_value, index
 
 
-def _completed_at(milp, labels: list, at: int, threads: int) -> float | None:
-    """The cost of the plan whose states and inputs are the whole LP's with the passage
-    first at ``labels[at]``, its binaries and slacks completed by HiGHS (the MILP's
-    variables then hold it), or None when that path is no point of the MILP (it cuts
-    through the wall where the LP's labels are fractional)."""
-    found = _lp_at(milp.prob, labels, at, threads)
-    if found is None:
-        return None
-    _, values, index = found
-
+def _completed(milp, values: dict, threads: int) -> float | None:
+    """The cost of the plan whose states and inputs take ``values`` (by variable name: an
+    LP's with the passage first at some step), its binaries and slacks completed by HiGHS
+    (the MILP's variables then hold it), or None when that path is no point of the MILP
+    (it cuts through the wall where the LP's labels are fractional)."""
     def value(e) -> float:
         if isinstance(e, pulp.LpVariable):
-            return values[index[e.name]]
+            return values[e.name]
         if isinstance(e, pulp.LpAffineExpression):
-            return e.constant + sum(c * values[index[v.name]] for v, c in e.items())
+            return e.constant + sum(c * values[v.name] for v, c in e.items())
         return float(e)
 
     states = [[value(e) for e in row] for row in milp.x]
