@@ -139,8 +139,9 @@ class Sweep:
 class Drift:
     """A passage that a plan may first pass at ``labels[at]`` for a bound within the cost's
     tolerance of the relaxation's own, ``root``: no step is worth narrowing away, but the
-    whole LP with the passage first there may be a plan, then an optimal one (a crossing
-    whose optimum is a drift through the window, below what the solvers tell apart)."""
+    path of the parts' LPs there (or of the whole LP) may be a plan, then an optimal one (a
+    crossing whose optimum is a drift through the window, below what the solvers tell
+    apart)."""
 
     labels: list
     at: int
@@ -425,8 +426,11 @@ def _completed(milp, values: dict, threads: int) -> float | None:
             return e.constant + sum(c * values[v.name] for v, c in e.items())
         return float(e)
 
-    states = [[value(e) for e in row] for row in milp.x]
-    inputs = [[value(e) for e in row] for row in milp.du]
+    try:
+        states = [[value(e) for e in row] for row in milp.x]
+        inputs = [[value(e) for e in row] for row in milp.du]
+    except KeyError:  # a state or input the LP had no column for: no path to complete
+        return None
     return complete_start(milp.prob, plan_pins(milp.x, milp.du, states, inputs),
                           make_solver("highs", time_limit=60.0, threads=threads))
 
