@@ -340,16 +340,11 @@ def solve_narrowed(milp, solver: Solver) -> SolveResult | None:
     sweeps = [s for s in swept if isinstance(s, Sweep)]
     if not sweeps:
         drift = next((s for s in swept if isinstance(s, Drift)), None)
-        if drift is not None:
-            cost = _completed(milp, drift.values, threads)
-            if cost is None:  # the parts' paths do not fit together: the whole LP's
-                whole = _lp_at(prob, drift.labels, drift.at, threads)
-                cost = None if whole is None else _completed(
-                    milp, {name: whole[1][j] for name, j in whole[2].items()}, threads)
-            if cost is not None and cost <= drift.root + tolerance:
-                # every plan costs at least the root's bound: optimal to the tolerance
-                return SolveResult(Status.OPTIMAL, cost, time.perf_counter() - t0, "highs",
-                                   bound=drift.root)
+        cost = None if drift is None else _drift_plan(milp, drift, threads)
+        if cost is not None and cost <= drift.root + tolerance:
+            # every plan costs at least the root's bound: optimal to the tolerance
+            return SolveResult(Status.OPTIMAL, cost, time.perf_counter() - t0, "highs",
+                               bound=drift.root)
         return None
     binding = max(sweeps, key=lambda s: min(s.bounds))
     least = min(binding.bounds)
@@ -412,6 +407,19 @@ def _lp_at(prob: pulp.LpProblem, labels: list, at: int, threads: int):
     if status != lp.OPTIMAL:
         return None
     return value, h.getSolution().col_value, index
+
+
+def _drift_plan(milp, drift: Drift, threads: int) -> float | None:
+    """The cost of the drift's path completed into a plan of the MILP (its variables then
+    hold it): the parts' LPs' path, or where those do not fit together the whole LP's at
+    the same step; None when neither is a point of the MILP."""
+    cost = _completed(milp, drift.values, threads)
+    if cost is None:
+        whole = _lp_at(milp.prob, drift.labels, drift.at, threads)
+        if whole is not None:
+            cost = _completed(milp, {name: whole[1][j] for name, j in whole[2].items()},
+                              threads)
+    return cost
 
 
 def _completed(milp, values: dict, threads: int) -> float | None:
