@@ -23,7 +23,7 @@ import numpy as np
 from mtlc import monitor
 from mtlc.accept import check_margin, measure
 from mtlc.conflicts import required_conflicts
-from mtlc.deadlines import out_of_reach, unmeetable
+from mtlc.deadlines import out_of_reach, touchdown_ceilings, unmeetable
 from mtlc.diagnose import (disagreement, explain, explain_clearance, second_opinion,
                             start_violation)
 from mtlc.errors import InternalError, MtlcError, NoPlanError, SolverError
@@ -155,6 +155,7 @@ class Composer:
             for task in v.tasks:
                 mode = v.modes[task.mode]
                 self.memo.max_step(mode.dynamics, mode)
+        self.ceilings = {v.name: touchdown_ceilings(mission, v) for v in mission.vehicles}
 
     def plan(self) -> Plan:
         self.solver.require()
@@ -292,6 +293,7 @@ class Composer:
         # every switch happens in hover (the paper: hover "is involved in switching between
         # modes"): at rest, the next sub-task can hold any region its start is in
         h = Handoff(linear=end_rows(v, i), rest=ends_at_rest(self.mission, v, i))
+        h.ceiling = self.ceilings[v.name][i]
         parts = [task.end] if task.end is not None else []
         if nxt is not None:
             if self.mission.settings.segments == "safe":

@@ -257,6 +257,115 @@ def _touchdown_errors(mission: Mission, v: Vehicle, i: int, x0, start_in,
         f"{task.horizon * mission.dt:g} s: give it a longer `horizon`")]
 
 
+def touchdown_ceilings(mission: Mission, v: Vehicle) -> list[float | None]:
+    """Per sub-task of ``v``, the highest altitude it may end at for the vehicle still to
+    touch down within its last sub-task's window (when that mode ends the mission on the
+    ground: land), None where nothing lower is needed.
+
+    From the floor backwards: the last sub-task must start no higher than the floor plus
+    the most its mode can descend in its window, at rest at both ends
+    (:func:`_max_descent`); the sub-task before it must end no higher than that plus the
+    most the last one's predecessor can descend in its own, and so on, until a ceiling is
+    above the workspace's top. Each descent is an LP relaxation of its sub-task (the
+    vertical dynamics and limits, no formula), so each ceiling is necessary: a sub-task
+    that ends higher leaves no plan to the sub-tasks after it, and held to it as an end
+    condition it loses no plan the composition could have completed (docs/composition.md,
+    "Coming down in time"). Sub-tasks greedy for their own effort otherwise end where is
+    cheapest for them: a photo drone's climb and hover at the top of a 4-5 m box, from
+    where the default land window is too short."""
+    out: list[float | None] = [None] * len(v.tasks)
+    last = v.tasks[-1] if v.tasks else None
+    if (last is None or last.mode not in v.automaton.final or len(mission.workspace_lo) < 3
+            or v.kind not in ("quadrotor", "double_integrator")):
+        return out
+    floor, top = float(mission.workspace_lo[2]), float(mission.workspace_hi[2])
+    ceiling = floor  # (the last sub-task ends on the ground)
+    for k in range(len(v.tasks) - 1, 0, -1):
+        drop = _max_descent(mission, v.modes[v.tasks[k].mode], v.tasks[k].horizon)
+        if drop is None or ceiling + drop >= top:
+            break
+        ceiling += drop
+        low, high = _start_heights(mission, v, k)
+        if ceiling < low:
+            break  # no plan either way: the landing's own check says why, and where
+        if ceiling < high:  # (else the regions it hands over in are low enough)
+            out[k - 1] = ceiling
+    return out
+
+
+def _start_heights(mission: Mission, v: Vehicle, k: int) -> tuple[float, float]:
+    """The lowest and highest altitude sub-task ``k`` can start at: those of the regions
+    it is sure to start in, within the workspace."""
+    floor, top = float(mission.workspace_lo[2]), float(mission.workspace_hi[2])
+    names = [n for n in _start_regions(mission, v, k) if len(mission.regions[n].pieces) == 1]
+    if not names:
+        return floor, top
+    A = np.vstack([mission.regions[n].pieces[0].A for n in names])
+    b = np.concatenate([mission.regions[n].pieces[0].b for n in names])
+    lo, hi = _start_box((A, b), mission)
+    return (floor, top) if np.isnan(lo[2]) else (float(lo[2]), float(hi[2]))
+
+
+def _max_descent(mission: Mission, mode, steps: int) -> float | None:
+    """The most the mode can lower the position's third axis in ``steps`` steps from rest
+    to rest within the workspace: an LP over the dynamics' part that holds it
+    (mtlc.milp.dynamics_axes) and the invariant's rows within that part. None when the
+    mode has more than one phase (grasp) or the LP has no optimum: no bound."""
+    from mtlc.milp import dynamics_axes
+
+    model = mode.dynamics
+    if len(mode.phases) != 1 or steps < 1:
+        return None
+    floor, top = float(mission.workspace_lo[2]), float(mission.workspace_hi[2])
+    z = model.position[2]
+    S, U = next((list(s), list(u)) for s, u in dynamics_axes(model) if z in s)
+    G, h = mode.phases[0]
+    outside = [j for j in range(model.n) if j not in S]
+    keep = [r for r in range(len(h)) if not np.any(G[r, outside])]
+    G, h = G[np.ix_(keep, S)], h[keep]
+    ns, nu = len(S), len(U)
+    Ad, Bd, cd = model.Ad[np.ix_(S, S)], model.Bd[np.ix_(S, U)], model.cd[S]
+    ncol = (steps + 1) * ns + steps * nu
+
+    def x(k: int) -> int:
+        return k * ns
+
+    def u(k: int) -> int:
+        return (steps + 1) * ns + k * nu
+
+    eq, eq_rhs, ub, ub_rhs = [], [], [], []
+    for k in range(steps):
+        for i in range(ns):  # x(k+1) = Ad x(k) + Bd u(k) + cd
+            r = np.zeros(ncol)
+            r[x(k + 1) + i] = 1.0
+            r[x(k):x(k) + ns] -= Ad[i]
+            r[u(k):u(k) + nu] -= Bd[i]
+            eq.append(r); eq_rhs.append(cd[i])
+        for g, b in zip(G, h):  # the invariant at steps 1..N
+            r = np.zeros(ncol)
+            r[x(k + 1):x(k + 1) + ns] = g
+            ub.append(r); ub_rhs.append(b)
+    zi = S.index(z)
+    for k in (0, steps):  # at rest: every state of the part but the position zero
+        for i in range(ns):
+            if S[i] not in model.position:
+                r = np.zeros(ncol)
+                r[x(k) + i] = 1.0
+                eq.append(r); eq_rhs.append(0.0)
+    lo, hi = np.full(ncol, -np.inf), np.full(ncol, np.inf)
+    for k in range(steps + 1):
+        lo[x(k) + zi], hi[x(k) + zi] = floor, top
+    for k in range(steps):
+        lo[u(k):u(k) + nu] = np.asarray(mode.du_lo, float)[U]
+        hi[u(k):u(k) + nu] = np.asarray(mode.du_hi, float)[U]
+    c = np.zeros(ncol)
+    c[x(0) + zi], c[x(steps) + zi] = -1.0, 1.0  # min z(N) - z(0)
+    status, value = lp.minimize(c, np.array(ub) if ub else None, np.array(ub_rhs),
+                                np.array(eq), np.array(eq_rhs), lo, hi,
+                                threads=mission.settings.threads)
+    return None if status != lp.OPTIMAL else max(0.0, -value)
+
+
 def out_of_reach(problem: SubtaskProblem, plan) -> NoPlanError | None:
     """The error for a sub-task whose deadlines its mode's limits alone rule out, found
     without a solver (:func:`mtlc.reach.min_steps`, a relaxation of its MILP, is a proof):

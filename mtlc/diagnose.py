@@ -327,6 +327,10 @@ def _end_reason(problem: SubtaskProblem) -> tuple[str, str]:
         nxt = v.tasks[problem.index + 1]
         needs = ["at rest"] if h.rest else []
         needs += [label for *_, label in h.linear]  # its guard, the next mode's limits
+        landing = v.tasks[-1]
+        if h.ceiling is not None:
+            needs.append(f"at most {h.ceiling:.2f} m up, for {v.name}/{landing.name} to touch "
+                         "down within its window")
         first = step0_obligation(nxt.formula)
         if first.op is not Op.TRUE:
             needs.append(f"with `{part_str(first, problem.mission.dt)}` (what "
@@ -335,7 +339,9 @@ def _end_reason(problem: SubtaskProblem) -> tuple[str, str]:
             needs.append(f"with `end {part_text(task.end, problem.mission)}`")
         return (f"it cannot end as {v.name}/{nxt.name} must start: " + "; ".join(needs),
                 "lengthen this sub-task (its `horizon`, or a later deadline), or relax what "
-                "the next one asks at its start")
+                "the next one asks at its start"
+                + (f", or give {v.name}/{landing.name} a longer `horizon` to come down in"
+                   if h.ceiling is not None else ""))
     needs = []
     if task.mode in v.automaton.final:
         needs.append(f"on the ground ({task.mode} ends the mission there)")

@@ -73,6 +73,9 @@ class Handoff:
     # step must already clear by that deviation too; None otherwise
     next_chord: np.ndarray | None = None
     next_kept_out: tuple = ()
+    # the highest altitude it may end at for the vehicle to touch down within its last
+    # sub-task's window (mtlc.deadlines.touchdown_ceilings); None: no limit
+    ceiling: float | None = None
 
 
 @dataclass
@@ -285,6 +288,8 @@ class SubtaskProblem:
             enc.motion = StepMotion(x, du, model, mission.dt, self.memo)
         h = self.handoff
         add_end_rows(prob, x[N], h.linear)
+        if h.ceiling is not None:
+            prob += x[N][model.position[2]] <= h.ceiling, "ceiling"
         if h.formula is not None:  # first, so the formula can reuse what it forces
             enc.require(h.formula, N)
         if h.next_start is not None:  # where the next sub-task starts with its margin

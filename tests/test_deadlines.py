@@ -8,7 +8,7 @@ import pytest
 from mtlc.checker import load
 from mtlc.compose import plan_mission
 from mtlc.conflicts import required_conflicts
-from mtlc.deadlines import unmeetable
+from mtlc.deadlines import touchdown_ceilings, unmeetable
 from mtlc.errors import NoPlanError
 
 from conftest import MISSIONS, ROOT, mission
@@ -194,6 +194,50 @@ def test_a_landing_the_window_is_too_short_for_is_reported(monkeypatch):
         plan_mission(mission(LANDING))  # (rise and hold are solved: down's start is known)
     assert e.value.message == d.message
     assert e.value.diagnostics[0].hint.startswith("from where it starts (")
+
+
+DESCENT = """
+workspace [0, 10] x [0, 10] x [0, 8]
+timestep 4 Hz
+region pad = box [2, 3] x [2, 3]
+region up = pad at altitude [6, 7]
+region low = pad at altitude [4, 5]
+model quad = quadrotor { mass 1.5 kg }
+vehicle p : quad {
+  start (2.5, 2.5, 0)
+  task rise : takeoff { always in pad and eventually [0, 12 s] in up }
+  task lower : steer { eventually [0, 8 s] in low  end in low }
+  task down : land { always in pad }
+}
+"""
+
+
+def test_a_sub_task_before_a_landing_ends_low_enough_to_come_down_in_time(monkeypatch):
+    """`lower` is cheapest ending at the top of `low` (5 m), from where the land mode's
+    0.6 m/s cannot reach the ground in the default 7.5 s window, though from 4 m it can:
+    greedy for its own effort, it left `down` no plan. Held to the touchdown ceiling (the
+    most the land mode can descend in its window, from the floor up), it ends lower and
+    the mission plans. Each ceiling lies within the region its sub-task hands over in:
+    `rise`'s in `up` (what `lower` can come down from in 8 s, then `down` in 7.5 s)."""
+    m = mission(DESCENT)
+    ceilings = touchdown_ceilings(m, m.vehicles[0])
+    assert 6.0 < ceilings[0] < 7.0 and 4.0 < ceilings[1] < 5.0 and ceilings[2] is None
+    plan = plan_mission(m)
+    lower, down = plan.vehicles[0].subpaths[1:]
+    assert lower.states[-1][2] <= ceilings[1] + 1e-6
+    assert down.result.status.has_solution and down.states[-1][2] <= 1e-6
+    import mtlc.compose
+    monkeypatch.setattr(mtlc.compose, "touchdown_ceilings", lambda m, v: [None] * len(v.tasks))
+    with pytest.raises(NoPlanError) as e:
+        plan_mission(mission(DESCENT))
+    assert e.value.message.startswith("p/down (land) is infeasible")
+
+
+def test_a_ceiling_below_where_the_sub_task_must_end_is_left_to_the_landing_check():
+    """From `high`'s bottom (4 m) the 5 s land window is too short whatever comes before,
+    so no ceiling is set (it would make `rise` the one blamed): the check names `down`."""
+    m = mission(LANDING)
+    assert touchdown_ceilings(m, m.vehicles[0]) == [None, None, None]
 
 
 HOP = (MISSIONS / "hop.mtl").read_text()
