@@ -427,14 +427,18 @@ class Composer:
         limit = self.solver.time_limit if limit is None else limit
         dropped = self.on_demand(problem, objective)
         clock = _Clock()
-        start = self.tour_start(problem, objective, limit) if first is None else None
+        toured = first is None and self.tour_legs(problem, objective) is not None
+        start = self.tour_start(problem, objective, limit) if toured else None
+        tally = _Tally(seconds=clock.elapsed())  # a tour's legs, whether or not they gave a start
         if not problem.separation and not dropped and start is None:
-            # nothing to leave out: the whole MILP (one solved ahead had half the time)
+            # nothing to leave out: the whole MILP (one solved ahead had half the time), in
+            # what a tour's legs without a plan left of the limit
             if first is not None and first.result.status in (Status.OPTIMAL, Status.INFEASIBLE):
                 return first
+            if toured and limit is not None:
+                limit = max(limit - tally.seconds, min(limit, 1.0))
             solver = self.solver if limit == self.solver.time_limit else self.solver.limited(limit)
-            return objective.solve(problem, solver, milp)
-        tally = _Tally(seconds=clock.elapsed())  # a tour's legs, whether or not they gave a start
+            return tally.onto(objective.solve(problem, solver, milp))
         rounds = self._rounds(problem, objective, dropped, first, start, limit, clock, tally)
         if rounds.final is not None:
             return tally.onto(rounds.final)
@@ -532,6 +536,27 @@ class Composer:
         its legs, each solved as a sub-task of its own (with its own search), within
         ``tour_share`` of ``limit``: (states, inputs) on the window, or None when the
         sub-task is no tour or a leg has no plan."""
+        found = self.tour_legs(problem, objective)
+        if found is None:
+            return None
+        vehicle, tasks = found
+        budget = None if limit is None else self.solver.config.tour_share * limit
+        t0 = time.perf_counter()
+        # the legs hand over moving, as the tour flies on; where a leg then has no plan (its
+        # predecessor left it a state it cannot recover from: the third leg of a
+        # three-waypoint sequence), once more with every leg ending at hover rest
+        for rest in (False, True):
+            left = None if budget is None else budget - (time.perf_counter() - t0)
+            if left is not None and left <= 0:
+                return None
+            found = self._legs_plan(problem, vehicle, tasks, left, rest)
+            if found is not None:
+                return found
+        return None
+
+    def tour_legs(self, problem: SubtaskProblem, objective: Effort) -> tuple | None:
+        """(the vehicle with the legs in the sub-task's place, the legs) of a tour
+        (:func:`mtlc.legs.legs`) that :meth:`tour_start` plans, or None."""
         if (objective.kind == "robustness" or self.encoding != "fast"
                 or not self.solver.config.tour_share):
             return None
@@ -548,20 +573,7 @@ class Composer:
         tasks = legs_of(problem.task, problem.x0[pidx], centre)
         if tasks is None:
             return None
-        vehicle = dataclasses.replace(v, tasks=v.tasks[:i] + tuple(tasks) + v.tasks[i + 1:])
-        budget = None if limit is None else self.solver.config.tour_share * limit
-        t0 = time.perf_counter()
-        # the legs hand over moving, as the tour flies on; where a leg then has no plan (its
-        # predecessor left it a state it cannot recover from: the third leg of a
-        # three-waypoint sequence), once more with every leg ending at hover rest
-        for rest in (False, True):
-            left = None if budget is None else budget - (time.perf_counter() - t0)
-            if left is not None and left <= 0:
-                return None
-            found = self._legs_plan(problem, vehicle, tasks, left, rest)
-            if found is not None:
-                return found
-        return None
+        return dataclasses.replace(v, tasks=v.tasks[:i] + tuple(tasks) + v.tasks[i + 1:]), tasks
 
     def _legs_plan(self, problem: SubtaskProblem, vehicle: Vehicle, tasks: list,
                    budget: float | None, rest: bool):

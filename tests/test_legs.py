@@ -2,6 +2,7 @@
 to reach, end to end a plan of the tour that its MILP starts from."""
 
 import dataclasses
+import time
 
 import numpy as np
 import pytest
@@ -10,6 +11,7 @@ from mtlc.compose import Composer
 from mtlc.config import SEARCH
 from mtlc.legs import legs, sequence, tour
 from mtlc.objectives import Effort
+from mtlc.solver import HiGHS, SolveResult, SolveSettings, Status
 from mtlc.verify import verify_plan
 
 from conftest import mission
@@ -131,3 +133,32 @@ def test_a_sequence_is_planned_from_its_legs():
     states, inputs = start
     assert states.shape[0] == problem.task.horizon + 1
     assert all(ch.ok for ch in verify_plan(plan))
+
+
+class _LegsStop(HiGHS):
+    """HiGHS, except that a tour's legs (their MILPs are named `<vehicle>_<task>#<n>`)
+    stop without a plan after a while; every MILP's name and time limit is logged."""
+
+    log: list = []
+
+    def solve(self, prob, search="effort", time_limit=None, warm_start=False):
+        type(self).log.append((prob.name, self.time_limit))
+        if "#" in prob.name:
+            time.sleep(0.5)
+            return SolveResult(Status.TIMEOUT, None, 0.5, self.name)
+        return super().solve(prob, search, time_limit, warm_start)
+
+
+def test_a_tour_whose_legs_have_no_plan_leaves_the_whole_milp_the_rest_of_its_limit():
+    """The legs' seconds count in the sub-task's limit: the whole MILP after them gets what
+    they left (it once got the whole limit again, and the sub-task took the legs' time
+    more than its `time_limit`)."""
+    free = TOUR.replace(" and always not in rock", "").replace("obstacle rock\n", "")
+    m = mission(free)
+    _LegsStop.log = []
+    plan = Composer(m, solver=_LegsStop(SolveSettings(time_limit=30.0)), pipeline=False).plan()
+    assert plan.vehicles[0].subpaths[0].result.status.has_solution
+    legs_tried = [lim for name, lim in _LegsStop.log if "#" in name]
+    whole = [lim for name, lim in _LegsStop.log if "#" not in name]
+    assert legs_tried and whole
+    assert whole[-1] <= 30.0 - 0.5 * len(legs_tried)
