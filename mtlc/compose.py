@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mtlc import monitor
+from mtlc import detour, monitor
 from mtlc.accept import check_margin, measure
 from mtlc.conflicts import required_conflicts
 from mtlc.deadlines import out_of_reach, touchdown_ceilings, unmeetable
@@ -30,12 +30,13 @@ from mtlc.errors import InternalError, MtlcError, NoPlanError, SolverError
 from mtlc.geometry import Polytope
 from mtlc.legs import legs as legs_of
 from mtlc.memo import Memo
-from mtlc.milp import end_rows, ends_at_rest, kept_out_from_start, step0_obligation
+from mtlc.milp import conjuncts, end_rows, ends_at_rest, kept_out_from_start, step0_obligation
 from mtlc.model import F, Mission, Op, SubTask, Vehicle
 from mtlc.objectives import Clearance, Effort, Outcome, objective_for, solve_from
 from mtlc.problem import Handoff, SubtaskProblem
 from mtlc.race import Race, planning_rank
-from mtlc.solver import CBC, SolveResult, Status, cost_tolerance, make_solver, usable_cores
+from mtlc.solver import (CBC, SolveResult, Status, complete_start, cost_tolerance, make_solver,
+                          usable_cores)
 
 
 @dataclass
@@ -429,6 +430,9 @@ class Composer:
         clock = _Clock()
         toured = first is None and self.tour_legs(problem, objective) is not None
         start = self.tour_start(problem, objective, limit) if toured else None
+        goal = self.detour_goal(problem, objective) if first is None and start is None else None
+        if goal is not None:
+            start, toured = self.detour_start(problem, objective, goal), True
         tally = _Tally(seconds=clock.elapsed())  # a tour's legs, whether or not they gave a start
         if not problem.separation and not dropped and start is None:
             # nothing to leave out: the whole MILP (one solved ahead had half the time), in
@@ -449,7 +453,8 @@ class Composer:
         if rounds.clean is not None and first is not None:
             used += first.result.seconds
         left = None if limit is None else max(limit - used, min(limit, 1.0))
-        return tally.onto(self._whole(problem, objective, milp, rounds.clean, left, tally))
+        return tally.onto(self._whole(problem, objective, milp, rounds.clean, left, tally,
+                                      start))
 
     def _rounds(self, problem: SubtaskProblem, objective: Effort, dropped: frozenset,
                 first: Outcome | None, start, limit: float | None, clock: "_Clock",
@@ -506,11 +511,14 @@ class Composer:
         return _Rounds()
 
     def _whole(self, problem: SubtaskProblem, objective: Effort, milp, clean: Outcome | None,
-               left: float | None, tally: "_Tally") -> Outcome:
+               left: float | None, tally: "_Tally", start=None) -> Outcome:
         """The sub-task's whole MILP in ``left`` seconds; after a plan that keeps everything
         (``clean``, from a relaxation stopped unproven), from that plan (a MIP start), and
-        the better plan of the two with the better bound (both hold for the sub-task)."""
+        the better plan of the two with the better bound (both hold for the sub-task).
+        Without one, with the search's ``start`` (a tour's legs, a detour) to fall back on."""
         if clean is None:
+            if start is not None and milp is None:
+                return self._from_start(problem, objective, start, left, warm=False)
             return objective.solve(problem, self.solver.limited(left), milp)
         if milp is None:
             whole = self._from_start(problem, objective,
@@ -553,6 +561,56 @@ class Composer:
             if found is not None:
                 return found
         return None
+
+    def detour_goal(self, problem: SubtaskProblem, objective: Effort):
+        """The goal (its top-level `eventually in R`) of a sub-task that :meth:`detour_start`
+        plans: ``detour_steps`` or more, under effort or clearance, with one goal and a
+        box-like obstacle (free-space cells of single faces) in its straight way; else None."""
+        cfg, task, mission = self.solver.config, problem.task, self.mission
+        if (objective.kind == "robustness" or self.encoding != "fast" or not cfg.detour_steps
+                or task.horizon < cfg.detour_steps):
+            return None
+        goals = [g for g in conjuncts(problem.formula)
+                 if g.op is Op.EVENTUALLY and g.args[0].op is Op.IN and g.args[0].vehicle is None]
+        if len(goals) != 1:
+            return None
+        bounds = Polytope.box(mission.workspace_lo, mission.workspace_hi)
+        way = problem.in_the_way()
+        if not any(all(len(C.b) == 1 for C in cells)
+                   for key, r, *_ in problem.avoid_items() if key in way
+                   for cells in self.memo.outside_cells(mission.regions[r], bounds,
+                                                        mission.settings.epsilon)):
+            return None
+        return goals[0]
+
+    def detour_start(self, problem: SubtaskProblem, objective: Effort, goal):
+        """A plan of the sub-task's MILP along a grid path round the obstacles to ``goal``
+        (:meth:`detour_goal`; mtlc.detour): (states, inputs), or None when there is no
+        path or the path's cells hold no plan."""
+        cfg, task, mission = self.solver.config, problem.task, self.mission
+        eps = mission.settings.epsilon
+        mode = problem.vehicle.modes[task.mode]
+        pos = list(mode.dynamics.position)
+        chord = (float(np.max(self.memo.chord(mode, mission.dt)))
+                 if mission.settings.segments == "safe" else 0.0)
+        weights = np.ones(len(pos))
+        if len(pos) == 3:
+            weights[2] = cfg.detour_climb
+        avoid = [P for _, r, *_ in problem.avoid_items() for P in mission.regions[r].pieces]
+        path = detour.grid_path(problem.x0[pos], list(mission.regions[goal.args[0].region].pieces),
+                                avoid, mission.workspace_lo, mission.workspace_hi,
+                                eps + chord + cfg.detour_clearance, weights)
+        if path is None:
+            return None
+        N = task.horizon
+        arrive = N if goal.hi is None else min(goal.hi, N)
+        milp = objective.model(problem)
+        pins = detour.label_pins(milp.encoder._labels, detour.timed(path, N, arrive))
+        if not pins:
+            return None
+        cost = complete_start(milp.prob, pins, make_solver(
+            "highs", time_limit=60.0, threads=self.solver.settings.threads))
+        return None if cost is None else (milp.states(), milp.inputs())
 
     def tour_legs(self, problem: SubtaskProblem, objective: Effort) -> tuple | None:
         """(the vehicle with the legs in the sub-task's place, the legs) of a tour

@@ -68,6 +68,17 @@ class SearchConfig:
     # --- a tour's legs (mtlc.legs): at most this share of the sub-task's time limit for the
     # legs' plan its MILP starts from; 0: no legs
     tour_share: float = 0.25
+    # --- a detour (mtlc.detour): a sub-task of at least this many steps with box-like
+    # obstacles in its straight way starts from a grid path's plan (an inventory drone's
+    # 80-step leg round one rack had no plan from SCIP for 17 s); 0: no detours. Shorter
+    # windows are left alone: their MILPs find a plan sooner than the path's (~1 s) costs
+    detour_steps: int = 40
+    # the grid path's vertical distance counts this many times the horizontal (a climb
+    # over a rack costs a quadrotor's effort more than the way round it)
+    detour_climb: float = 3.0
+    # and keeps this much farther from every obstacle than the MILP's own margins, so that
+    # the cells it passes leave the plan room
+    detour_clearance: float = 0.1
     # --- a crossing's first passage (mtlc.passage): the first solve keeps it to the steps
     # a plan within this share above the least first-passage bound can pass at first
     passage_guess: float = 0.1
