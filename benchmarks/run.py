@@ -620,13 +620,13 @@ def part_fleets(say, out: Path, sizes, deadline: float, limit: float) -> None:
 
 
 UNDESIGNED = ("patrol", "deliver", "watch", "survey", "hall", "bridge", "aisle", "inspect",
-              "gate", "fetch", "response", "ring", "trio")
+              "gate", "fetch", "response", "ring", "trio", "inventory", "relay")
 
 
 def part_undesigned(say, out: Path, limit: float) -> None:
     """The missions of UNDESIGNED, written as a new user would write them, with the default
-    solver: as mtlc plans them, and with regions on demand and the tour's legs turned off
-    (docs/composition.md), interleaved, one run each."""
+    solver: as mtlc plans them, and with regions on demand, the tour's legs and detours
+    turned off (docs/composition.md), interleaved, one run each."""
     import dataclasses
 
     from mtlc.config import SEARCH
@@ -634,8 +634,9 @@ def part_undesigned(say, out: Path, limit: float) -> None:
 
     say(f"## Missions nobody tuned for (missions/{', '.join(UNDESIGNED)}; default solver, "
         "one run each)")
-    say(f"{limit:g} s limit per sub-task. *off*: regions on demand and a tour's legs turned "
-        "off (`regions_on_demand=False, tour_share=0`), as mtlc planned before session 14.")
+    say(f"{limit:g} s limit per sub-task. *off*: regions on demand, a tour's legs and "
+        "detours turned off (`regions_on_demand=False, tour_share=0, detour_steps=0`), as "
+        "mtlc planned before session 14.")
     say()
     say("| mission | search | wall s | sub-tasks | unproven | binaries | cost | slowest |")
     say("|---|---|---:|---:|---:|---:|---:|---|")
@@ -644,7 +645,7 @@ def part_undesigned(say, out: Path, limit: float) -> None:
         m = load(ROOT / "missions" / f"{name}.mtl")
         solver = m.settings.solver or default_solver()
         for label, config in (("mtlc", None), ("off", dataclasses.replace(
-                SEARCH[solver], regions_on_demand=False, tour_share=0.0))):
+                SEARCH[solver], regions_on_demand=False, tour_share=0.0, detour_steps=0))):
             t0 = time.perf_counter()
             try:
                 plan = Composer(m, solver=solver, time_limit=limit, config=config).plan()
