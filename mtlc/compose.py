@@ -30,7 +30,8 @@ from mtlc.errors import InternalError, MtlcError, NoPlanError, SolverError
 from mtlc.geometry import Polytope
 from mtlc.legs import legs as legs_of
 from mtlc.memo import Memo
-from mtlc.milp import conjuncts, end_rows, ends_at_rest, kept_out_from_start, step0_obligation
+from mtlc.milp import (conjuncts, end_rows, ends_at_rest, kept_out_from_start, step0_obligation,
+                       target_box)
 from mtlc.model import F, Mission, Op, SubTask, Vehicle
 from mtlc.objectives import Clearance, Effort, Outcome, objective_for, solve_from
 from mtlc.problem import Handoff, SubtaskProblem
@@ -411,6 +412,36 @@ class Composer:
 
     def search(self, problem: SubtaskProblem, objective: Effort, milp=None,
                ahead: "_Ahead | None" = None, limit: float | None = None) -> Outcome:
+        """:meth:`_search`; for a sub-task that may take a detour (:meth:`detour_goal`),
+        within its limit less the detour's reserve, and when it ends without a proof, the
+        detour's plan (:meth:`detour_start`) if the search has none or a dearer one
+        (unproven, with the search's bound)."""
+        goal = None
+        if not (ahead is not None and ahead.fits(problem)) and self.tour_legs(problem,
+                                                                              objective) is None:
+            goal = self.detour_goal(problem, objective)
+        if goal is None:
+            return self._search(problem, objective, milp, ahead, limit)
+        cfg = self.solver.config
+        limit = self.solver.time_limit if limit is None else limit
+        own = None if limit is None else limit - min(cfg.detour_reserve,
+                                                     cfg.detour_reserve_share * limit)
+        out = self._search(problem, objective, milp, ahead, own)
+        res = out.result
+        if res.status in (Status.OPTIMAL, Status.INFEASIBLE):
+            return out
+        fallback = self.detour_start(problem, objective, goal)
+        seconds = res.seconds + (0.0 if fallback is None else fallback.result.seconds)
+        if fallback is None or (res.status.has_solution
+                                and res.objective <= fallback.result.objective):
+            out.result = dataclasses.replace(res, seconds=seconds)
+            return out
+        bound = None if res.bound is None else min(res.bound, fallback.result.objective)
+        fallback.result = dataclasses.replace(fallback.result, seconds=seconds, bound=bound)
+        return fallback
+
+    def _search(self, problem: SubtaskProblem, objective: Effort, milp=None,
+                ahead: "_Ahead | None" = None, limit: float | None = None) -> Outcome:
         """The objective's search, with the separation from higher-priority vehicles and
         the regions kept out of added as plans break them (docs/composition.md, "On
         demand"), in three stages: a first MILP with none of the separation and, for the
@@ -430,9 +461,6 @@ class Composer:
         clock = _Clock()
         toured = first is None and self.tour_legs(problem, objective) is not None
         start = self.tour_start(problem, objective, limit) if toured else None
-        goal = self.detour_goal(problem, objective) if first is None and start is None else None
-        if goal is not None:
-            start, toured = self.detour_start(problem, objective, goal), True
         tally = _Tally(seconds=clock.elapsed())  # a tour's legs, whether or not they gave a start
         if not problem.separation and not dropped and start is None:
             # nothing to leave out: the whole MILP (one solved ahead had half the time), in
@@ -583,10 +611,11 @@ class Composer:
             return None
         return goals[0]
 
-    def detour_start(self, problem: SubtaskProblem, objective: Effort, goal):
-        """A plan of the sub-task's MILP along a grid path round the obstacles to ``goal``
-        (:meth:`detour_goal`; mtlc.detour): (states, inputs), or None when there is no
-        path or the path's cells hold no plan."""
+    def detour_start(self, problem: SubtaskProblem, objective: Effort, goal) -> Outcome | None:
+        """A plan of the sub-task's whole MILP along a grid path round the obstacles to
+        ``goal`` (:meth:`detour_goal`; mtlc.detour): the MILP holding it, with a feasible
+        result of its cost; None when there is no path or the path's cells hold no plan."""
+        t0 = time.perf_counter()
         cfg, task, mission = self.solver.config, problem.task, self.mission
         eps = mission.settings.epsilon
         mode = problem.vehicle.modes[task.mode]
@@ -597,20 +626,34 @@ class Composer:
         if len(pos) == 3:
             weights[2] = cfg.detour_climb
         avoid = [P for _, r, *_ in problem.avoid_items() for P in mission.regions[r].pieces]
+        clear = eps + chord + cfg.detour_clearance
         path = detour.grid_path(problem.x0[pos], list(mission.regions[goal.args[0].region].pieces),
-                                avoid, mission.workspace_lo, mission.workspace_hi,
-                                eps + chord + cfg.detour_clearance, weights)
+                                avoid, mission.workspace_lo, mission.workspace_hi, clear, weights)
         if path is None:
             return None
         N = task.horizon
         arrive = N if goal.hi is None else min(goal.hi, N)
+        h = problem.handoff
+        box = target_box(mission, [h.formula, h.next_start[0] if h.next_start else None],
+                         self.memo)
+        if box is not None and not np.all((box[0] <= path[-1]) & (path[-1] <= box[1])):
+            # where it must end (the next sub-task's start, its `end`) is beyond the goal:
+            # on from the goal to there, the goal passed when the path's time says
+            on = detour.grid_path(path[-1], [Polytope.box(*box)], avoid, mission.workspace_lo,
+                                  mission.workspace_hi, clear, weights)
+            if on is None:
+                return None
+            path, arrive = np.vstack([path, on[1:]]), N
         milp = objective.model(problem)
         pins = detour.label_pins(milp.encoder._labels, detour.timed(path, N, arrive))
         if not pins:
             return None
         cost = complete_start(milp.prob, pins, make_solver(
             "highs", time_limit=60.0, threads=self.solver.settings.threads))
-        return None if cost is None else (milp.states(), milp.inputs())
+        if cost is None:
+            return None
+        return Outcome(milp, SolveResult(Status.FEASIBLE, cost, time.perf_counter() - t0,
+                                         "highs"))
 
     def tour_legs(self, problem: SubtaskProblem, objective: Effort) -> tuple | None:
         """(the vehicle with the legs in the sub-task's place, the legs) of a tour

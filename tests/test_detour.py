@@ -49,7 +49,9 @@ def test_the_detour_is_a_plan_of_the_milp_round_the_rack():
     problem = c.problem(v, 0, v.x0, 0, {})
     goal = c.detour_goal(problem, Effort())
     assert goal is not None and goal.args[0].region == "goal"
-    states, inputs = c.detour_start(problem, Effort(), goal)
+    out = c.detour_start(problem, Effort(), goal)
+    assert out.result.status is Status.FEASIBLE and out.result.objective > 0
+    states = out.milp.states()
     assert states.shape == (problem.task.horizon + 1, 4)
     rack = m.regions["rack"].pieces[0]
     assert np.all(np.any(states[:, :2] @ rack.A.T > rack.b, axis=1))
@@ -67,8 +69,12 @@ class _NoPlan(HiGHS):
 
 
 def test_a_sub_task_whose_milp_finds_nothing_keeps_the_detours_plan():
-    """The plan the search falls back on: verified, unproven, with no bound."""
+    """The plan the search falls back on: verified, unproven, with no bound. With a solver
+    that finds plans, the search's own optimum (the detour's plan is dearer)."""
     plan = Composer(mission(RACK), solver=_NoPlan(), pipeline=False).plan()
     res = plan.vehicles[0].subpaths[0].result
     assert res.status is Status.FEASIBLE and res.objective > 0
     assert all(ch.ok for ch in verify_plan(plan))
+    proven = Composer(mission(RACK), solver="highs", pipeline=False).plan()
+    best = proven.vehicles[0].subpaths[0].result
+    assert best.status is Status.OPTIMAL and best.objective < res.objective
