@@ -20,7 +20,48 @@ from mtlc.errors import ExitCode, InternalError, MtlcError, render
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Compile MTL mission specifications for multi-rotor UAVs into optimal "
                        "trajectories.")
-out = Console(width=None if sys.stdout.isatty() else 150)
+
+
+class _Reader:
+    """Standard output for the report, read by someone who may stop reading
+    (`mtlc check FILE | head -1`): once the pipe closes, what is written goes nowhere, and
+    the command runs on to its own exit code (it used to stop at once, exit 1, a spec
+    error's code). Python's own flush at exit then writes to /dev/null as well."""
+
+    gone = False
+
+    @property
+    def stream(self):
+        return sys.stdout  # as it is at each write (a test's runner swaps it)
+
+    def write(self, text: str) -> int:
+        if not self.gone:
+            try:
+                return self.stream.write(text)
+            except BrokenPipeError:
+                self._gone()
+        return len(text)
+
+    def flush(self) -> None:
+        if not self.gone:
+            try:
+                self.stream.flush()
+            except BrokenPipeError:
+                self._gone()
+
+    def _gone(self) -> None:
+        self.gone = True
+        import os
+        try:
+            os.dup2(os.open(os.devnull, os.O_WRONLY), self.stream.fileno())
+        except (OSError, ValueError):  # no file descriptor (a test's captured stream)
+            pass
+
+    def __getattr__(self, name):  # isatty, encoding, fileno: the stream's
+        return getattr(self.stream, name)
+
+
+out = Console(file=_Reader(), width=None if sys.stdout.isatty() else 150)
 err = Console(stderr=True, highlight=False)
 
 MissionArg = Annotated[Path, typer.Argument(help="The .mtl mission file.", show_default=False)]

@@ -189,6 +189,24 @@ def test_quiet_solve_with_highs_prints_no_solver_banner(tmp_path):
     assert "2 sub-tasks (highs" in run.stdout
 
 
+def test_a_reader_that_stops_reading_does_not_change_the_exit_code(tmp_path):
+    """`mtlc check FILE | head -1`: the pipe closes before the report is written; the
+    command runs on to its own code (0 here, 1 for a bad file), with nothing on stderr."""
+    import subprocess
+    import sys
+
+    for path, code in ((MISSIONS / "rescue.mtl", 0), (tmp_path / "bad.mtl", 1)):
+        if code:
+            path.write_text("mission m\nworkspace [0, 1] x [0, 1]\ntimestep 1 Hz\n"
+                            "region A = box [0, 2] x [0, 1]\nregion A = box [0, 1] x [0, 1]\n")
+        proc = subprocess.Popen([sys.executable, "-m", "mtlc.cli", "check", str(path)],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=tmp_path)
+        proc.stdout.close()  # before the command (still starting Python) writes anything
+        _, errors = proc.communicate(timeout=60)
+        assert proc.returncode == code, errors.decode()
+        assert b"Traceback" not in errors and b"BrokenPipe" not in errors
+
+
 def test_stdout_comes_back_after_hiding_from_two_threads_at_once():
     """The pipelined plan's vehicles run HiGHS in two threads; stdout is hidden from the
     first run's start to the last one's end. The interleaving that lost the report (in,
