@@ -30,14 +30,12 @@ from mtlc.errors import InternalError, MtlcError, NoPlanError, SolverError
 from mtlc.geometry import Polytope
 from mtlc.legs import legs as legs_of
 from mtlc.memo import Memo
-from mtlc.milp import (conjuncts, end_rows, ends_at_rest, kept_out_from_start, step0_obligation,
-                       target_box)
+from mtlc.milp import end_rows, ends_at_rest, kept_out_from_start, step0_obligation
 from mtlc.model import F, Mission, Op, SubTask, Vehicle
 from mtlc.objectives import Clearance, Effort, Outcome, objective_for, solve_from
 from mtlc.problem import Handoff, SubtaskProblem
 from mtlc.race import Race, planning_rank
-from mtlc.solver import (CBC, SolveResult, Status, complete_start, cost_tolerance, make_solver,
-                          usable_cores)
+from mtlc.solver import CBC, SolveResult, Status, cost_tolerance, make_solver, usable_cores
 
 
 @dataclass
@@ -543,7 +541,7 @@ class Composer:
         """The sub-task's whole MILP in ``left`` seconds; after a plan that keeps everything
         (``clean``, from a relaxation stopped unproven), from that plan (a MIP start), and
         the better plan of the two with the better bound (both hold for the sub-task).
-        Without one, with the search's ``start`` (a tour's legs, a detour) to fall back on."""
+        Without one, with the search's ``start`` (a tour's legs' plan) to fall back on."""
         if clean is None:
             if start is not None and milp is None:
                 return self._from_start(problem, objective, start, left, warm=False)
@@ -591,69 +589,15 @@ class Composer:
         return None
 
     def detour_goal(self, problem: SubtaskProblem, objective: Effort):
-        """The goal (its top-level `eventually in R`) of a sub-task that :meth:`detour_start`
-        plans: ``detour_steps`` or more, under effort or clearance, with one goal and a
-        box-like obstacle (free-space cells of single faces) in its straight way; else None."""
-        cfg, task, mission = self.solver.config, problem.task, self.mission
-        if (objective.kind == "robustness" or self.encoding != "fast" or not cfg.detour_steps
-                or task.horizon < cfg.detour_steps):
+        """:func:`mtlc.detour.goal` with the search's settings."""
+        if self.encoding != "fast":
             return None
-        goals = [g for g in conjuncts(problem.formula)
-                 if g.op is Op.EVENTUALLY and g.args[0].op is Op.IN and g.args[0].vehicle is None]
-        if len(goals) != 1:
-            return None
-        bounds = Polytope.box(mission.workspace_lo, mission.workspace_hi)
-        way = problem.in_the_way()
-        if not any(all(len(C.b) == 1 for C in cells)
-                   for key, r, *_ in problem.avoid_items() if key in way
-                   for cells in self.memo.outside_cells(mission.regions[r], bounds,
-                                                        mission.settings.epsilon)):
-            return None
-        return goals[0]
+        return detour.goal(problem, objective, self.solver.config, self.memo)
 
     def detour_start(self, problem: SubtaskProblem, objective: Effort, goal) -> Outcome | None:
-        """A plan of the sub-task's whole MILP along a grid path round the obstacles to
-        ``goal`` (:meth:`detour_goal`; mtlc.detour): the MILP holding it, with a feasible
-        result of its cost; None when there is no path or the path's cells hold no plan."""
-        t0 = time.perf_counter()
-        cfg, task, mission = self.solver.config, problem.task, self.mission
-        eps = mission.settings.epsilon
-        mode = problem.vehicle.modes[task.mode]
-        pos = list(mode.dynamics.position)
-        chord = (float(np.max(self.memo.chord(mode, mission.dt)))
-                 if mission.settings.segments == "safe" else 0.0)
-        weights = np.ones(len(pos))
-        if len(pos) == 3:
-            weights[2] = cfg.detour_climb
-        avoid = [P for _, r, *_ in problem.avoid_items() for P in mission.regions[r].pieces]
-        clear = eps + chord + cfg.detour_clearance
-        path = detour.grid_path(problem.x0[pos], list(mission.regions[goal.args[0].region].pieces),
-                                avoid, mission.workspace_lo, mission.workspace_hi, clear, weights)
-        if path is None:
-            return None
-        N = task.horizon
-        arrive = N if goal.hi is None else min(goal.hi, N)
-        h = problem.handoff
-        box = target_box(mission, [h.formula, h.next_start[0] if h.next_start else None],
-                         self.memo)
-        if box is not None and not np.all((box[0] <= path[-1]) & (path[-1] <= box[1])):
-            # where it must end (the next sub-task's start, its `end`) is beyond the goal:
-            # on from the goal to there, the goal passed when the path's time says
-            on = detour.grid_path(path[-1], [Polytope.box(*box)], avoid, mission.workspace_lo,
-                                  mission.workspace_hi, clear, weights)
-            if on is None:
-                return None
-            path, arrive = np.vstack([path, on[1:]]), N
-        milp = objective.model(problem)
-        pins = detour.label_pins(milp.encoder._labels, detour.timed(path, N, arrive))
-        if not pins:
-            return None
-        cost = complete_start(milp.prob, pins, make_solver(
-            "highs", time_limit=60.0, threads=self.solver.settings.threads))
-        if cost is None:
-            return None
-        return Outcome(milp, SolveResult(Status.FEASIBLE, cost, time.perf_counter() - t0,
-                                         "highs"))
+        """:func:`mtlc.detour.plan` with the search's settings."""
+        return detour.plan(problem, objective, goal, self.solver.config, self.memo,
+                           self.solver.settings.threads)
 
     def tour_legs(self, problem: SubtaskProblem, objective: Effort) -> tuple | None:
         """(the vehicle with the legs in the sub-task's place, the legs) of a tour

@@ -17,9 +17,13 @@ docs/composition.md); the optimum is still the MILP's to prove.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from mtlc.geometry import Polytope
+from mtlc.milp import conjuncts, target_box
+from mtlc.model import Op
 
 # the grid has at most this many nodes (its spacing follows from the workspace's volume):
 # scipy's Dijkstra over 26 neighbours each takes ~0.1 s at this size
@@ -125,3 +129,73 @@ def label_pins(labels: dict, points: np.ndarray) -> list | None:
         if isinstance(best, pulp.LpVariable):
             chosen[best.name] = best
     return [(y, 1.0 if name in chosen else 0.0) for name, y in every.items()]
+
+
+def goal(problem, objective, config, memo):
+    """The goal (the top-level `eventually in R`) of a sub-task that may take a detour:
+    ``config.detour_steps`` or more, under effort or clearance, with one goal and a
+    box-like obstacle (free-space cells of single faces) in its straight way; else None.
+    (A wall's window is the first passage's to narrow, mtlc.passage.)"""
+    task, mission = problem.task, problem.mission
+    if (objective.kind == "robustness" or not config.detour_steps
+            or task.horizon < config.detour_steps):
+        return None
+    goals = [g for g in conjuncts(problem.formula)
+             if g.op is Op.EVENTUALLY and g.args[0].op is Op.IN and g.args[0].vehicle is None]
+    if len(goals) != 1:
+        return None
+    bounds = Polytope.box(mission.workspace_lo, mission.workspace_hi)
+    way = problem.in_the_way()
+    if not any(all(len(C.b) == 1 for C in cells)
+               for key, r, *_ in problem.avoid_items() if key in way
+               for cells in memo.outside_cells(mission.regions[r], bounds,
+                                               mission.settings.epsilon)):
+        return None
+    return goals[0]
+
+
+def plan(problem, objective, to, config, memo, threads: int = 1):
+    """A plan of the sub-task's whole MILP along a grid path round every region it keeps
+    out of, to the goal ``to`` (:func:`goal`) and on to where the sub-task must end (the
+    next one's start, its `end`) when the goal is not there: an
+    :class:`mtlc.objectives.Outcome` whose MILP holds it, feasible, of its cost; None when
+    there is no path or the path's cells hold no plan (HiGHS completes the rest)."""
+    from mtlc.objectives import Outcome
+    from mtlc.solver import SolveResult, Status, complete_start, make_solver
+
+    t0 = time.perf_counter()
+    task, mission = problem.task, problem.mission
+    mode = problem.vehicle.modes[task.mode]
+    pos = list(mode.dynamics.position)
+    chord = (float(np.max(memo.chord(mode, mission.dt)))
+             if mission.settings.segments == "safe" else 0.0)
+    weights = np.ones(len(pos))
+    if len(pos) == 3:
+        weights[2] = config.detour_climb
+    avoid = [P for _, r, *_ in problem.avoid_items() for P in mission.regions[r].pieces]
+    clear = mission.settings.epsilon + chord + config.detour_clearance
+    lo, hi = mission.workspace_lo, mission.workspace_hi
+    path = grid_path(problem.x0[pos], list(mission.regions[to.args[0].region].pieces), avoid,
+                     lo, hi, clear, weights)
+    if path is None:
+        return None
+    N = task.horizon
+    arrive = N if to.hi is None else min(to.hi, N)
+    h = problem.handoff
+    box = target_box(mission, [h.formula, h.next_start[0] if h.next_start else None], memo)
+    if box is not None and not np.all((box[0] <= path[-1]) & (path[-1] <= box[1])):
+        # where it must end is beyond the goal: on to there, the goal passed when the
+        # path's time says
+        on = grid_path(path[-1], [Polytope.box(*box)], avoid, lo, hi, clear, weights)
+        if on is None:
+            return None
+        path, arrive = np.vstack([path, on[1:]]), N
+    milp = objective.model(problem)
+    pins = label_pins(milp.encoder._labels, timed(path, N, arrive))
+    if not pins:
+        return None
+    cost = complete_start(milp.prob, pins, make_solver("highs", time_limit=60.0,
+                                                       threads=threads))
+    if cost is None:
+        return None
+    return Outcome(milp, SolveResult(Status.FEASIBLE, cost, time.perf_counter() - t0, "highs"))
