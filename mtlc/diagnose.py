@@ -142,7 +142,10 @@ def culprit(problem: SubtaskProblem, solver: Solver) -> tuple[str, str | None]:
     alone = problem.relaxed(handoff=Handoff(rest=False), separation={})
     if _feasible(alone, solver):
         if not _feasible(problem.relaxed(separation={}), solver):
-            return _end_reason(problem)
+            h = problem.handoff
+            binds = h.ceiling is not None and _feasible(problem.relaxed(
+                separation={}, handoff=dataclasses.replace(h, ceiling=None)), solver)
+            return _end_reason(problem, binds)
         names = ", ".join(problem.others) or "other vehicles"
         fixed = (f"{names}'s plan is" if len(problem.others) == 1
                  else f"the plans of {names} are")
@@ -320,8 +323,9 @@ def _who(res: SolveResult, confirmed: SolveResult | None) -> str:
     return f"{res.solver}; {confirmed.solver} could not confirm it in its time limit"
 
 
-def _end_reason(problem: SubtaskProblem) -> tuple[str, str]:
-    """(reason, hint) when the sub-task can meet its formula but not end as it must."""
+def _end_reason(problem: SubtaskProblem, ceiling_binds: bool = False) -> tuple[str, str]:
+    """(reason, hint) when the sub-task can meet its formula but not end as it must;
+    ``ceiling_binds``: it could, but for its touchdown ceiling."""
     v, task, h = problem.vehicle, problem.task, problem.handoff
     if problem.index + 1 < len(v.tasks):
         nxt = v.tasks[problem.index + 1]
@@ -337,11 +341,15 @@ def _end_reason(problem: SubtaskProblem) -> tuple[str, str]:
                          f"`{part_text(nxt.formula, problem.mission)}` asks at its start)")
         if task.end is not None:
             needs.append(f"with `end {part_text(task.end, problem.mission)}`")
-        return (f"it cannot end as {v.name}/{nxt.name} must start: " + "; ".join(needs),
-                "lengthen this sub-task (its `horizon`, or a later deadline), or relax what "
-                "the next one asks at its start"
-                + (f", or give {v.name}/{landing.name} a longer `horizon` to come down in"
-                   if h.ceiling is not None else ""))
+        if ceiling_binds:
+            hint = (f"it could end higher, but from there {v.name}/{nxt.name} to "
+                    f"{v.name}/{landing.name} cannot come down in their windows: give them "
+                    f"longer ones (a `horizon`, later deadlines), {v.name}/{landing.name} "
+                    "first")
+        else:
+            hint = ("lengthen this sub-task (its `horizon`, or a later deadline), or relax "
+                    "what the next one asks at its start")
+        return f"it cannot end as {v.name}/{nxt.name} must start: " + "; ".join(needs), hint
     needs = []
     if task.mode in v.automaton.final:
         needs.append(f"on the ground ({task.mode} ends the mission there)")

@@ -233,6 +233,22 @@ def test_a_sub_task_before_a_landing_ends_low_enough_to_come_down_in_time(monkey
     assert e.value.message.startswith("p/down (land) is infeasible")
 
 
+def test_a_sub_task_held_under_its_ceiling_says_the_landing_is_what_to_lengthen():
+    """`rise` must reach 6 m; from there `lower` (2 s) and `down` (5 s) cannot come down,
+    so under its 3.37 m ceiling `rise` has no plan, though it has one without: the hint
+    says which windows to lengthen, the landing's first, not `rise`'s."""
+    text = DESCENT.replace("low = pad at altitude [4, 5]", "low = pad at altitude [2, 5]").replace(
+        "eventually [0, 8 s] in low", "eventually [0, 2 s] in low").replace(
+        "task down : land { always in pad }", "task down : land { always in pad  horizon 5 s }")
+    assert unmeetable(mission(text)) == []  # (check cannot tell)
+    with pytest.raises(NoPlanError) as e:
+        plan_mission(mission(text))
+    assert e.value.message.startswith("p/rise (takeoff) is infeasible")
+    assert "m up, for p/down to touch down within its window" in e.value.message
+    assert e.value.diagnostics[0].hint.startswith(
+        "it could end higher, but from there p/lower to p/down cannot come down")
+
+
 def test_a_ceiling_below_where_the_sub_task_must_end_is_left_to_the_landing_check():
     """From `high`'s bottom (4 m) the 5 s land window is too short whatever comes before,
     so no ceiling is set (it would make `rise` the one blamed): the check names `down`."""
