@@ -410,32 +410,23 @@ class Composer:
 
     def search(self, problem: SubtaskProblem, objective: Effort, milp=None,
                ahead: "_Ahead | None" = None, limit: float | None = None) -> Outcome:
-        """:meth:`_search`; for a sub-task that may take a detour (:meth:`detour_goal`),
-        within its limit less the detour's reserve, and when it ends without a proof, the
-        detour's plan (:meth:`detour_start`) if the search has none or a dearer one
-        (unproven, with the search's bound)."""
-        goal = None
-        if not (ahead is not None and ahead.fits(problem)) and self.tour_legs(problem,
-                                                                              objective) is None:
-            goal = self.detour_goal(problem, objective)
-        if goal is None:
-            return self._search(problem, objective, milp, ahead, limit)
-        cfg = self.solver.config
-        limit = self.solver.time_limit if limit is None else limit
-        own = None if limit is None else limit - min(cfg.detour_reserve,
-                                                     cfg.detour_reserve_share * limit)
-        out = self._search(problem, objective, milp, ahead, own)
+        """:meth:`_search`; for a sub-task that may take a detour (:meth:`detour_goal`)
+        and whose search ends with no plan (stopped, not infeasible), the detour's plan
+        (:meth:`detour_start`), unproven, with the search's bound. Its seconds come on top
+        of the time limit: a sub-task without a plan would end the mission."""
+        out = self._search(problem, objective, milp, ahead, limit)
         res = out.result
-        if res.status in (Status.OPTIMAL, Status.INFEASIBLE):
+        if res.status.has_solution or res.status in (Status.INFEASIBLE, Status.ERROR):
             return out
-        fallback = self.detour_start(problem, objective, goal)
-        seconds = res.seconds + (0.0 if fallback is None else fallback.result.seconds)
-        if fallback is None or (res.status.has_solution
-                                and res.objective <= fallback.result.objective):
-            out.result = dataclasses.replace(res, seconds=seconds)
+        if (ahead is not None and ahead.fits(problem)) or self.tour_legs(problem,
+                                                                          objective) is not None:
             return out
-        bound = None if res.bound is None else min(res.bound, fallback.result.objective)
-        fallback.result = dataclasses.replace(fallback.result, seconds=seconds, bound=bound)
+        goal = self.detour_goal(problem, objective)
+        fallback = None if goal is None else self.detour_start(problem, objective, goal)
+        if fallback is None:
+            return out
+        fallback.result = dataclasses.replace(
+            fallback.result, seconds=res.seconds + fallback.result.seconds, bound=res.bound)
         return fallback
 
     def _search(self, problem: SubtaskProblem, objective: Effort, milp=None,

@@ -69,16 +69,10 @@ class SearchConfig:
     # legs' plan its MILP starts from; 0: no legs
     tour_share: float = 0.25
     # --- a detour (mtlc.detour): a sub-task of at least this many steps with box-like
-    # obstacles in its straight way, whose search ends without a proof, falls back on a
-    # grid path's plan (an inventory drone's 80-step leg round one rack had no plan from
-    # SCIP for 17 s); 0: no detours. Shorter windows find a plan sooner than that
+    # obstacles in its straight way, whose search ends with no plan, falls back on a grid
+    # path's plan (an inventory drone's 80-step leg round one rack had no plan from SCIP
+    # for 17 s); 0: no detours. Shorter windows find a plan sooner than that
     detour_steps: int = 40
-    # its search keeps this much of the limit (at most this share of it) for the detour:
-    # the path, the MILP's build and HiGHS's completion took 0.5-4.3 s on the missions met.
-    # Only a search that ends unproven pays: a detour computed first cost missions/deliver's
-    # back, proven in 1.4-1.8 s, 0.4-1.0 s more
-    detour_reserve: float = 3.0
-    detour_reserve_share: float = 0.25
     # the grid path's vertical distance counts this many times the horizontal (a climb
     # over a rack costs a quadrotor's effort more than the way round it)
     detour_climb: float = 3.0
