@@ -7,6 +7,7 @@ with the error's documented code (docs/cli.md); no user input reaches a tracebac
 from __future__ import annotations
 
 import inspect
+import os
 import sys
 from contextlib import contextmanager
 from pathlib import Path
@@ -51,7 +52,6 @@ class _Reader:
 
     def _gone(self) -> None:
         self.gone = True
-        import os
         try:
             os.dup2(os.open(os.devnull, os.O_WRONLY), self.stream.fileno())
         except (OSError, ValueError):  # no file descriptor (a test's captured stream)

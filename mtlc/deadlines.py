@@ -115,9 +115,7 @@ def _known_start(mission: Mission, v: Vehicle, i: int, ends):
         return v.x0, None, where
     if v.kind not in ("quadrotor", "double_integrator"):
         return None
-    names = [n for n in _start_regions(mission, v, i) if len(mission.regions[n].pieces) == 1]
-    rows = [(P.A, P.b) for n in names for P in mission.regions[n].pieces]  # (a union
-    # bounds nothing as one polytope)
+    names, rows = _start_rows(mission, v, i)
     prev = f"{v.name}/{v.tasks[i - 1].name}"
     where = (" and ".join(names) + f", where {prev} hands over at rest" if names
              else f"where {prev} can end, at rest")
@@ -159,6 +157,14 @@ def _end_box(mission: Mission, v: Vehicle, i: int, start, memo: Memo):
 def _start_box(poly, mission: Mission):
     """The box of the polytope ``(A, b)`` within the workspace (nan where it is empty)."""
     return Polytope(*poly).bounding_box(Polytope.box(mission.workspace_lo, mission.workspace_hi))
+
+
+def _start_rows(mission: Mission, v: Vehicle, i: int) -> tuple[list[str], list]:
+    """The convex regions sub-task ``i`` is sure to start in (:func:`_start_regions`; a
+    union bounds nothing as one polytope) and their rows, ``(A, b)`` each."""
+    names = [n for n in _start_regions(mission, v, i) if len(mission.regions[n].pieces) == 1]
+    return names, [(mission.regions[n].pieces[0].A, mission.regions[n].pieces[0].b)
+                   for n in names]
 
 
 def _start_regions(mission: Mission, v: Vehicle, i: int) -> list[str]:
@@ -262,11 +268,11 @@ def touchdown_ceilings(mission: Mission, v: Vehicle) -> list[float | None]:
     touch down within its last sub-task's window (when that mode ends the mission on the
     ground: land), None where nothing lower is needed.
 
-    From the floor backwards: the last sub-task must start no higher than the floor plus
-    the most its mode can descend in its window, at rest at both ends
-    (:func:`_max_descent`); the sub-task before it must end no higher than that plus the
-    most the last one's predecessor can descend in its own, and so on, until a ceiling is
-    above the workspace's top. Each descent is an LP relaxation of its sub-task (the
+    From the floor backwards: the sub-task before the landing must end no higher than the
+    floor plus the most the land mode can descend in the landing's window, at rest at both
+    ends (:func:`_max_descent`); the one before that no higher than this ceiling plus the
+    most the sub-task between them can descend in its own window, and so on, until a
+    ceiling is above the workspace's top. Each descent is an LP relaxation of its sub-task (the
     vertical dynamics and limits, no formula), so each ceiling is necessary: a sub-task
     that ends higher leaves no plan to the sub-tasks after it, and held to it as an end
     condition it loses no plan the composition could have completed (docs/composition.md,
@@ -297,12 +303,11 @@ def _start_heights(mission: Mission, v: Vehicle, k: int) -> tuple[float, float]:
     """The lowest and highest altitude sub-task ``k`` can start at: those of the regions
     it is sure to start in, within the workspace."""
     floor, top = float(mission.workspace_lo[2]), float(mission.workspace_hi[2])
-    names = [n for n in _start_regions(mission, v, k) if len(mission.regions[n].pieces) == 1]
-    if not names:
+    _, rows = _start_rows(mission, v, k)
+    if not rows:
         return floor, top
-    A = np.vstack([mission.regions[n].pieces[0].A for n in names])
-    b = np.concatenate([mission.regions[n].pieces[0].b for n in names])
-    lo, hi = _start_box((A, b), mission)
+    lo, hi = _start_box((np.vstack([A for A, _ in rows]), np.concatenate([b for _, b in rows])),
+                        mission)
     return (floor, top) if np.isnan(lo[2]) else (float(lo[2]), float(hi[2]))
 
 
