@@ -23,7 +23,7 @@ import numpy as np
 from mtlc import detour, monitor
 from mtlc.accept import check_margin, measure
 from mtlc.conflicts import required_conflicts
-from mtlc.deadlines import out_of_reach, touchdown_ceilings, unmeetable
+from mtlc.deadlines import handoff_boxes, out_of_reach, unmeetable
 from mtlc.diagnose import (disagreement, explain, explain_clearance, second_opinion,
                             start_violation)
 from mtlc.errors import InternalError, MtlcError, NoPlanError, SolverError
@@ -155,7 +155,9 @@ class Composer:
             for task in v.tasks:
                 mode = v.modes[task.mode]
                 self.memo.max_step(mode.dynamics, mode)
-        self.ceilings = {v.name: touchdown_ceilings(mission, v) for v in mission.vehicles}
+        reserve = self.solver.config.reach_reserve
+        self.end_boxes = {v.name: handoff_boxes(mission, v, self.memo, reserve)
+                          for v in mission.vehicles}
 
     def plan(self) -> Plan:
         self.solver.require()
@@ -293,7 +295,7 @@ class Composer:
         # every switch happens in hover (the paper: hover "is involved in switching between
         # modes"): at rest, the next sub-task can hold any region its start is in
         h = Handoff(linear=end_rows(v, i), rest=ends_at_rest(self.mission, v, i))
-        h.ceiling = self.ceilings[v.name][i]
+        h.within = self.end_boxes[v.name][i]
         parts = [task.end] if task.end is not None else []
         if nxt is not None:
             if self.mission.settings.segments == "safe":
@@ -391,6 +393,12 @@ class Composer:
             milp = objective.model(problem)
             self.on_build(v, task, milp)
         out = self.search(problem, objective, milp, ahead)
+        box = problem.handoff.within
+        if (out.result.status is Status.INFEASIBLE and box is not None
+                and box.whole() is not box):  # the box's reserve may be what it cannot keep
+            problem = problem.relaxed(handoff=dataclasses.replace(problem.handoff,
+                                                                  within=box.whole()))
+            out = self.search(problem, objective)
         res = out.result
         if res.status is Status.ERROR:
             raise SolverError(f"{self.solver.name} returned no answer for {v.name}/{task.name}",

@@ -18,8 +18,10 @@ same bound (:func:`deadline_hint`).
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -31,7 +33,7 @@ from mtlc.formula_text import part_text
 from mtlc.geometry import Polytope, Region
 from mtlc.legs import MAX_PERMUTED, tour
 from mtlc.memo import Memo
-from mtlc.milp import conjuncts, step0_obligation
+from mtlc.milp import conjuncts, ends_at_rest, step0_obligation
 from mtlc.model import Formula, Mission, Op, SubTask, Vehicle
 from mtlc.reach import reachable_boxes
 
@@ -263,112 +265,165 @@ def _touchdown_errors(mission: Mission, v: Vehicle, i: int, x0, start_in,
         f"{task.horizon * mission.dt:g} s: give it a longer `horizon`")]
 
 
-def touchdown_ceilings(mission: Mission, v: Vehicle) -> list[float | None]:
-    """Per sub-task of ``v``, the highest altitude it may end at for the vehicle still to
-    touch down within its last sub-task's window (when that mode ends the mission on the
-    ground: land), None where nothing lower is needed.
+@dataclass(frozen=True)
+class EndBox:
+    """Where a sub-task must end for the ones after it to keep what they must in reach: per
+    position axis ``lo <= p[N] <= hi`` (``-inf``/``inf``: no bound), and per side what asks
+    for it, ``(later sub-task, phrase)`` or None (:func:`handoff_boxes`)."""
 
-    From the floor backwards: the sub-task before the landing must end no higher than the
-    floor plus the most the land mode can descend in the landing's window, at rest at both
-    ends (:func:`_max_descent`); the one before that no higher than this ceiling plus the
-    most the sub-task between them can descend in its own window, and so on, until a
-    ceiling is above the workspace's top. Each descent is an LP relaxation of its sub-task (the
-    vertical dynamics and limits, no formula), so each ceiling is necessary: a sub-task
-    that ends higher leaves no plan to the sub-tasks after it, and held to it as an end
-    condition it loses no plan the composition could have completed (docs/composition.md,
-    "Coming down in time"). Sub-tasks greedy for their own effort otherwise end where is
-    cheapest for them: a photo drone's climb and hover at the top of a 4-5 m box, from
-    where the default land window is too short."""
-    out: list[float | None] = [None] * len(v.tasks)
-    last = v.tasks[-1] if v.tasks else None
-    if (last is None or last.mode not in v.automaton.final or len(mission.workspace_lo) < 3
-            or v.kind not in ("quadrotor", "double_integrator")):
+    lo: np.ndarray
+    hi: np.ndarray
+    why: tuple  # per axis, (why lo, why hi)
+    # the same with every reach whole, without handoff_boxes' reserve (None: the same)
+    whole_lo: np.ndarray | None = None
+    whole_hi: np.ndarray | None = None
+
+    def whole(self) -> EndBox:
+        """The box without the reserve: the one that is only necessary."""
+        if self.whole_lo is None:
+            return self
+        return EndBox(self.whole_lo, self.whole_hi, self.why)
+
+    def needs(self, v: Vehicle) -> list[str]:
+        """The bounds in words, grouped by what asks for them: "at most 3.37 m up, for
+        p/down to touch down within its window"."""
+        groups: dict = {}
+        for a, ((lo, hi), (wlo, whi)) in enumerate(zip(zip(self.lo, self.hi), self.why)):
+            for bound, why, most in ((lo, wlo, False), (hi, whi, True)):
+                if why is not None and np.isfinite(bound):
+                    groups.setdefault(why, []).append(_bound_text(a, bound, most))
+        return [" and ".join(texts) + f", for {v.name}/{v.tasks[k].name} {phrase}"
+                for (k, phrase), texts in groups.items()]
+
+    def causes(self) -> list[tuple[int, str]]:
+        """What asks for its sides, ``(later sub-task, phrase)``, each once."""
+        return list(dict.fromkeys(w for pair in self.why for w in pair if w is not None))
+
+
+def _bound_text(axis: int, bound: float, most: bool) -> str:
+    if axis == 2:
+        return f"{'at most' if most else 'at least'} {bound:.2f} m up"
+    return f"{'xyz'[axis] if axis < 3 else f'p{axis}'} {'at most' if most else 'at least'} {bound:.2f} m"
+
+
+LANDING = "to touch down within its window"
+
+
+def handoff_boxes(mission: Mission, v: Vehicle, memo: Memo | None = None,
+                  reserve: float = 0.0) -> list[EndBox | None]:
+    """Per sub-task of ``v``, the box it must end in for every later sub-task still to keep
+    its deadlines and hand-offs in reach, None where that asks nothing of it.
+
+    From the last sub-task backwards: it must end where its mode and `end` say (land: on
+    the floor); sub-task k can start only within the most its mode can move the vehicle in
+    its window of that box (:func:`mtlc.reach.max_shift`, rest to rest, or to a free end),
+    and within the most it can move it in each top-level deadline's time of that deadline's
+    region (`eventually [a, b] in R` by b, and as :func:`_deadline_part` reads the others);
+    that start box, within where sub-task k - 1 hands over (its `end`, what k requires at
+    its start), is where k - 1 must end, and so on. Each shift is an LP relaxation of its
+    sub-task (one dynamics part, no formula, no obstacles), so each box is necessary: a
+    sub-task that ends outside it leaves a later one no plan (docs/composition.md, "Coming
+    down in time"). Sub-tasks greedy for their own effort otherwise end where is cheapest
+    for them: a photo drone's climb and hover at the top of a 4-5 m box, from where the
+    default land window is too short; a corridor scan at its near end, from where the door
+    is out of reach of the next sub-task's 4 s.
+
+    ``reserve``: each reach counts for this share less (SearchConfig.reach_reserve), as far
+    as the box then still meets where its sub-task hands over: a sub-task ends on its box's
+    face, and at the exact limit the later one has a single plan, as thin as a solver's
+    tolerance. A box is given only where it cuts into where the sub-task hands over; the
+    chain stops where a start box misses that altogether (no plan either way: the later
+    sub-task's own check, from where it is known to start, says why)."""
+    memo = memo or Memo()
+    out: list[EndBox | None] = [None] * len(v.tasks)
+    if len(v.tasks) < 2 or v.kind not in ("quadrotor", "double_integrator"):
         return out
-    floor, top = float(mission.workspace_lo[2]), float(mission.workspace_hi[2])
-    ceiling = floor  # (the last sub-task ends on the ground)
+    d, dt, threads = len(v.position), mission.dt, mission.settings.threads
+    ws_lo = np.asarray(mission.workspace_lo, float)[:d]
+    ws_hi = np.asarray(mission.workspace_hi, float)[:d]
+    last = v.tasks[-1]
+    lo, hi = ws_lo.copy(), ws_hi.copy()  # where sub-task k ends (with the reserve), and why
+    flo, fhi = lo.copy(), hi.copy()  # the same with every reach whole
+    why = [[None, None] for _ in range(d)]
+    if last.mode in v.automaton.final and d >= 3:
+        hi[2] = fhi[2] = lo[2]
+        why[2][1] = (len(v.tasks) - 1, LANDING)
+    keep = 1.0 - reserve
     for k in range(len(v.tasks) - 1, 0, -1):
-        drop = _max_descent(mission, v.modes[v.tasks[k].mode], v.tasks[k].horizon)
-        if drop is None or ceiling + drop >= top:
-            break
-        ceiling += drop
-        low, high = _start_heights(mission, v, k)
-        if ceiling < low:
-            break  # no plan either way: the landing's own check says why, and where
-        if ceiling < high:  # (else the regions it hands over in are low enough)
-            out[k - 1] = ceiling
+        task, mode = v.tasks[k], v.modes[v.tasks[k].mode]
+        model = mode.dynamics
+        tlo, thi, names = _end_target(mission, v, k, memo)
+        for a in range(d):
+            if tlo[a] > lo[a]:
+                lo[a], why[a][0] = tlo[a], (k, f"to end in {names}")
+            if thi[a] < hi[a]:
+                hi[a], why[a][1] = thi[a], (k, f"to end in {names}")
+        flo, fhi = np.maximum(flo, tlo), np.minimum(fhi, thi)
+        if np.any(flo > fhi + 1e-9):
+            break  # it cannot end where it must: its own check says why
+        if np.any((flo > ws_lo) | (fhi < ws_hi)):  # the start within its window's reach
+            shift = memo.max_shift(model, mode, task.horizon, ends_at_rest(mission, v, k),
+                                   threads)
+            lo, hi = lo - keep * shift[:, 1], hi + keep * shift[:, 0]
+            flo, fhi = flo - shift[:, 1], fhi + shift[:, 0]
+        for part in conjuncts(task.formula):
+            found = _deadline_part(task, part)
+            if found is None:
+                continue
+            name, steps = found
+            rlo, rhi = memo.bounding_box(mission.regions[name], mission.workspace)
+            rlo, rhi = rlo[:d], rhi[:d]
+            if np.isnan(rlo).any():  # (a region outside the workspace: mtlc.conflicts')
+                continue
+            shift = memo.max_shift(model, mode, steps, False, threads)
+            cause = (k, f"to reach {name} within {steps * dt:g} s")
+            for a in range(d):
+                if rlo[a] - keep * shift[a, 1] > lo[a]:
+                    lo[a], why[a][0] = rlo[a] - keep * shift[a, 1], cause
+                if rhi[a] + keep * shift[a, 0] < hi[a]:
+                    hi[a], why[a][1] = rhi[a] + keep * shift[a, 0], cause
+            flo, fhi = np.maximum(flo, rlo - shift[:, 1]), np.minimum(fhi, rhi + shift[:, 0])
+        plo, phi, _ = _end_target(mission, v, k - 1, memo)
+        flo, fhi = np.maximum(flo, plo), np.minimum(fhi, phi)
+        if np.any(flo > fhi + 1e-9):
+            break  # no plan either way: sub-task k's own check says why, and where
+        # the reserve as far as it leaves room, then within the workspace where none is asked
+        lo, hi = np.minimum(lo, np.maximum(flo, phi)), np.maximum(hi, np.minimum(fhi, plo))
+        for a in range(d):
+            if lo[a] <= ws_lo[a] + 1e-9:
+                lo[a], why[a][0] = ws_lo[a], None
+            if hi[a] >= ws_hi[a] - 1e-9:
+                hi[a], why[a][1] = ws_hi[a], None
+        cut_lo, cut_hi = lo > plo + 1e-6, hi < phi - 1e-6
+        if cut_lo.any() or cut_hi.any():
+            box = EndBox(np.where(cut_lo, lo, -np.inf), np.where(cut_hi, hi, np.inf),
+                         tuple((why[a][0] if cut_lo[a] else None,
+                                why[a][1] if cut_hi[a] else None) for a in range(d)))
+            whole_lo, whole_hi = np.where(cut_lo, flo, -np.inf), np.where(cut_hi, fhi, np.inf)
+            if not (np.array_equal(whole_lo, box.lo) and np.array_equal(whole_hi, box.hi)):
+                box = dataclasses.replace(box, whole_lo=whole_lo, whole_hi=whole_hi)
+            out[k - 1] = box
     return out
 
 
-def _start_heights(mission: Mission, v: Vehicle, k: int) -> tuple[float, float]:
-    """The lowest and highest altitude sub-task ``k`` can start at: those of the regions
-    it is sure to start in, within the workspace."""
-    floor, top = float(mission.workspace_lo[2]), float(mission.workspace_hi[2])
-    _, rows = _start_rows(mission, v, k)
-    if not rows:
-        return floor, top
-    lo, hi = _start_box((np.vstack([A for A, _ in rows]), np.concatenate([b for _, b in rows])),
-                        mission)
-    return (floor, top) if np.isnan(lo[2]) else (float(lo[2]), float(hi[2]))
-
-
-def _max_descent(mission: Mission, mode, steps: int) -> float | None:
-    """The most the mode can lower the position's third axis in ``steps`` steps from rest
-    to rest within the workspace: an LP over the dynamics' part that holds it
-    (mtlc.milp.dynamics_axes) and the invariant's rows within that part. None when the
-    mode has more than one phase (grasp) or the LP has no optimum: no bound."""
-    from mtlc.milp import dynamics_axes
-
-    model = mode.dynamics
-    if len(mode.phases) != 1 or steps < 1:
-        return None
-    floor, top = float(mission.workspace_lo[2]), float(mission.workspace_hi[2])
-    z = model.position[2]
-    S, U = next((list(s), list(u)) for s, u in dynamics_axes(model) if z in s)
-    G, h = mode.phases[0]
-    outside = [j for j in range(model.n) if j not in S]
-    keep = [r for r in range(len(h)) if not np.any(G[r, outside])]
-    G, h = G[np.ix_(keep, S)], h[keep]
-    ns, nu = len(S), len(U)
-    Ad, Bd, cd = model.Ad[np.ix_(S, S)], model.Bd[np.ix_(S, U)], model.cd[S]
-    ncol = (steps + 1) * ns + steps * nu
-
-    def x(k: int) -> int:
-        return k * ns
-
-    def u(k: int) -> int:
-        return (steps + 1) * ns + k * nu
-
-    eq, eq_rhs, ub, ub_rhs = [], [], [], []
-    for k in range(steps):
-        for i in range(ns):  # x(k+1) = Ad x(k) + Bd u(k) + cd
-            r = np.zeros(ncol)
-            r[x(k + 1) + i] = 1.0
-            r[x(k):x(k) + ns] -= Ad[i]
-            r[u(k):u(k) + nu] -= Bd[i]
-            eq.append(r); eq_rhs.append(cd[i])
-        for g, b in zip(G, h):  # the invariant at steps 1..N
-            r = np.zeros(ncol)
-            r[x(k + 1):x(k + 1) + ns] = g
-            ub.append(r); ub_rhs.append(b)
-    zi = S.index(z)
-    for k in (0, steps):  # at rest: every state of the part but the position zero
-        for i in range(ns):
-            if S[i] not in model.position:
-                r = np.zeros(ncol)
-                r[x(k) + i] = 1.0
-                eq.append(r); eq_rhs.append(0.0)
-    lo, hi = np.full(ncol, -np.inf), np.full(ncol, np.inf)
-    for k in range(steps + 1):
-        lo[x(k) + zi], hi[x(k) + zi] = floor, top
-    for k in range(steps):
-        lo[u(k):u(k) + nu] = np.asarray(mode.du_lo, float)[U]
-        hi[u(k):u(k) + nu] = np.asarray(mode.du_hi, float)[U]
-    c = np.zeros(ncol)
-    c[x(0) + zi], c[x(steps) + zi] = -1.0, 1.0  # min z(N) - z(0)
-    status, value = lp.minimize(c, np.array(ub) if ub else None, np.array(ub_rhs),
-                                np.array(eq), np.array(eq_rhs), lo, hi,
-                                threads=mission.settings.threads)
-    return None if status != lp.OPTIMAL else max(0.0, -value)
+def _end_target(mission: Mission, v: Vehicle, i: int, memo: Memo):
+    """(lo, hi, names): the box of the regions sub-task ``i`` must end in (its `end`, what
+    the next one requires at its start, an `always in R` of its own to its end; the
+    workspace where none), and those regions' names in words."""
+    d = len(v.position)
+    lo = np.asarray(mission.workspace_lo, float)[:d].copy()
+    hi = np.asarray(mission.workspace_hi, float)[:d].copy()
+    if i + 1 < len(v.tasks):
+        names = _start_regions(mission, v, i + 1)
+    else:
+        task = v.tasks[i]
+        names = ([c.region for c in conjuncts(task.end) if c.op is Op.IN and c.vehicle is None]
+                 if task.end is not None else [])
+    for name in names:
+        rlo, rhi = memo.bounding_box(mission.regions[name], mission.workspace)
+        if not np.isnan(rlo).any():
+            lo, hi = np.maximum(lo, rlo[:d]), np.minimum(hi, rhi[:d])
+    return lo, hi, " and ".join(names)
 
 
 def out_of_reach(problem: SubtaskProblem, plan) -> NoPlanError | None:
@@ -472,9 +527,24 @@ def _deadline(part: Formula, last: int, mission: Mission) -> str:
 def deadline_steps(mission: Mission, v: Vehicle, task: SubTask, part: Formula,
                     x0, start_in=None) -> tuple[str, float, int] | None:
     """For `eventually [a, b] in R`: (R, the least steps to reach it, b in steps, at most
-    the horizon); for `eventually [a, b] always [c, d] in R` (reach and stay), R must be
-    reached by b + c; for `always [a, b] in R` with a > 0, by a. None for another part, or
-    when the mode's limits bound nothing."""
+    the horizon); for the other deadlines :func:`_deadline_part` reads, as it reads them.
+    None for another part, or when the mode's limits bound nothing."""
+    found = _deadline_part(task, part)
+    if found is None:
+        return None
+    name, last = found
+    steps = least_steps(mission, v.modes[task.mode], x0, [mission.regions[name]],
+                        start_in=start_in)
+    if steps is None or steps <= 0:
+        return None
+    return name, steps, last
+
+
+def _deadline_part(task: SubTask, part: Formula) -> tuple[str, int] | None:
+    """(R, the step by which the vehicle must be in R) for a top-level part of ``task``'s
+    formula: `eventually [a, b] in R` by b (the horizon where b is), `eventually [a, b]
+    always [c, d] in R` (reach and stay) by b + c, `always [a, b] in R` with a > 0 by a;
+    None for another part."""
     f = part
     if f.op is Op.ALWAYS and f.lo > 0:  # in R from step a on: reached by a
         inner, last = f.args[0], min(f.lo, task.horizon)
@@ -487,12 +557,7 @@ def deadline_steps(mission: Mission, v: Vehicle, task: SubTask, part: Formula,
         return None
     if inner.op is not Op.IN or inner.vehicle is not None:
         return None
-    name = inner.region
-    steps = least_steps(mission, v.modes[task.mode], x0, [mission.regions[name]],
-                        start_in=start_in)
-    if steps is None or steps <= 0:
-        return None
-    return name, steps, last
+    return inner.region, last
 
 
 def least_steps(mission: Mission, mode, x0, regions, deadlines=None,

@@ -22,7 +22,7 @@ import time
 import numpy as np
 
 from mtlc.geometry import Polytope
-from mtlc.milp import conjuncts, target_box
+from mtlc.milp import conjuncts
 from mtlc.model import Op
 
 # the grid has at most this many nodes (its spacing follows from the workspace's volume):
@@ -182,7 +182,7 @@ def plan(problem, objective, to, config, memo, threads: int = 1):
     N = task.horizon
     arrive = N if to.hi is None else min(to.hi, N)
     h = problem.handoff
-    box = target_box(mission, [h.formula, h.next_start[0] if h.next_start else None], memo)
+    box = h.end_box(mission, memo)
     if box is not None and not np.all((box[0] <= path[-1]) & (path[-1] <= box[1])):
         # where it must end is beyond the goal: on to there, the goal passed when the
         # path's time says

@@ -14,7 +14,7 @@ import pulp
 
 from mtlc import monitor
 from mtlc.conflicts import start_broken
-from mtlc.deadlines import deadline_hint, tour_reason
+from mtlc.deadlines import LANDING, deadline_hint, tour_reason
 from mtlc.errors import NoPlanError, SolverError
 from mtlc.formula_text import part_str, part_text
 from mtlc.legs import sequence, tour
@@ -142,10 +142,7 @@ def culprit(problem: SubtaskProblem, solver: Solver) -> tuple[str, str | None]:
     alone = problem.relaxed(handoff=Handoff(rest=False), separation={})
     if _feasible(alone, solver):
         if not _feasible(problem.relaxed(separation={}), solver):
-            h = problem.handoff
-            binds = h.ceiling is not None and _feasible(problem.relaxed(
-                separation={}, handoff=dataclasses.replace(h, ceiling=None)), solver)
-            return _end_reason(problem, binds)
+            return _end_reason(problem, _box_causes(problem, solver))
         names = ", ".join(problem.others) or "other vehicles"
         fixed = (f"{names}'s plan is" if len(problem.others) == 1
                  else f"the plans of {names} are")
@@ -323,29 +320,47 @@ def _who(res: SolveResult, confirmed: SolveResult | None) -> str:
     return f"{res.solver}; {confirmed.solver} could not confirm it in its time limit"
 
 
-def _end_reason(problem: SubtaskProblem, ceiling_binds: bool = False) -> tuple[str, str]:
+def _box_causes(problem: SubtaskProblem, solver: Solver) -> list:
+    """What asks for the sides of the sub-task's end box (mtlc.deadlines.EndBox) that a
+    plan of it without the box ends beyond; [] when it has no plan without it either (or no
+    box): then the box is not what it cannot keep."""
+    h = problem.handoff
+    if h.within is None:
+        return []
+    milp = problem.relaxed(separation={}, handoff=dataclasses.replace(h, within=None)).build(PLAIN)
+    if not _any_plan(milp.prob, solver).status.has_solution:
+        return []
+    pos = problem.vehicle.modes[problem.task.mode].dynamics.position
+    out = []
+    for a, i in enumerate(pos):
+        p = milp.x[milp.N][i].value()
+        if p is None:
+            continue
+        if p < h.within.lo[a] - 1e-6:
+            out.append(h.within.why[a][0])
+        if p > h.within.hi[a] + 1e-6:
+            out.append(h.within.why[a][1])
+    return list(dict.fromkeys(out)) or h.within.causes()
+
+
+def _end_reason(problem: SubtaskProblem, box_causes: list | None = None) -> tuple[str, str]:
     """(reason, hint) when the sub-task can meet its formula but not end as it must;
-    ``ceiling_binds``: it could, but for its touchdown ceiling."""
+    ``box_causes``: it could, but for these sides of its end box (:func:`_box_causes`)."""
     v, task, h = problem.vehicle, problem.task, problem.handoff
     if problem.index + 1 < len(v.tasks):
         nxt = v.tasks[problem.index + 1]
         needs = ["at rest"] if h.rest else []
         needs += [label for *_, label in h.linear]  # its guard, the next mode's limits
-        landing = v.tasks[-1]
-        if h.ceiling is not None:
-            needs.append(f"at most {h.ceiling:.2f} m up, for {v.name}/{landing.name} to touch "
-                         "down within its window")
+        if h.within is not None:
+            needs += h.within.needs(v)
         first = step0_obligation(nxt.formula)
         if first.op is not Op.TRUE:
             needs.append(f"with `{part_str(first, problem.mission.dt)}` (what "
                          f"`{part_text(nxt.formula, problem.mission)}` asks at its start)")
         if task.end is not None:
             needs.append(f"with `end {part_text(task.end, problem.mission)}`")
-        if ceiling_binds:
-            hint = (f"it could end higher, but from there {v.name}/{nxt.name} to "
-                    f"{v.name}/{landing.name} cannot come down in their windows: give them "
-                    f"longer ones (a `horizon`, later deadlines), {v.name}/{landing.name} "
-                    "first")
+        if box_causes:
+            hint = _box_hint(v, nxt, box_causes)
         else:
             hint = ("lengthen this sub-task (its `horizon`, or a later deadline), or relax "
                     "what the next one asks at its start")
@@ -366,6 +381,28 @@ def _end_reason(problem: SubtaskProblem, ceiling_binds: bool = False) -> tuple[s
         if aloft is not None:
             return reason, aloft
     return reason, "lengthen this sub-task (its `horizon`, or a later deadline)"
+
+
+def _box_hint(v, nxt, causes) -> str:
+    """What to lengthen when a sub-task could end elsewhere but for its end box: the windows
+    of the later sub-tasks that ask for it, the furthest first."""
+    k, _ = max(causes)
+    far = v.tasks[k]
+    if all(phrase == LANDING for _, phrase in causes):
+        between = (f"{v.name}/{nxt.name}" if far is nxt
+                   else f"{v.name}/{nxt.name} to {v.name}/{far.name}")
+        return (f"it could end higher, but from there {between} cannot come down in "
+                f"{'its window' if far is nxt else 'their windows'}: give "
+                f"{'it a longer one' if far is nxt else 'them longer ones'} (a `horizon`, "
+                f"later deadlines), {v.name}/{far.name} first")
+    if far is nxt:
+        what = " or ".join(phrase.removeprefix("to ") for _, phrase in causes)
+        return (f"it could end elsewhere, but from there {v.name}/{nxt.name} could not "
+                f"{what}: give {v.name}/{nxt.name} more time (a `horizon`, a later deadline)")
+    what = "; ".join(f"{v.name}/{v.tasks[j].name} {phrase}" for j, phrase in sorted(causes))
+    return (f"it could end elsewhere, but from there {v.name}/{nxt.name} to "
+            f"{v.name}/{far.name} could not keep what they must ({what}): give them more "
+            f"time (a `horizon`, later deadlines), {v.name}/{far.name} first")
 
 
 def _kept_aloft(problem: SubtaskProblem) -> str | None:

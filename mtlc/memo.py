@@ -33,7 +33,8 @@ def _key(*polys: Polytope) -> tuple:
 
 
 class Memo:
-    """Memoized :mod:`mtlc.geometry` and :func:`mtlc.reach.max_step` for one mission."""
+    """Memoized :mod:`mtlc.geometry`, :func:`mtlc.reach.max_step` and
+    :func:`mtlc.reach.max_shift` for one mission."""
 
     def __init__(self):
         self._cells: dict = {}
@@ -44,6 +45,7 @@ class Memo:
         self._step: dict = {}
         self._chord: dict = {}
         self._points: dict = {}
+        self._shift: dict = {}
         self._kept = Bounds()  # the per-mode bounds earlier runs kept (mtlc.cache)
 
     def outside_cells(self, region: Region, bounds: Polytope, margin: float):
@@ -119,3 +121,15 @@ class Memo:
                 self._kept.put(reach.max_step, inputs, step)
             self._step[key] = step
         return self._step[key].copy()
+
+    def max_shift(self, model, mode, steps: int, rest_end: bool, threads: int = 1) -> np.ndarray:
+        """:func:`mtlc.reach.max_shift`, kept between runs as the other per-mode bounds."""
+        inputs = _mode_arrays(mode) + [model.Ad, model.Bd, model.cd, steps, float(rest_end)]
+        key = tuple(np.ascontiguousarray(a, float).tobytes() for a in inputs)
+        if key not in self._shift:
+            found, shift = self._kept.get(reach.max_shift, inputs)
+            if not found or shift is None:
+                shift = reach.max_shift(model, mode, steps, rest_end, threads)
+                self._kept.put(reach.max_shift, inputs, shift)
+            self._shift[key] = np.asarray(shift, float).reshape(len(model.position), 2)
+        return self._shift[key].copy()

@@ -73,9 +73,21 @@ class Handoff:
     # step must already clear by that deviation too; None otherwise
     next_chord: np.ndarray | None = None
     next_kept_out: tuple = ()
-    # the highest altitude it may end at for the vehicle to touch down within its last
-    # sub-task's window (mtlc.deadlines.touchdown_ceilings); None: no limit
-    ceiling: float | None = None
+    # the box its last position must lie in for the later sub-tasks to keep their
+    # deadlines in reach (mtlc.deadlines.handoff_boxes: an EndBox); None: no limit
+    within: object = None
+
+    def end_box(self, mission, memo):
+        """The box the last position must lie in: the regions it must end in
+        (mtlc.milp.target_box) within :attr:`within`; None when nothing is required."""
+        box = target_box(mission, [self.formula, self.next_start[0] if self.next_start else None],
+                         memo)
+        if self.within is None:
+            return box
+        d = len(self.within.lo)
+        lo, hi = (mission.workspace_lo.copy(), mission.workspace_hi.copy()) if box is None else box
+        lo[:d], hi[:d] = np.maximum(lo[:d], self.within.lo), np.minimum(hi[:d], self.within.hi)
+        return lo, hi
 
 
 @dataclass
@@ -190,9 +202,7 @@ class SubtaskProblem:
         boxes = [self.memo.bounding_box(mission.regions[r], mission.workspace)
                  for g in conjuncts(self.formula) if g.op is Op.EVENTUALLY
                  for r in union_regions(g.args[0]) or ()]
-        h = self.handoff
-        target = target_box(mission, [h.formula, h.next_start[0] if h.next_start else None],
-                            self.memo)
+        target = self.handoff.end_box(mission, self.memo)
         if target is not None:
             boxes.append(target)
         ends = [np.clip(p0, np.nan_to_num(lo, nan=-np.inf), np.nan_to_num(hi, nan=np.inf))
@@ -288,8 +298,13 @@ class SubtaskProblem:
             enc.motion = StepMotion(x, du, model, mission.dt, self.memo)
         h = self.handoff
         add_end_rows(prob, x[N], h.linear)
-        if h.ceiling is not None:
-            prob += x[N][model.position[2]] <= h.ceiling, "ceiling"
+        if h.within is not None:  # rows as well as bounds: a plan pinned in must keep them
+            for a, (i, lo, hi) in enumerate(zip(model.position, h.within.lo, h.within.hi)):
+                axis = "xyz"[a] if a < 3 else f"p{a}"
+                if np.isfinite(lo):
+                    prob += x[N][i] >= float(lo), f"end_{axis}_min"
+                if np.isfinite(hi):
+                    prob += x[N][i] <= float(hi), f"end_{axis}_max"
         if h.formula is not None:  # first, so the formula can reuse what it forces
             enc.require(h.formula, N)
         if h.next_start is not None:  # where the next sub-task starts with its margin
@@ -339,9 +354,7 @@ class SubtaskProblem:
         N, n, pidx = self.task.horizon, model.n, list(model.position)
         pos = [[x[k][i] for i in pidx] for k in range(N + 1)]
         pos_boxes = [(b[0][pidx], b[1][pidx]) for b in boxes]
-        h = self.handoff
-        target = target_box(mission, [h.formula, h.next_start[0] if h.next_start else None],
-                            self.memo)
+        target = self.handoff.end_box(mission, self.memo)
         if target is not None:  # backward reachability from where the sub-task must end
             pos_boxes = backward_tighten(pos_boxes, target, step)
         pos_boxes = self._kept_inside(pos_boxes)

@@ -101,6 +101,70 @@ def max_step(model, mode) -> np.ndarray:
     return out
 
 
+def max_shift(model, mode, steps: int, rest_end: bool, threads: int = 1) -> np.ndarray:
+    """Per position axis, the most a trajectory of ``steps`` steps from rest can move it down
+    and up: ``[[down, up], ...]`` (metres, ``inf`` where nothing bounds it), at rest again at
+    its last step when ``rest_end``. ``threads``: as :func:`mtlc.lp.minimize`.
+
+    An LP per axis and sign over the dynamics' part that holds the axis (the model's
+    independent parts, :func:`mtlc.milp.dynamics_axes`), with the invariant's rows within that part: the other parts and
+    the rows that couple them are dropped, so it is a relaxation, and each bound is sound.
+    Started from rest, a trajectory can wait there (rest is an equilibrium), so the bound
+    for ``steps`` bounds every shorter one too. A mode of several phases (grasp) gets
+    ``steps`` times :func:`max_step` instead, as sound and looser."""
+    from mtlc import lp
+    from mtlc.milp import dynamics_axes
+
+    pos = list(model.position)
+    out = np.zeros((len(pos), 2))
+    if steps < 1:
+        return out
+    if len(mode.phases) != 1:
+        step = max_step(model, mode)
+        return np.column_stack([steps * step, steps * step])
+    G_all, h_all = mode.phases[0]
+    for a, p in enumerate(pos):
+        S, U = next((list(s), list(u)) for s, u in dynamics_axes(model) if p in s)
+        outside = [j for j in range(model.n) if j not in S]
+        keep = [r for r in range(len(h_all)) if not np.any(G_all[r, outside])]
+        G, h = G_all[np.ix_(keep, S)], h_all[keep]
+        ns, nu = len(S), len(U)
+        Ad, Bd, cd = model.Ad[np.ix_(S, S)], model.Bd[np.ix_(S, U)], model.cd[S]
+        ncol = (steps + 1) * ns + steps * nu
+        xs = [k * ns for k in range(steps + 1)]
+        us = [(steps + 1) * ns + k * nu for k in range(steps)]
+        eq, eq_rhs, ub, ub_rhs = [], [], [], []
+        for k in range(steps):
+            for i in range(ns):  # x(k+1) = Ad x(k) + Bd u(k) + cd
+                r = np.zeros(ncol)
+                r[xs[k + 1] + i] = 1.0
+                r[xs[k]:xs[k] + ns] -= Ad[i]
+                r[us[k]:us[k] + nu] -= Bd[i]
+                eq.append(r); eq_rhs.append(cd[i])
+            for g, b in zip(G, h):  # the invariant at steps 1..N
+                r = np.zeros(ncol)
+                r[xs[k + 1]:xs[k + 1] + ns] = g
+                ub.append(r); ub_rhs.append(b)
+        for k in (0, steps) if rest_end else (0,):
+            for i in range(ns):  # at rest: every state of the part but the positions zero
+                if k == 0 or S[i] not in pos:
+                    r = np.zeros(ncol)
+                    r[xs[k] + i] = 1.0
+                    eq.append(r); eq_rhs.append(0.0)  # (and the start's positions at 0)
+        lo, hi = np.full(ncol, -np.inf), np.full(ncol, np.inf)
+        for k in range(steps):
+            lo[us[k]:us[k] + nu] = np.asarray(mode.du_lo, float)[U]
+            hi[us[k]:us[k] + nu] = np.asarray(mode.du_hi, float)[U]
+        for side, sign in enumerate((1.0, -1.0)):  # min p(N): down; min -p(N): up
+            c = np.zeros(ncol)
+            c[xs[steps] + S.index(p)] = sign
+            status, value = lp.minimize(c, np.array(ub) if ub else None, np.array(ub_rhs),
+                                        np.array(eq), np.array(eq_rhs), lo, hi, threads)
+            out[a, side] = (max(0.0, -value) if status == lp.OPTIMAL
+                            else np.inf)  # (unbounded, or no answer: no bound)
+    return out
+
+
 def _visited_at_start(p0, start_in, stop) -> bool:
     """Whether the start (the point ``p0``, or some point of the polytope ``start_in``)
     lies in the polytope ``stop``: then it is visited at step 0."""

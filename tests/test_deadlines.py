@@ -1,15 +1,19 @@
 """Deadlines the modes' limits rule out before anything is solved (mtlc.deadlines): every
 one reported, from where each sub-task is known to start, and none for missions that plan."""
 
+import dataclasses
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from mtlc.checker import load
-from mtlc.compose import plan_mission
+from mtlc.compose import Composer, plan_mission
+from mtlc.config import SEARCH
 from mtlc.conflicts import required_conflicts
-from mtlc.deadlines import touchdown_ceilings, unmeetable
+from mtlc.deadlines import handoff_boxes, unmeetable
 from mtlc.errors import NoPlanError
+from mtlc.verify import verify_plan
 
 from conftest import MISSIONS, ROOT, mission
 
@@ -220,14 +224,16 @@ def test_a_sub_task_before_a_landing_ends_low_enough_to_come_down_in_time(monkey
     the mission plans. Each ceiling lies within the region its sub-task hands over in:
     `rise`'s in `up` (what `lower` can come down from in 8 s, then `down` in 7.5 s)."""
     m = mission(DESCENT)
-    ceilings = touchdown_ceilings(m, m.vehicles[0])
-    assert 6.0 < ceilings[0] < 7.0 and 4.0 < ceilings[1] < 5.0 and ceilings[2] is None
+    boxes = handoff_boxes(m, m.vehicles[0])
+    ceilings = [None if b is None else b.hi[2] for b in boxes]
+    assert 6.0 < ceilings[0] < 7.0 and 4.0 < ceilings[1] < 5.0 and boxes[2] is None
+    assert all(np.all(b.hi[:2] == np.inf) for b in boxes[:2])  # (nothing asks x, y of them)
     plan = plan_mission(m)
     lower, down = plan.vehicles[0].subpaths[1:]
     assert lower.states[-1][2] <= ceilings[1] + 1e-6
     assert down.result.status.has_solution and down.states[-1][2] <= 1e-6
     import mtlc.compose
-    monkeypatch.setattr(mtlc.compose, "touchdown_ceilings", lambda m, v: [None] * len(v.tasks))
+    monkeypatch.setattr(mtlc.compose, "handoff_boxes", lambda m, v, *a: [None] * len(v.tasks))
     with pytest.raises(NoPlanError) as e:
         plan_mission(mission(DESCENT))
     assert e.value.message.startswith("p/down (land) is infeasible")
@@ -253,7 +259,7 @@ def test_a_ceiling_below_where_the_sub_task_must_end_is_left_to_the_landing_chec
     """From `high`'s bottom (4 m) the 5 s land window is too short whatever comes before,
     so no ceiling is set (it would make `rise` the one blamed): the check names `down`."""
     m = mission(LANDING)
-    assert touchdown_ceilings(m, m.vehicles[0]) == [None, None, None]
+    assert handoff_boxes(m, m.vehicles[0]) == [None, None, None]
 
 
 HOP = (MISSIONS / "hop.mtl").read_text()
@@ -289,3 +295,57 @@ def test_a_stay_that_starts_before_its_region_can_be_reached_is_ruled_out():
     diags = unmeetable(mission(text))
     assert diags and "`always [2 s, 3 s] in mid` cannot be met" in diags[0].message
     assert "it must be there from 2 s on" in diags[0].hint
+
+
+HALL = """
+workspace [0, 30] x [0, 10] x [0, 5]
+timestep 5 Hz
+region pad = box [1, 3] x [4, 6]
+region padup = pad at altitude [2, 3]
+region hall = box [2, 20] x [4, 6] x [2, 3]
+region door = box [22, 24] x [4, 6] x [2, 3]
+model q = quadrotor { mass 1.0 kg  mode steer { max_speed 2 m/s  max_tilt 20 deg } }
+vehicle d : q {
+  start (2, 5, 0)
+  task up : takeoff { always in pad and eventually [0, 6 s] in padup }
+  task scan : steer { eventually [0, 15 s] in hall }
+  task exit : steer { eventually [0, 4 s] in door }
+}
+"""
+
+
+def test_a_sub_task_ends_where_the_next_ones_deadline_stays_in_reach(monkeypatch):
+    """`scan` holds at once (the hall starts at the pad), greedy for its effort, and from
+    there the door is 20 m off, out of `exit`'s 4 s. Its end box (the most the steer mode
+    moves it in 4 s from rest, back from the door) sends it down the hall first; without
+    it the mission has no plan, as before such boxes."""
+    m = mission(HALL)
+    boxes = handoff_boxes(m, m.vehicles[0])
+    assert boxes[0] is None and boxes[2] is None
+    scan = boxes[1]
+    assert 14.0 < scan.lo[0] < 17.0 and scan.hi[0] == np.inf
+    assert scan.needs(m.vehicles[0])[0].startswith("x at least ")
+    assert scan.needs(m.vehicles[0])[0].endswith(", for d/exit to reach door within 4 s")
+    plan = plan_mission(m)
+    assert all(ch.ok for ch in verify_plan(plan))
+    end = plan.vehicles[0].subpaths[1].states[-1]
+    assert end[0] >= scan.lo[0] - 1e-6
+    import mtlc.compose
+    monkeypatch.setattr(mtlc.compose, "handoff_boxes", lambda m, v, *a: [None] * len(v.tasks))
+    with pytest.raises(NoPlanError) as e:
+        plan_mission(mission(HALL))
+    assert e.value.message.startswith("d/exit (steer) is infeasible")
+
+
+def test_a_box_it_cannot_keep_with_its_reserve_is_kept_whole():
+    """With 90 % of the steer mode's reach held in reserve, `scan`'s 10 s cannot take it
+    far enough down the hall; the box as the reach alone sets it can be kept, and is."""
+    text = HALL.replace("eventually [0, 15 s] in hall", "eventually [0, 10 s] in hall")
+    m = mission(text)
+    whole = handoff_boxes(m, m.vehicles[0])[1]
+    held = handoff_boxes(m, m.vehicles[0], reserve=0.9)[1]
+    assert held.whole().lo[0] == pytest.approx(whole.lo[0]) and held.lo[0] > 21.0
+    config = dataclasses.replace(SEARCH["highs"], reach_reserve=0.9)
+    plan = Composer(m, solver="highs", pipeline=False, config=config).plan()
+    assert all(ch.ok for ch in verify_plan(plan))
+    assert whole.lo[0] - 1e-6 <= plan.vehicles[0].subpaths[1].states[-1][0] < held.lo[0]
