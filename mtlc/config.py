@@ -81,10 +81,11 @@ class SearchConfig:
     detour_clearance: float = 0.1
     # --- where a sub-task hands over (mtlc.deadlines.handoff_boxes): it ends where a later
     # sub-task's deadline or hand-off is within this share less than its mode's most reach,
-    # where there is room (else within all of it). Greedy for its own effort, a sub-task
-    # ends on its box's face, and at the exact limit the later one is left a single,
-    # solver-tolerance-thin plan: a corridor scan left its 4 s exit none at 2e-7 m short
-    reach_reserve: float = 0.05
+    # where there is room (else within all of it). The reach is a relaxation (one axis, no
+    # formula, no obstacles), and greedy for its own effort a sub-task ends on its box's
+    # face: at the exact limit a corridor scan left its 4 s exit a plan 2e-7 m thin, and at
+    # 0.05 none, where the exit must also stop at rest by its end
+    reach_reserve: float = 0.2
     # --- a crossing's first passage (mtlc.passage): the first solve keeps it to the steps
     # a plan within this share above the least first-passage bound can pass at first
     passage_guess: float = 0.1

@@ -317,13 +317,14 @@ def handoff_boxes(mission: Mission, v: Vehicle, memo: Memo | None = None,
     From the last sub-task backwards: it must end where its mode and `end` say (land: on
     the floor); sub-task k can start only within the most its mode can move the vehicle in
     its window of that box (:func:`mtlc.reach.max_shift`, rest to rest, or to a free end),
-    and within the most it can move it in each top-level deadline's time of that deadline's
-    region (`eventually [a, b] in R` by b, and as :func:`_deadline_part` reads the others);
+    and within the most it can move it by each top-level deadline of that deadline's region
+    (`eventually [a, b] in R` by b, and as :func:`_deadline_part` reads the others), where
+    it must still come to rest by its window's end if it ends at rest;
     that start box, within where sub-task k - 1 hands over (its `end`, what k requires at
     its start), is where k - 1 must end, and so on. Each shift is an LP relaxation of its
     sub-task (one dynamics part, no formula, no obstacles), so each box is necessary: a
-    sub-task that ends outside it leaves a later one no plan (docs/composition.md, "Coming
-    down in time"). Sub-tasks greedy for their own effort otherwise end where is cheapest
+    sub-task that ends outside it leaves a later one no plan (docs/composition.md, "Ending
+    where the later sub-tasks can go on"). Sub-tasks greedy for their own effort otherwise end where is cheapest
     for them: a photo drone's climb and hover at the top of a 4-5 m box, from where the
     default land window is too short; a corridor scan at its near end, from where the door
     is out of reach of the next sub-task's 4 s.
@@ -353,6 +354,7 @@ def handoff_boxes(mission: Mission, v: Vehicle, memo: Memo | None = None,
         task, mode = v.tasks[k], v.modes[v.tasks[k].mode]
         model = mode.dynamics
         tlo, thi, names = _end_target(mission, v, k, memo)
+        rest = ends_at_rest(mission, v, k)
         for a in range(d):
             if tlo[a] > lo[a]:
                 lo[a], why[a][0] = tlo[a], (k, f"to end in {names}")
@@ -362,8 +364,7 @@ def handoff_boxes(mission: Mission, v: Vehicle, memo: Memo | None = None,
         if np.any(flo > fhi + 1e-9):
             break  # it cannot end where it must: its own check says why
         if np.any((flo > ws_lo) | (fhi < ws_hi)):  # the start within its window's reach
-            shift = memo.max_shift(model, mode, task.horizon, ends_at_rest(mission, v, k),
-                                   threads)
+            shift = memo.max_shift(model, mode, task.horizon, rest, threads)
             lo, hi = lo - keep * shift[:, 1], hi + keep * shift[:, 0]
             flo, fhi = flo - shift[:, 1], fhi + shift[:, 0]
         for part in conjuncts(task.formula):
@@ -375,7 +376,7 @@ def handoff_boxes(mission: Mission, v: Vehicle, memo: Memo | None = None,
             rlo, rhi = rlo[:d], rhi[:d]
             if np.isnan(rlo).any():  # (a region outside the workspace: mtlc.conflicts')
                 continue
-            shift = memo.max_shift(model, mode, steps, False, threads)
+            shift = memo.max_shift(model, mode, task.horizon, rest, threads, by=steps)
             cause = (k, f"to reach {name} within {steps * dt:g} s")
             for a in range(d):
                 if rlo[a] - keep * shift[a, 1] > lo[a]:
@@ -394,7 +395,7 @@ def handoff_boxes(mission: Mission, v: Vehicle, memo: Memo | None = None,
                 lo[a], why[a][0] = ws_lo[a], None
             if hi[a] >= ws_hi[a] - 1e-9:
                 hi[a], why[a][1] = ws_hi[a], None
-        cut_lo, cut_hi = lo > plo + 1e-6, hi < phi - 1e-6
+        cut_lo, cut_hi = flo > plo + 1e-6, fhi < phi - 1e-6  # (where it is necessary)
         if cut_lo.any() or cut_hi.any():
             box = EndBox(np.where(cut_lo, lo, -np.inf), np.where(cut_hi, hi, np.inf),
                          tuple((why[a][0] if cut_lo[a] else None,

@@ -23,10 +23,17 @@ def minimize(c, A_ub=None, b_ub=None, A_eq=None, b_eq=None, lo=None, hi=None,
     count gets no answer (mtlc.solver.HiGHS), and a pool with worker threads does not
     survive mtlc.race's fork. So this run asks for exactly that count: one thread makes no
     workers, and with more the race is told to start its entrants from a fork server."""
+    return minimize_each([c], A_ub, b_ub, A_eq, b_eq, lo, hi, threads)[0]
+
+
+def minimize_each(costs, A_ub=None, b_ub=None, A_eq=None, b_eq=None, lo=None, hi=None,
+                  threads: int = 1) -> list[tuple[str, float | None]]:
+    """:func:`minimize` for each cost vector of ``costs`` over the same rows and bounds: one
+    HiGHS model, each solve started from the last one's basis."""
     import highspy
 
-    c = np.asarray(c, float)
-    n = len(c)
+    costs = [np.asarray(c, float) for c in costs]
+    n = len(costs[0])
     blocks, row_lo, row_hi = [], [], []
     if A_ub is not None and len(A_ub):
         blocks.append(np.asarray(A_ub, float))
@@ -37,7 +44,7 @@ def minimize(c, A_ub=None, b_ub=None, A_eq=None, b_eq=None, lo=None, hi=None,
     A = np.vstack(blocks) if blocks else np.zeros((0, n))
     lp = highspy.HighsLp()
     lp.num_col_, lp.num_row_ = n, len(A)
-    lp.col_cost_ = c
+    lp.col_cost_ = costs[0]
     lp.col_lower_ = np.zeros(n) if lo is None else np.where(np.isfinite(lo), lo, -highspy.kHighsInf)
     lp.col_upper_ = (np.full(n, highspy.kHighsInf) if hi is None
                      else np.where(np.isfinite(hi), hi, highspy.kHighsInf))
@@ -51,7 +58,13 @@ def minimize(c, A_ub=None, b_ub=None, A_eq=None, b_eq=None, lo=None, hi=None,
     lp.a_matrix_.index_ = rows
     lp.a_matrix_.value_ = A[rows, cols]
     h = _highs(lp, threads)
-    return outcome(h)
+    out = [outcome(h)]
+    every = np.arange(n, dtype=np.int32)
+    for c in costs[1:]:
+        h.changeColsCost(n, every, c)
+        h.run()
+        out.append(outcome(h))
+    return out
 
 
 def _highs(lp, threads: int, iterations: int | None = None):

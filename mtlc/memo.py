@@ -122,14 +122,18 @@ class Memo:
             self._step[key] = step
         return self._step[key].copy()
 
-    def max_shift(self, model, mode, steps: int, rest_end: bool, threads: int = 1) -> np.ndarray:
+    def max_shift(self, model, mode, steps: int, rest_end: bool, threads: int = 1,
+                  by: int | None = None) -> np.ndarray:
         """:func:`mtlc.reach.max_shift`, kept between runs as the other per-mode bounds."""
-        inputs = _mode_arrays(mode) + [model.Ad, model.Bd, model.cd, steps, float(rest_end)]
+        if by is not None and not rest_end:
+            steps, by = min(by, steps), None  # (the same bound: one entry)
+        inputs = _mode_arrays(mode) + [model.Ad, model.Bd, model.cd, steps, float(rest_end),
+                                       -1 if by is None else by]
         key = tuple(np.ascontiguousarray(a, float).tobytes() for a in inputs)
         if key not in self._shift:
             found, shift = self._kept.get(reach.max_shift, inputs)
             if not found or shift is None:
-                shift = reach.max_shift(model, mode, steps, rest_end, threads)
+                shift = reach.max_shift(model, mode, steps, rest_end, threads, by)
                 self._kept.put(reach.max_shift, inputs, shift)
             self._shift[key] = np.asarray(shift, float).reshape(len(model.position), 2)
         return self._shift[key].copy()

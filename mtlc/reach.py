@@ -101,27 +101,46 @@ def max_step(model, mode) -> np.ndarray:
     return out
 
 
-def max_shift(model, mode, steps: int, rest_end: bool, threads: int = 1) -> np.ndarray:
+AT_STEPS = 12  # how many steps max_shift(by=...) solves at, at most (each one an LP)
+
+
+def max_shift(model, mode, steps: int, rest_end: bool, threads: int = 1,
+              by: int | None = None) -> np.ndarray:
     """Per position axis, the most a trajectory of ``steps`` steps from rest can move it down
     and up: ``[[down, up], ...]`` (metres, ``inf`` where nothing bounds it), at rest again at
-    its last step when ``rest_end``. ``threads``: as :func:`mtlc.lp.minimize`.
+    its last step when ``rest_end``; with ``by``, the most it can have moved it at some step
+    up to ``by`` (a deadline within the window). ``threads``: as :func:`mtlc.lp.minimize`.
 
     An LP per axis and sign over the dynamics' part that holds the axis (the model's
-    independent parts, :func:`mtlc.milp.dynamics_axes`), with the invariant's rows within that part: the other parts and
-    the rows that couple them are dropped, so it is a relaxation, and each bound is sound.
-    Started from rest, a trajectory can wait there (rest is an equilibrium), so the bound
-    for ``steps`` bounds every shorter one too. A mode of several phases (grasp) gets
-    ``steps`` times :func:`max_step` instead, as sound and looser."""
+    independent parts, :func:`mtlc.milp.dynamics_axes`), with the invariant's rows within
+    that part: the other parts and the rows that couple them are dropped, so it is a
+    relaxation, and each bound is sound. Started from rest, a trajectory can wait there
+    (rest is an equilibrium), so with a free end the bound at step ``by`` bounds every
+    earlier step too; one that must be at rest again at its last step is solved at up to
+    AT_STEPS steps down from ``by``, over a window a little longer (as the comment below
+    says why): reaching farther sooner may leave it too little time to stop. A mode of
+    several phases (grasp) gets ``by`` times :func:`max_step` instead, as sound and looser."""
     from mtlc import lp
     from mtlc.milp import dynamics_axes
 
+    deadline = by is not None
+    by = steps if by is None else min(by, steps)
+    at: range | tuple = (by,)
+    if not rest_end:
+        steps = by  # (the steps after it ask nothing of the free end)
+    elif deadline:
+        # a plan in R at step t, then at rest at N, waits g - 1 more steps at its start to be
+        # there at the next of every g-th step down from b, then at rest at N + g - 1: so an
+        # LP at each of those steps over N + g - 1 steps bounds every step up to b
+        g = -(-by // AT_STEPS)
+        at, steps = range(by, 0, -g), steps + g - 1
     pos = list(model.position)
     out = np.zeros((len(pos), 2))
-    if steps < 1:
+    if by < 1:
         return out
     if len(mode.phases) != 1:
         step = max_step(model, mode)
-        return np.column_stack([steps * step, steps * step])
+        return np.column_stack([by * step, by * step])
     G_all, h_all = mode.phases[0]
     for a, p in enumerate(pos):
         S, U = next((list(s), list(u)) for s, u in dynamics_axes(model) if p in s)
@@ -155,12 +174,18 @@ def max_shift(model, mode, steps: int, rest_end: bool, threads: int = 1) -> np.n
         for k in range(steps):
             lo[us[k]:us[k] + nu] = np.asarray(mode.du_lo, float)[U]
             hi[us[k]:us[k] + nu] = np.asarray(mode.du_hi, float)[U]
-        for side, sign in enumerate((1.0, -1.0)):  # min p(N): down; min -p(N): up
-            c = np.zeros(ncol)
-            c[xs[steps] + S.index(p)] = sign
-            status, value = lp.minimize(c, np.array(ub) if ub else None, np.array(ub_rhs),
-                                        np.array(eq), np.array(eq_rhs), lo, hi, threads)
-            out[a, side] = (max(0.0, -value) if status == lp.OPTIMAL
+        costs = []
+        for sign in (1.0, -1.0):  # min p(t): down; min -p(t): up
+            for t in at:
+                c = np.zeros(ncol)
+                c[xs[t] + S.index(p)] = sign
+                costs.append(c)
+        found = lp.minimize_each(costs, np.array(ub) if ub else None, np.array(ub_rhs),
+                                 np.array(eq), np.array(eq_rhs), lo, hi, threads)
+        half = len(found) // 2
+        for side, answers in enumerate((found[:half], found[half:])):
+            out[a, side] = (max(0.0, *(-value for _, value in answers))
+                            if all(status == lp.OPTIMAL for status, _ in answers)
                             else np.inf)  # (unbounded, or no answer: no bound)
     return out
 

@@ -13,6 +13,7 @@ from mtlc.config import SEARCH
 from mtlc.conflicts import required_conflicts
 from mtlc.deadlines import handoff_boxes, unmeetable
 from mtlc.errors import NoPlanError
+from mtlc.reach import max_shift
 from mtlc.verify import verify_plan
 
 from conftest import MISSIONS, ROOT, mission
@@ -349,3 +350,20 @@ def test_a_box_it_cannot_keep_with_its_reserve_is_kept_whole():
     plan = Composer(m, solver="highs", pipeline=False, config=config).plan()
     assert all(ch.ok for ch in verify_plan(plan))
     assert whole.lo[0] - 1e-6 <= plan.vehicles[0].subpaths[1].states[-1][0] < held.lo[0]
+
+
+def test_the_corridor_scan_ends_where_the_exit_can_pass_the_door_and_stop():
+    """missions/corridor.mtl: `exit` must pass the fire door within 4 s *and* be at rest at
+    its end. The scan's box counts both (the reach by the deadline, stopping after), so
+    the scan ends far enough down the corridor; from the box of the reach alone, with no
+    stop after it, the exit had no plan."""
+    m = load(MISSIONS / "corridor.mtl")
+    d = m.vehicles[0]
+    scan = handoff_boxes(m, d)[1]
+    steer = d.modes["steer"]
+    free = max_shift(steer.dynamics, steer, 20, False)[0, 1]
+    stop = max_shift(steer.dynamics, steer, 20, True, by=20)[0, 1]
+    assert scan.lo[0] == pytest.approx(21.5 - stop) and stop < free - 0.5  # (the door: 21.5)
+    plan = plan_mission(m)
+    assert all(ch.ok for ch in verify_plan(plan))
+    assert plan.vehicles[0].subpaths[1].states[-1][0] >= scan.lo[0] - 1e-6

@@ -12,7 +12,8 @@ from mtlc.compose import Composer, Plan
 from mtlc.memo import Memo
 from mtlc.problem import free_space_boxes
 from mtlc.geometry import Polytope, outside_cells
-from mtlc.reach import in_invariant, invariant_box, max_step, reachable_boxes
+from mtlc import reach
+from mtlc.reach import in_invariant, invariant_box, max_shift, max_step, reachable_boxes
 from mtlc.solver import cost_tolerance, make_solver
 
 from conftest import MISSIONS
@@ -51,6 +52,25 @@ def test_no_step_between_admissible_states_exceeds_max_step(rescue, name):
         seen += 1
         assert np.all(np.abs(x2[pos] - x[pos]) <= step + 1e-9)
     assert seen > 50
+
+
+def test_reaching_by_a_deadline_and_stopping_after_is_bounded_soundly(rescue, monkeypatch):
+    """In 20 steps at 0.5 m/s, steer moves the vehicle at most 2 m (free end); it must stop
+    again by the end, so less by its last step; and at *some* step up to the 20th, less
+    than free, at least as far as rest to rest. Solved at 12 of those steps over a window a
+    step longer, the bound holds what an LP at every step gives (the exact bound)."""
+    mode = rescue.vehicles[0].modes["steer"]
+    model = mode.dynamics
+    free = max_shift(model, mode, 20, False)
+    rest = max_shift(model, mode, 20, True)
+    by = max_shift(model, mode, 20, True, by=20)
+    assert np.all(free[:2] <= 0.5 * 20 * 0.2 + 1e-6)
+    assert np.all(rest[:2] < free[:2] - 0.1) and np.all(rest <= free)
+    assert np.all(by >= rest - 1e-9) and np.all(by[:2] < free[:2])
+    assert np.allclose(max_shift(model, mode, 30, False, by=20), free)
+    monkeypatch.setattr(reach, "AT_STEPS", 1000)
+    exact = max_shift(model, mode, 20, True, by=20)
+    assert np.all(exact <= by + 1e-9) and np.all(exact >= rest - 1e-9)
 
 
 def test_the_climb_bounds_the_reachable_altitude(rescue):
