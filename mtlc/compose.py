@@ -634,10 +634,13 @@ class Composer:
                 problem.handoff if last else Handoff(rest=rest),
                 {k - begin: polys for k, polys in problem.separation.items()
                  if begin < k <= begin + T}, self.encoding, self.memo)
+            # its share of what is left, but never less than a second (nor more than the
+            # budget): a leg's search without a plan has a detour on top of its limit
+            # (mtlc.detour), and the one after it must still get its turn, as every
+            # sub-task gets one (search's _whole)
             left = (None if budget is None
-                    else (budget - (time.perf_counter() - t0)) / (len(tasks) - j))
-            if left is not None and left <= 0:
-                return None
+                    else max((budget - (time.perf_counter() - t0)) / (len(tasks) - j),
+                             min(budget, 1.0)))
             try:
                 out = self.search(leg, self.objective(task), limit=left)
             except MtlcError:

@@ -87,10 +87,13 @@ def test_the_tour_is_solved_from_its_legs_plan_and_keeps_the_optimum():
 
 
 def test_a_tour_out_of_time_is_told_to_split_into_legs():
+    """(Without legs and detours: each leg gets a moment however little is left, and these
+    legs find a plan in it.)"""
     from mtlc.errors import NoPlanError
     from mtlc.compose import plan_mission
+    alone = dataclasses.replace(SEARCH["cbc"], tour_share=0.0, detour_steps=0)
     with pytest.raises(NoPlanError) as e:
-        plan_mission(mission(TOUR), solver="cbc", time_limit=0.01)
+        plan_mission(mission(TOUR), solver="cbc", time_limit=0.01, config=alone)
     assert e.value.exit_code == 3
     assert "one sub-task per region" in e.value.diagnostics[0].hint
 
@@ -162,3 +165,34 @@ def test_a_tour_whose_legs_have_no_plan_leaves_the_whole_milp_the_rest_of_its_li
     whole = [lim for name, lim in _LegsStop.log if "#" not in name]
     assert legs_tried and whole
     assert whole[-1] <= 30.0 - 0.5 * len(legs_tried)
+
+
+class _FirstLegSlow(HiGHS):
+    """HiGHS, whose first leg's MILP takes longer than the tour's whole budget (as a leg
+    with no plan whose detour runs on top of its limit does); every MILP's name and time
+    limit is logged."""
+
+    log: list = []
+
+    def solve(self, prob, search="effort", time_limit=None, warm_start=False):
+        type(self).log.append((prob.name, self.time_limit))
+        res = super().solve(prob, search, time_limit, warm_start)
+        if "#1" in prob.name:
+            time.sleep(1.5)
+        return res
+
+
+def test_a_leg_after_one_that_overran_the_budget_still_gets_its_turn():
+    """The first leg takes more than the legs' whole budget; the next ones still get a
+    second each, and the tour its plan from them (inventory's third leg was once left no
+    time after the second's detour, and the scan no plan at all)."""
+    m = mission(TOUR)
+    _FirstLegSlow.log = []
+    c = Composer(m, solver=_FirstLegSlow(SolveSettings(time_limit=2.0)), pipeline=False)
+    v = m.vehicles[0]
+    problem = c.problem(v, 0, v.x0, 0, {})
+    budget = c.solver.config.tour_share * 2.0
+    assert budget < 1.5
+    assert c.tour_start(problem, Effort(), 2.0) is not None
+    assert any("#2" in name for name, _ in _FirstLegSlow.log)
+    assert any("#3" in name for name, _ in _FirstLegSlow.log)
