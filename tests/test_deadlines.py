@@ -367,3 +367,44 @@ def test_the_corridor_scan_ends_where_the_exit_can_pass_the_door_and_stop():
     plan = plan_mission(m)
     assert all(ch.ok for ch in verify_plan(plan))
     assert plan.vehicles[0].subpaths[1].states[-1][0] >= scan.lo[0] - 1e-6
+
+
+
+ROWS = """
+workspace [0, 40] x [0, 20] x [0, 6]
+timestep 5 Hz
+region barn = box [1, 3] x [1, 3]
+region barnup = barn at altitude [2, 3]
+region row1w = box [5, 6] x [5, 6] x [1.5, 2.5]
+region row1e = box [30, 31] x [5, 6] x [1.5, 2.5]
+region row2e = box [30, 31] x [10, 11] x [1.5, 2.5]
+model quad = quadrotor { mass 1.2 kg  mode steer { max_speed 4 m/s  max_tilt 25 deg } }
+vehicle d : quad {
+  start (2, 2, 0)
+  task up   : takeoff { always in barn and eventually [0, 6 s] in barnup }
+  task to1  : steer { eventually [0, 10 s] in row1w }
+  task row1 : steer { eventually [0, 8 s] in row1e }
+  task to2  : steer { eventually [0, 10 s] in row2e }
+}
+"""
+
+
+def test_the_reserve_covers_what_the_relaxed_reach_leaves_out():
+    """A crop sprayer's `to1` must end at x >= 3.9 for `row1` to be at row1e, 25 m on,
+    within 8 s and at rest then: so says the reach's relaxation, but from row1w itself
+    (x <= 6, where `to1` ends without the reserve) `row1` has no plan. With the reserve
+    (x >= 9.1) up front the mission plans: the reserve is kept wherever it leaves room,
+    not only where a plan would end on the box's face."""
+    m = mission(ROWS)
+    d = m.vehicles[0]
+    config = SEARCH["highs"]
+    whole = handoff_boxes(m, d)[1]
+    held = handoff_boxes(m, d, reserve=config.reach_reserve)[1]
+    assert whole.lo[0] < 5.0 < 6.0 < held.lo[0]
+    plan = Composer(m, solver="highs", pipeline=False).plan()
+    assert all(ch.ok for ch in verify_plan(plan))
+    assert plan.vehicles[0].subpaths[1].states[-1][0] >= held.lo[0] - 1e-6
+    with pytest.raises(NoPlanError) as e:
+        Composer(m, solver="highs", pipeline=False,
+                 config=dataclasses.replace(config, reach_reserve=0.0)).plan()
+    assert e.value.message.startswith("d/row1 (steer) is infeasible")
