@@ -620,7 +620,8 @@ def part_fleets(say, out: Path, sizes, deadline: float, limit: float) -> None:
 
 
 UNDESIGNED = ("patrol", "deliver", "watch", "survey", "hall", "bridge", "aisle", "inspect",
-              "gate", "fetch", "response", "ring", "trio", "inventory", "relay", "corridor")
+              "gate", "fetch", "response", "ring", "trio", "inventory", "relay", "corridor",
+              "spray")
 
 
 def part_undesigned(say, out: Path, limit: float) -> None:
