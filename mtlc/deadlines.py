@@ -14,6 +14,10 @@ cannot be met by any plan, whatever the earlier sub-tasks do. `mtlc check` repor
 and `mtlc solve` stops on them before its first MILP; :func:`out_of_reach` repeats them
 from each sub-task's exact start state before its MILP, and mtlc.diagnose's hints use the
 same bound (:func:`deadline_hint`).
+
+Backwards, :func:`handoff_boxes` bounds where each sub-task must end for the later ones'
+deadlines and hand-offs to stay in reach (docs/composition.md, "Ending where the later
+sub-tasks can go on"): the end condition the composer gives each sub-task.
 """
 
 from __future__ import annotations
