@@ -354,10 +354,11 @@ def handoff_boxes(mission: Mission, v: Vehicle, memo: Memo | None = None,
         hi[2] = fhi[2] = lo[2]
         why[2][1] = (len(v.tasks) - 1, LANDING)
     keep = 1.0 - reserve
+    targets = [_end_target(mission, v, i, memo) for i in range(len(v.tasks))]
     for k in range(len(v.tasks) - 1, 0, -1):
         task, mode = v.tasks[k], v.modes[v.tasks[k].mode]
         model = mode.dynamics
-        tlo, thi, names = _end_target(mission, v, k, memo)
+        tlo, thi, names = targets[k]
         rest = ends_at_rest(mission, v, k)
         for a in range(d):
             if tlo[a] > lo[a]:
@@ -388,7 +389,7 @@ def handoff_boxes(mission: Mission, v: Vehicle, memo: Memo | None = None,
                 if rhi[a] + keep * shift[a, 0] < hi[a]:
                     hi[a], why[a][1] = rhi[a] + keep * shift[a, 0], cause
             flo, fhi = np.maximum(flo, rlo - shift[:, 1]), np.minimum(fhi, rhi + shift[:, 0])
-        plo, phi, _ = _end_target(mission, v, k - 1, memo)
+        plo, phi, _ = targets[k - 1]
         flo, fhi = np.maximum(flo, plo), np.minimum(fhi, phi)
         if np.any(flo > fhi + 1e-9):
             break  # no plan either way: sub-task k's own check says why, and where
