@@ -53,14 +53,22 @@ class Passage:
 
     region: str
     group: int
-    cell: int
-    labels: tuple  # ((step, label), ...)
+    cells: tuple  # one cell, or the windows of one wall: every plan passes one of them
+    labels: tuple  # ((step, label), ...) in step order, a label per cell at each step
+    cell_of: tuple  # the cell of each label
+
+    @property
+    def steps(self) -> int:
+        """How many steps have a label of the passage."""
+        return len({t for t, _ in self.labels})
 
 
 def passages(enc) -> list[Passage]:
     """The cells of the free-space labels of the encoder ``enc`` that every label walk
-    passes (module docstring). A walk over the steps with labels keeps to the transition
-    rows between consecutive steps (cells no step can join are never consecutive labels),
+    passes (module docstring), or, for a wall with several windows, the set of them: no
+    walk avoids all, and a plan's first passage is its first step in any of them. A walk
+    over the steps with labels keeps to the transition rows between consecutive steps
+    (cells no step can join are never consecutive labels),
     and, safe between samples, to cells that meet; across a step without labels it may
     change to any cell. A cell no walk from the first labelled step to the last avoids
     is a passage (where the window must end on the other side: a crossing whose next
@@ -75,21 +83,42 @@ def passages(enc) -> list[Passage]:
         cells = by_step[steps[0]][0]
         if len(cells) < 3 or all(len(C.b) == 1 for C in cells):
             continue
+        first, last = set(by_step[steps[0]][1]), set(by_step[steps[-1]][1])
+        mine = []
         for c in range(len(cells)):
-            if c in by_step[steps[0]][1]:
+            if c in first:
                 continue  # a cell it may start in: passed first at the start, no narrowing
-            labels = tuple((t, by_step[t][1][c]) for t in steps if c in by_step[t][1])
-            if labels and _avoided_by_none(enc, cells, by_step, steps, c):
+            labels, cell_of = _labels_of(by_step, steps, {c})
+            if labels and _avoided_by_none(enc, cells, by_step, steps, {c}):
                 # a cell it may end in (the far side of the wall) is passed later than the
                 # window and bounds less: kept only if there is no other
-                (ends if c in by_step[steps[-1]][1] else found).append(Passage(name, g, c, labels))
+                (ends if c in last else mine).append(Passage(name, g, (c,), labels, cell_of))
+        # Several windows: none is passed by every plan, but every plan passes one of
+        # them (the cells it neither starts nor may end in). Sweeping only the far side
+        # left a two-door wall's crossing to branch and bound (a quadrotor's 25 s one: 34 s).
+        windows = set(range(len(cells))) - first - last
+        if not mine and len(windows) > 1:
+            labels, cell_of = _labels_of(by_step, steps, windows)
+            if labels and _avoided_by_none(enc, cells, by_step, steps, windows):
+                mine.append(Passage(name, g, tuple(sorted(windows)), labels, cell_of))
+        found += mine
     return found or ends
 
 
-def _avoided_by_none(enc, cells, by_step: dict, steps: list, c: int) -> bool:
-    reach = set(by_step[steps[0]][1]) - {c}
+def _labels_of(by_step: dict, steps: list, cells: set) -> tuple[tuple, tuple]:
+    """((step, label), ...) of ``cells`` in step order (by cell within a step), and the
+    cell of each."""
+    found = [((t, labels[c]), c) for t in steps for c in sorted(cells)
+             if c in (labels := by_step[t][1])]
+    return tuple(e for e, _ in found), tuple(c for _, c in found)
+
+
+def _avoided_by_none(enc, cells, by_step: dict, steps: list, passed: set) -> bool:
+    """Whether no label walk from the first labelled step to the last keeps out of the
+    cells ``passed``."""
+    reach = set(by_step[steps[0]][1]) - passed
     for prev, t in zip(steps, steps[1:]):
-        options = set(by_step[t][1]) - {c}
+        options = set(by_step[t][1]) - passed
         if t == prev + 1:
             reach = {j for j in options if any(_joinable(enc, cells, i, j, prev) for i in reach)}
         else:
@@ -114,14 +143,18 @@ def _joinable(enc, cells, i: int, j: int, k: int) -> bool:
 
 @dataclass
 class Sweep:
-    """One passage's bounds: ``labels`` (the PuLP variables of its label, in step order,
-    up to the first step the cell is certain) and ``bounds[i]``, the least effort of a
-    plan that first passes at ``labels[i]`` (inf: none can)."""
+    """One passage's bounds: ``labels`` (the PuLP variables of its labels, in step order,
+    up to the first step the passage is certain) and ``bounds[i]``, the least effort of a
+    plan that first passes at ``labels[i]`` (inf: none can). For several windows, a step
+    has a label per window; the labels sum to one at a step, so "0 before ``labels[i]``"
+    is "0 at every earlier step" once ``labels[i]`` is 1."""
 
     labels: list
     bounds: list
     root: float  # the relaxation's own bound
     whole: list  # per bound, whether every part's binaries came out whole there
+    steps: int = 0  # how many steps the labels span
+    windows: int = 1  # how many cells the passage has
 
     def first_steps(self, threshold: float) -> tuple[int, int] | None:
         """The first and last index with a bound below ``threshold``, None if none."""
@@ -222,14 +255,17 @@ def sweep(milp, found: list, threads: int = 1, work: int = WORK,
         for _, y in passage.labels:
             labels.append(y if isinstance(y, pulp.LpVariable) else None)
             if labels[-1] is None:
-                break  # certain here: no plan first passes later
+                break  # certain here (its cell the only one there): none first passes later
         columns = [np.array([index[y.name] for y in labels if y is not None], np.int32)
                    for _, index in parts]
-        found_bounds = _bounds(parts, columns, labels, used, iterations, binaries,
+        cells = list(passage.cell_of[:len(labels)])
+        found_bounds = _bounds(parts, columns, labels, cells, used, iterations, binaries,
                                max(root + tolerance,
-                                   root / share if share > 0 else float("inf")))
+                                   root / mine if (mine := _share(passage, share)) > 0
+                                   else float("inf")))
         if isinstance(found_bounds, tuple):
-            out.append(Sweep(labels, found_bounds[0], root, found_bounds[1]))
+            out.append(Sweep(labels, found_bounds[0], root, found_bounds[1], passage.steps,
+                             len(passage.cells)))
         elif found_bounds is not None and found_bounds[1] <= root + tolerance:
             out.append(Drift(labels, found_bounds[0], root, found_bounds[2]))
         else:
@@ -239,7 +275,15 @@ def sweep(milp, found: list, threads: int = 1, work: int = WORK,
     return out
 
 
-def _bounds(parts, columns: list, labels: list, used: list, iterations: int,
+def _share(passage: Passage, share: float) -> float:
+    """The share of :func:`sweep` for ``passage``: none for several windows, whose
+    relaxation flies between them and through the wall for less than any first passage
+    (a two-door wall's crossing: its root 0.65 of the least bound, narrowed 7.8 s against
+    18.7 s for the plain MILP's search)."""
+    return 1.0 if len(passage.cells) > 1 else share
+
+
+def _bounds(parts, columns: list, labels: list, cells: list, used: list, iterations: int,
             binaries: list, useless: float):
     """(bounds, whole) of :func:`sweep` for one passage's ``labels`` (their columns in each
     part: ``columns``); [step, bound, values] for the first step found whose bound is at
@@ -251,8 +295,12 @@ def _bounds(parts, columns: list, labels: list, used: list, iterations: int,
     # the middle step first: a passage that cannot pay (a bound at most `useless`) is
     # usually so in the middle of its window, which the sweep in step order reaches late
     # (q1/CF with every deadline x3 ran out of its LPs' budget, 3 s, before it got there)
-    middle = n // 2
-    for i in [middle, *(i for i in range(n) if i != middle)]:
+    # Several windows: one window's steps after another, each LP re-solved from the
+    # basis of the one before it, a step away in the same window (alternating windows,
+    # each re-solve started from a path through the other window)
+    order = sorted(range(n), key=lambda i: (cells[i], i))
+    middle = order[n // 2] if len(set(cells)) > 1 else n // 2
+    for i in [middle, *(i for i in order if i != middle)]:
         # first at step i: the labels before it 0, its own 1 (at a certain step: the plans
         # that pass no earlier), the later ones free
         lower, upper = np.zeros(known), np.ones(known)
@@ -294,11 +342,21 @@ def _bounds(parts, columns: list, labels: list, used: list, iterations: int,
 
 
 @contextmanager
-def narrowed(prob: pulp.LpProblem, sweeps: list, threshold: float):
+def narrowed(prob: pulp.LpProblem, sweeps: list, threshold: float, floor: bool = False):
     """``prob`` with each sweep's first passage kept to the steps whose bound is below
-    ``threshold``; everything put back afterwards."""
+    ``threshold``, and with ``floor``, its cost at least the least bound of a step kept;
+    everything put back afterwards. The floor is the sweep's bound made the solver's: the
+    narrowed MILP's relaxation spreads the first passage over the steps kept and flies
+    through the wall for less (a two-door crossing: 8.3e-5 against a least bound of
+    2.034e-4 and an optimum of 2.036e-4), so the solver, not knowing it, went on proving
+    what the sweep had already shown."""
     saved, rows = [], []
     try:
+        least = max((min((b for b in s.bounds if b < threshold), default=-float("inf"))
+                     for s in sweeps), default=-float("inf"))
+        if floor and least > -float("inf"):  # (every plan kept costs at least that)
+            prob += prob.objective >= least, "passage_floor"
+            rows.append("passage_floor")
         for n, s in enumerate(sweeps):
             span = s.first_steps(threshold)
             if span is None:
@@ -355,7 +413,11 @@ def solve_narrowed(milp, solver: Solver) -> SolveResult | None:
         return SolveResult(Status.OPTIMAL, float(pulp.value(prob.objective)),
                            time.perf_counter() - t0, "highs", bound=least)
     cfg = solver.config
-    guess = cfg.passage_guess_long if len(binding.labels) >= cfg.passage_long else cfg.passage_guess
+    guess = cfg.passage_guess_long if binding.steps >= cfg.passage_long else cfg.passage_guess
+    # Several windows: the least bound is the solver's floor (docs/encoding.md; through one
+    # window it only slowed CBC, the rescue's q1/FH1 0.57 -> 0.66 s, and with every
+    # deadline x3 6.8 -> 22 s, where the optimum lies 1.8 % above the least bound)
+    floor = binding.windows > 1
     threshold = least + max(guess * abs(least), tolerance)
     total = solver.time_limit
     swept = time.perf_counter() - t0
@@ -363,7 +425,7 @@ def solve_narrowed(milp, solver: Solver) -> SolveResult | None:
     def within(used: float) -> Solver:
         return solver if total is None else solver.limited(max(total - used, min(total, 1.0)))
 
-    with narrowed(prob, sweeps, threshold):
+    with narrowed(prob, sweeps, threshold, floor):
         first = within(swept).solve(prob)
     spent = swept + first.seconds
     pruned = min(s.pruned_bound(threshold) for s in sweeps)  # (at least the threshold)
@@ -378,7 +440,7 @@ def solve_narrowed(milp, solver: Solver) -> SolveResult | None:
         res = within(spent).solve(prob)
         return dataclasses.replace(res, seconds=res.seconds + spent)
     kept, cost = (snapshot(prob), prob.status, prob.sol_status), first.objective
-    with narrowed(prob, sweeps, cost):
+    with narrowed(prob, sweeps, cost, floor):
         res = within(spent).solve(prob)
     spent += res.seconds
     if res.status.has_solution and res.objective <= cost:

@@ -58,11 +58,57 @@ def test_the_window_is_the_passage():
     found = passage.passages(milp.encoder)
     assert len(found) == 1
     p = found[0]
-    corridor = milp.encoder._labels[(p.region, p.group, p.labels[0][0])][0][p.cell]
+    corridor = milp.encoder._labels[(p.region, p.group, p.labels[0][0])][0][p.cells[0]]
     # the corridor cell lies inside the wall's x range and the window's y range
     assert np.all(corridor.A @ np.array([5.0, 4.0, 1.5]) <= corridor.b)
     steps = [t for t, _ in p.labels]
     assert steps == sorted(steps) and steps[0] > 0
+
+
+TWO_DOORS = WALL.replace("region E = box [4.5, 5.5] x [3.6, 4.4] x [1, 2]",
+                         "region E = box [4.5, 5.5] x [1.2, 2.0] x [1, 2] "
+                         "| box [4.5, 5.5] x [6.0, 6.8] x [1, 2]")
+
+
+def two_door_crossing(deadline: float = 14.0) -> str:
+    """As :func:`crossing`, through a wall with two windows, from halfway between them."""
+    return TWO_DOORS + (f"vehicle r : bot {{ start (8, 4, 1.5)  task go : move {{ "
+                        f"eventually [0, {deadline:g} s] in home and always not in O "
+                        f"end in home }} }}\nregion home = box [1, 2] x [3.5, 4.5] x [1, 2]\n")
+
+
+def test_two_windows_are_one_passage_together():
+    """Neither window is passed by every plan, but every plan passes one of them: the two
+    are one passage, a label per window at each step, in step order."""
+    milp = first_milp(two_door_crossing())
+    found = passage.passages(milp.encoder)
+    assert len(found) == 1
+    p, = found
+    assert len(p.cells) == 2 and sorted(set(p.cell_of)) == sorted(p.cells)
+    steps = [t for t, _ in p.labels]
+    assert steps == sorted(steps) and p.steps == len(set(steps)) < len(p.labels)
+    cells = milp.encoder._labels[(p.region, p.group, steps[0])][0]
+    for c, door in zip(p.cells, ([5.0, 1.6, 1.5], [5.0, 6.4, 1.5])):
+        assert np.all(cells[c].A @ np.array(door) <= cells[c].b)
+
+
+def test_two_windows_bound_the_optimal_plan_and_keep_its_optimum(everywhere, monkeypatch):
+    """The least first-passage bound over both windows lifts the root's and holds for the
+    optimal plan, and the narrowed solve (with its cost floor) keeps the plain optimum."""
+    milp = first_milp(two_door_crossing())
+    p, = passage.passages(milp.encoder)
+    s, = passage.sweep(milp, [p])
+    res = make_solver("highs").solve(milp.prob)
+    tol = cost_tolerance(milp.prob, config.SearchConfig.input_resolution)
+    assert s.root + 1e-6 < min(s.bounds) <= res.objective + tol
+    assert s.bounds[first_passage(milp, p)] <= res.objective + tol
+    costs = []
+    for on in (False, True):
+        monkeypatch.setattr(passage, "CUTS", on)
+        sp = plan_mission(mission(two_door_crossing()), solver="cbc").vehicles[0].subpaths[0]
+        assert sp.result.status is Status.OPTIMAL
+        costs.append(sp.result.objective)
+    assert costs[1] == pytest.approx(costs[0], abs=2 * sp.tolerance)
 
 
 def test_nothing_to_pass_in_free_space():
