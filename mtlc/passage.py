@@ -94,8 +94,8 @@ def passages(enc) -> list[Passage]:
                 # window and bounds less: kept only if there is no other
                 (ends if c in last else mine).append(Passage(name, g, (c,), labels, cell_of))
         # Several windows: none is passed by every plan, but every plan passes one of
-        # them (the cells it neither starts nor may end in). Sweeping only the far side
-        # left a two-door wall's crossing to branch and bound (a quadrotor's 25 s one: 34 s).
+        # them (the cells it neither starts nor may end in). The far side alone bounds
+        # nothing the relaxation does not, and leaves the crossing to branch and bound.
         windows = set(range(len(cells))) - first - last
         if not mine and len(windows) > 1:
             labels, cell_of = _labels_of(by_step, steps, windows)
@@ -277,9 +277,9 @@ def sweep(milp, found: list, threads: int = 1, work: int = WORK,
 
 def _share(passage: Passage, share: float) -> float:
     """The share of :func:`sweep` for ``passage``: none for several windows, whose
-    relaxation flies between them and through the wall for less than any first passage
-    (a two-door wall's crossing: its root 0.65 of the least bound, narrowed 7.8 s against
-    18.7 s for the plain MILP's search)."""
+    relaxation flies between them and through the wall for less than any first passage:
+    however close its root is to the least bound, branch and bound has every window's
+    crossing times to enumerate (docs/encoding.md, "Several windows")."""
     return 1.0 if len(passage.cells) > 1 else share
 
 
@@ -295,9 +295,9 @@ def _bounds(parts, columns: list, labels: list, cells: list, used: list, iterati
     # the middle step first: a passage that cannot pay (a bound at most `useless`) is
     # usually so in the middle of its window, which the sweep in step order reaches late
     # (q1/CF with every deadline x3 ran out of its LPs' budget, 3 s, before it got there)
-    # Several windows: one window's steps after another, each LP re-solved from the
-    # basis of the one before it, a step away in the same window (alternating windows,
-    # each re-solve started from a path through the other window)
+    # Several windows: one window's steps after another, so that each LP is re-solved
+    # from the basis of the one a step before it in the same window, not from a path
+    # through the other window
     order = sorted(range(n), key=lambda i: (cells[i], i))
     middle = order[n // 2] if len(set(cells)) > 1 else n // 2
     for i in [middle, *(i for i in order if i != middle)]:
@@ -347,9 +347,9 @@ def narrowed(prob: pulp.LpProblem, sweeps: list, threshold: float, floor: bool =
     ``threshold``, and with ``floor``, its cost at least the least bound of a step kept;
     everything put back afterwards. The floor is the sweep's bound made the solver's: the
     narrowed MILP's relaxation spreads the first passage over the steps kept and flies
-    through the wall for less (a two-door crossing: 8.3e-5 against a least bound of
-    2.034e-4 and an optimum of 2.036e-4), so the solver, not knowing it, went on proving
-    what the sweep had already shown."""
+    through the wall for less than the least bound, so a solver not told it goes on
+    proving what the sweep has already shown (where the optimum lies within the cost's
+    tolerance of that bound, as long crossings' do)."""
     saved, rows = [], []
     try:
         least = max((min((b for b in s.bounds if b < threshold), default=-float("inf"))
@@ -414,9 +414,9 @@ def solve_narrowed(milp, solver: Solver) -> SolveResult | None:
                            time.perf_counter() - t0, "highs", bound=least)
     cfg = solver.config
     guess = cfg.passage_guess_long if binding.steps >= cfg.passage_long else cfg.passage_guess
-    # Several windows: the least bound is the solver's floor (docs/encoding.md; through one
-    # window it only slowed CBC, the rescue's q1/FH1 0.57 -> 0.66 s, and with every
-    # deadline x3 6.8 -> 22 s, where the optimum lies 1.8 % above the least bound)
+    # Several windows: the least bound is the solver's floor. Through one window it only
+    # slows CBC, whose narrowed relaxation there is not what keeps the proof (an optimum
+    # well above the least bound); docs/encoding.md, "Several windows"
     floor = binding.windows > 1
     threshold = least + max(guess * abs(least), tolerance)
     total = solver.time_limit
