@@ -13,8 +13,10 @@ so an edit to the function or to the mode is a different key. The file is JSON l
 (never unpickled), one ``[key, value]`` per line, read once a process; a store appends
 its line in one write, so runs side by side add to it without reading it again, and a
 line that does not parse (one cut short) is skipped. Past twice :data:`_ENTRIES` lines
-the file is rewritten with the newest entries (a line another run appends meanwhile may
-be lost, never the file). The folder must belong to the user and be
+the file is rewritten with the most recently used entries (a line another run appends
+meanwhile may be lost, never the file): an entry read while it is older than the newest
+:data:`_ENTRIES` lines is appended again, once, so what runs keep reading stays however
+many other modes come and go. The folder must belong to the user and be
 closed to others, or nothing is kept (Lark's tables are unpickled).
 ``MTLC_NO_CACHE=1`` turns both off.
 """
@@ -77,6 +79,7 @@ class Bounds:
         self._path = None if folder is None else os.path.join(folder, self.FILE)
         self._lock = threading.Lock()
         self._lines = 0
+        self._pos: dict = {}  # key -> the line it was last written at
         self._data: dict = self._read()
 
     def _read(self) -> dict:
@@ -91,11 +94,11 @@ class Bounds:
                 with _READ_LOCK:
                     known = _READ.get(self._path)
                 if known is not None and known[0] == st.st_ino and known[1] <= st.st_size:
-                    _ino, offset, lines, data = known
-                    data = dict(data)
+                    _ino, offset, lines, data, pos = known
+                    data, pos = dict(data), dict(pos)
                     fh.seek(offset)
                 else:
-                    offset, lines, data = 0, 0, {}
+                    offset, lines, data, pos = 0, 0, {}, {}
                 tail = fh.read()
         except OSError:
             return {}
@@ -108,9 +111,11 @@ class Bounds:
                 continue
             if isinstance(entry, list) and len(entry) == 2 and isinstance(entry[0], str):
                 data[entry[0]] = entry[1]
+                pos[entry[0]] = lines - 1
         with _READ_LOCK:
-            _READ[self._path] = (st.st_ino, offset + len(whole), lines, data)
+            _READ[self._path] = (st.st_ino, offset + len(whole), lines, data, pos)
         self._lines = lines
+        self._pos.update(pos)
         return dict(data)
 
     @staticmethod
@@ -134,6 +139,8 @@ class Bounds:
             value = self._data.get(key, KeyError) if key is not None else KeyError
         if value is KeyError:
             return False, None
+        if self._pos.get(key, self._lines) < self._lines - _ENTRIES:
+            self._store(key, value)  # (in use, and the next compaction would drop it)
         if value is None:
             return True, None
         try:
@@ -146,7 +153,13 @@ class Bounds:
         if key is None or self._path is None:
             return
         # (Python's json writes inf and NaN as Infinity and NaN, and reads them back)
-        value = None if value is None else np.asarray(value, float).ravel().tolist()
+        self._store(key, None if value is None else np.asarray(value, float).ravel().tolist())
+
+    def _store(self, key: str, value) -> None:
+        """Keep ``value`` (a list of floats, or None) under ``key``: a line appended to the
+        file, or the file compacted with it."""
+        if self._path is None:
+            return
         line = json.dumps([key, value]) + "\n"
         with self._lock:
             self._data[key] = value
@@ -154,7 +167,7 @@ class Bounds:
                 if self._lines == 0:
                     self._forget_old_file()
                 if self._lines >= 2 * _ENTRIES:
-                    self._compact()
+                    self._compact(key)
                 else:
                     # one write of a whole line, at the end whatever others appended
                     fd = os.open(self._path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o600)
@@ -162,15 +175,19 @@ class Bounds:
                         os.write(fd, line.encode("utf-8"))
                     finally:
                         os.close(fd)
+                    self._pos[key] = self._lines
                     self._lines += 1
             except OSError:
                 pass
 
-    def _compact(self) -> None:
-        """Rewrite the file with the newest :data:`_ENTRIES` entries (what other runs
-        appended since this one read it is merged in first)."""
-        newest = {**self._read(), **self._data}
-        self._data = dict(list(newest.items())[-_ENTRIES:])
+    def _compact(self, key: str) -> None:
+        """Rewrite the file with the :data:`_ENTRIES` entries written last (what other
+        runs appended since this one read it is merged in first), ``key``'s the newest."""
+        merged = {**self._read(), **self._data}
+        self._pos[key] = self._lines
+        order = sorted(merged, key=lambda k: self._pos.get(k, self._lines))
+        self._data = {k: merged[k] for k in order[-_ENTRIES:]}
+        self._pos = {k: i for i, k in enumerate(self._data)}
         tmp = None
         try:
             fd, tmp = tempfile.mkstemp(prefix=".mode-bounds-", dir=os.path.dirname(self._path))
@@ -189,7 +206,8 @@ class Bounds:
             os.remove(old)
 
 
-# path -> (inode, bytes read, lines, entries) of what this process has read of a file
+# path -> (inode, bytes read, lines, entries, the line of each) of what this process has
+# read of a file
 _READ: dict = {}
 _READ_LOCK = threading.Lock()
 

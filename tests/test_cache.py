@@ -141,6 +141,24 @@ def test_a_long_file_is_compacted_to_the_newest_entries(cache_home, monkeypatch)
     assert later.get(reach.max_step, [np.full(1, 0.0)]) == (False, None)
 
 
+def test_an_entry_runs_keep_reading_outlives_compactions(cache_home, monkeypatch):
+    """Compaction keeps the entries written last, and an entry read while it is old enough
+    to be dropped is written again: one mode used by every run stays, however many others
+    come and go."""
+    import mtlc.cache
+
+    monkeypatch.setattr(mtlc.cache, "_ENTRIES", 4)
+    Bounds().put(reach.max_step, [np.zeros(1)], np.zeros(1))  # the mode every run reads
+    for i in range(1, 30):
+        run = Bounds()  # a new run: it reads the kept mode, and keeps one of its own
+        assert run.get(reach.max_step, [np.zeros(1)]) == (True, pytest.approx([0.0]))
+        run.put(reach.max_step, [np.full(1, float(i))], np.full(1, float(i)))
+    lines = (cache_home / Bounds.FILE).read_text().splitlines()
+    assert len(lines) <= 8
+    assert Bounds().get(reach.max_step, [np.full(1, 29.0)])[0]
+    assert not Bounds().get(reach.max_step, [np.full(1, 1.0)])[0]  # used once, long ago
+
+
 def test_the_old_whole_file_store_is_removed(cache_home):
     cache_home.mkdir(mode=0o700)
     (cache_home / "mode-bounds.json").write_text("{}")
