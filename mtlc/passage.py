@@ -24,6 +24,8 @@ passage"; tests/test_passage.py compares optima with and without).
 from __future__ import annotations
 
 import dataclasses
+import os
+import threading
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -43,6 +45,11 @@ CUTS = True
 # (deterministic, as the witness cuts' budget, so the MILP solved is the same on every
 # machine); a sweep not finished within it narrows nothing
 WORK = 150_000_000
+
+# A passage with this many labels has its steps swept in two halves side by side, on two
+# cores (_bounds): a long window's sweep is most of its sub-task's time, while the other
+# core waits for its plan; a short one's would gain less than copying its LPs costs
+SPLIT = 64
 
 
 @dataclass(frozen=True)
@@ -262,7 +269,8 @@ def sweep(milp, found: list, threads: int = 1, work: int = WORK,
         found_bounds = _bounds(parts, columns, labels, cells, used, iterations, binaries,
                                max(root + tolerance,
                                    root / mine if (mine := _share(passage, share)) > 0
-                                   else float("inf")))
+                                   else float("inf")),
+                               split=len(labels) >= SPLIT and (os.cpu_count() or 1) > 1)
         if isinstance(found_bounds, tuple):
             out.append(Sweep(labels, found_bounds[0], root, found_bounds[1], passage.steps,
                              len(passage.cells)))
@@ -284,14 +292,17 @@ def _share(passage: Passage, share: float) -> float:
 
 
 def _bounds(parts, columns: list, labels: list, cells: list, used: list, iterations: int,
-            binaries: list, useless: float):
+            binaries: list, useless: float, split: bool = False):
     """(bounds, whole) of :func:`sweep` for one passage's ``labels`` (their columns in each
     part: ``columns``); [step, bound, values] for the first step found whose bound is at
     most ``useless``, with every variable's value in the parts' LPs there; None when the
-    LPs run out of their iterations."""
+    LPs run out of their iterations. ``split``: the steps are taken in blocks (:data:`BLOCK`
+    steps, or a window's), every other block on a copy of the parts' LPs in a thread of
+    its own (HiGHS lets go of the GIL while it solves; a long window's later steps cost
+    more, so halves would not be even), each copy within ``iterations``; the answer is the
+    one taking them one after another gives."""
     n = len(labels)
     known = n if labels[-1] is not None else n - 1  # (the certain last step has no column)
-    bounds, whole = [float("inf")] * n, [False] * n
     # the middle step first: a passage that cannot pay (a bound at most `useless`) is
     # usually so in the middle of its window, which the sweep in step order reaches late
     # (q1/CF with every deadline x3 ran out of its LPs' budget, 3 s, before it got there)
@@ -300,45 +311,122 @@ def _bounds(parts, columns: list, labels: list, cells: list, used: list, iterati
     # through the other window
     order = sorted(range(n), key=lambda i: (cells[i], i))
     middle = order[n // 2] if len(set(cells)) > 1 else n // 2
-    for i in [middle, *(i for i in order if i != middle)]:
-        # first at step i: the labels before it 0, its own 1 (at a certain step: the plans
-        # that pass no earlier), the later ones free
-        lower, upper = np.zeros(known), np.ones(known)
-        upper[:min(i, known)] = 0.0
-        if i < known:
-            lower[i] = 1.0
-        total, integral = 0.0, True
-        for p, (h, _) in enumerate(parts):
-            h.changeColsBounds(known, columns[p], lower, upper)
-            h.setOptionValue("simplex_iteration_limit", max(1, iterations - used[p]))
-            h.run()
-            used[p] += h.getInfo().simplex_iteration_count
-            status, value = lp.outcome(h)
-            if status == lp.OTHER and used[p] < iterations:
-                # not the budget: HiGHS lost its way from the last basis (q2/GH2 with every
-                # deadline x3 ended "unknown" after 42 iterations); once more from none
-                h.clearSolver()
+    steps = [middle, *(i for i in order if i != middle)]
+    sweep = _Steps(steps, known, iterations, binaries, useless)
+    if not split:
+        sweep.run(parts, columns, used, range(n))
+        return sweep.answer()
+    # in blocks of steps; several windows: a window's steps one block (each LP warm from
+    # the step before it in the same window, as in one run)
+    windows = sorted(set(cells))
+    block = [windows.index(cells[i]) if len(windows) > 1 else k // BLOCK
+             for k, i in enumerate(steps)]
+    mine = [k for k in range(n) if block[k] % 2 == 0]
+    theirs = [k for k in range(n) if block[k] % 2 == 1]
+    copy, copy_used = [(_copy(h), index) for h, index in parts], list(used)
+    worker = threading.Thread(target=sweep.run, args=(copy, columns, copy_used, theirs))
+    worker.start()
+    try:
+        sweep.run(parts, columns, used, mine)
+    finally:
+        worker.join()
+    for p, u in enumerate(copy_used):
+        used[p] = max(used[p], u)
+    return sweep.answer()
+
+
+# The steps of a split sweep go to the two copies of its LPs in blocks of this many: each
+# block's first LP starts from the basis of a step a block away, the rest from the one before
+BLOCK = 16
+
+
+class _Steps:
+    """The steps of one passage's sweep (:func:`_bounds`), in the order ``steps``, taken by
+    one or two runs over positions in that order: each run takes its positions in order and
+    stops at the first whose bound is at most ``useless`` or where its LPs run out of
+    iterations, and at any position past the earliest such one found by either, so every
+    position before that one is taken, as one run in order would."""
+
+    def __init__(self, steps: list, known: int, iterations: int, binaries: list,
+                 useless: float):
+        self.steps, self.known, self.iterations = steps, known, iterations
+        self.binaries, self.useless = binaries, useless
+        self.bounds = [float("inf")] * len(steps)
+        self.whole = [False] * len(steps)
+        self.lock = threading.Lock()
+        self.end = (len(steps), None)  # the earliest position that ends the sweep, and how
+
+    def answer(self):
+        """(bounds, whole), [step, bound, values] or None, as :func:`_bounds` returns."""
+        position, how = self.end
+        if position == len(self.steps):
+            return self.bounds, self.whole
+        return None if how == "out" else how
+
+    def _stop(self, position: int, how) -> None:
+        with self.lock:
+            if position < self.end[0]:
+                self.end = (position, how)
+
+    def run(self, parts, columns: list, used: list, positions) -> None:
+        known = self.known
+        for position in positions:
+            if position > self.end[0]:
+                return
+            i = self.steps[position]
+            # first at step i: the labels before it 0, its own 1 (at a certain step: the
+            # plans that pass no earlier), the later ones free
+            lower, upper = np.zeros(known), np.ones(known)
+            upper[:min(i, known)] = 0.0
+            if i < known:
+                lower[i] = 1.0
+            total, integral = 0.0, True
+            for p, (h, _) in enumerate(parts):
+                h.changeColsBounds(known, columns[p], lower, upper)
+                h.setOptionValue("simplex_iteration_limit", max(1, self.iterations - used[p]))
                 h.run()
                 used[p] += h.getInfo().simplex_iteration_count
                 status, value = lp.outcome(h)
-            if status not in (lp.OPTIMAL, lp.INFEASIBLE) or used[p] >= iterations:
-                return None
-            if status == lp.INFEASIBLE:
-                total = float("inf")
-                break
-            if integral:
-                values = h.getSolution().col_value
-                integral = all(abs(values[j] - round(values[j])) <= SearchConfig.integral
-                               for j in binaries[p])
-            total += value
-        if total <= useless:
-            values = {}
-            for h, index in parts:  # (a shared variable's is the last part's: unused)
-                col = h.getSolution().col_value
-                values.update((name, col[j]) for name, j in index.items())
-            return [i, total, values]
-        bounds[i], whole[i] = total, integral and total != float("inf")
-    return bounds, whole
+                if status == lp.OTHER and used[p] < self.iterations:
+                    # not the budget: HiGHS lost its way from the last basis (q2/GH2 with
+                    # every deadline x3 ended "unknown" after 42 iterations); once more
+                    # from none
+                    h.clearSolver()
+                    h.run()
+                    used[p] += h.getInfo().simplex_iteration_count
+                    status, value = lp.outcome(h)
+                if status not in (lp.OPTIMAL, lp.INFEASIBLE) or used[p] >= self.iterations:
+                    self._stop(position, "out")
+                    return
+                if status == lp.INFEASIBLE:
+                    total = float("inf")
+                    break
+                if integral:
+                    values = h.getSolution().col_value
+                    integral = all(abs(values[j] - round(values[j])) <= SearchConfig.integral
+                                   for j in self.binaries[p])
+                total += value
+            if total <= self.useless:
+                values = {}
+                for h, index in parts:  # (a shared variable's is the last part's: unused)
+                    col = h.getSolution().col_value
+                    values.update((name, col[j]) for name, j in index.items())
+                self._stop(position, [i, total, values])
+                return
+            self.bounds[i], self.whole[i] = total, integral and total != float("inf")
+
+
+def _copy(h):
+    """A second HiGHS instance holding ``h``'s LP, its bounds and its basis, with the same
+    options."""
+    import highspy
+
+    other = highspy.Highs()
+    for name in ("output_flag", "threads", "solver"):
+        other.setOptionValue(name, h.getOptionValue(name)[1])  # ((status, value))
+    other.passModel(h.getLp())
+    other.setBasis(h.getBasis())
+    return other
 
 
 @contextmanager

@@ -239,6 +239,53 @@ def test_a_sweep_that_cannot_pay_is_dropped():
     assert passage.sweep(milp, found, share=demand * 0.999)[0] is None
 
 
+class AheadThread:
+    """A thread that runs its target at once, when started: the split sweep's second run
+    then takes all its steps before the first run takes any."""
+
+    def __init__(self, target, args=()):
+        self.target, self.args = target, args
+
+    def start(self):
+        self.target(*self.args)
+
+    def join(self):
+        pass
+
+
+@pytest.mark.parametrize("ahead", [False, True], ids=["side-by-side", "second-first"])
+@pytest.mark.parametrize("text", [crossing(), two_door_crossing()], ids=["one", "two"])
+def test_a_split_sweep_answers_as_one_in_step_order(text, ahead, monkeypatch):
+    """Swept in blocks on two copies of its LPs, a passage has the same bounds, and the
+    same first step at most a bound (in the one sweep's order: the middle, then step by
+    step) wherever that step lies, as swept in one; also where the second copy's blocks
+    all come before the first's."""
+    milp = first_milp(text)
+    found = passage.passages(milp.encoder)
+    copies = []
+    real_copy = passage._copy
+    monkeypatch.setattr(passage, "_copy", lambda h: copies.append(h) or real_copy(h))
+    monkeypatch.setattr(passage.os, "cpu_count", lambda: 2)
+    monkeypatch.setattr(passage, "BLOCK", 2)
+    if ahead:
+        monkeypatch.setattr(passage.threading, "Thread", AheadThread)
+
+    def swept(split: int, tolerance: float = 0.0):
+        monkeypatch.setattr(passage, "SPLIT", split)
+        return passage.sweep(milp, found, tolerance=tolerance, share=1e12)[0]
+
+    one, two = swept(10 ** 6), swept(2)
+    assert copies and isinstance(one, passage.Sweep)
+    assert two.bounds == pytest.approx(one.bounds, rel=1e-7, abs=1e-9)
+    # (whole binaries may differ: another warm start can end at another optimal vertex)
+    finite = sorted(b for b in one.bounds if b < float("inf"))
+    for q in (0.1, 0.5, 0.9):  # a step at most the bound found early, midway or late
+        tolerance = finite[int(q * (len(finite) - 1))] - one.root + 1e-12
+        drift_one, drift_two = swept(10 ** 6, tolerance), swept(2, tolerance)
+        assert isinstance(drift_one, passage.Drift) and isinstance(drift_two, passage.Drift)
+        assert drift_two.at == drift_one.at
+
+
 DRIFT = """
 workspace [0, 10] x [0, 10] x [0, 3]
 timestep 5 Hz
