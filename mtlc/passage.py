@@ -324,12 +324,26 @@ def _bounds(parts, columns: list, labels: list, cells: list, used: list, iterati
     mine = [k for k in range(n) if block[k] % 2 == 0]
     theirs = [k for k in range(n) if block[k] % 2 == 1]
     copy, copy_used = [(_copy(h), index) for h, index in parts], list(used)
-    worker = threading.Thread(target=sweep.run, args=(copy, columns, copy_used, theirs))
+    failed: list = []
+
+    def second() -> None:
+        try:
+            sweep.run(copy, columns, copy_used, theirs)
+        except BaseException as e:  # noqa: BLE001 - raised again below, in the caller's thread
+            failed.append(e)
+            sweep.stop_all()
+
+    worker = threading.Thread(target=second, name="mtlc-sweep", daemon=True)
     worker.start()
     try:
         sweep.run(parts, columns, used, mine)
+    except BaseException:
+        sweep.stop_all()  # (the copy's run stops at its next step)
+        raise
     finally:
         worker.join()
+    if failed:  # (its steps were never taken: no answer without them)
+        raise failed[0]
     for p, u in enumerate(copy_used):
         used[p] = max(used[p], u)
     return sweep.answer()
@@ -362,6 +376,10 @@ class _Steps:
         if position == len(self.steps):
             return self.bounds, self.whole
         return None if how == "out" else how
+
+    def stop_all(self) -> None:
+        """Make every run stop at its next step (one of them failed)."""
+        self._stop(-1, "out")
 
     def _stop(self, position: int, how) -> None:
         with self.lock:

@@ -243,7 +243,7 @@ class AheadThread:
     """A thread that runs its target at once, when started: the split sweep's second run
     then takes all its steps before the first run takes any."""
 
-    def __init__(self, target, args=()):
+    def __init__(self, target, args=(), **_):
         self.target, self.args = target, args
 
     def start(self):
@@ -284,6 +284,33 @@ def test_a_split_sweep_answers_as_one_in_step_order(text, ahead, monkeypatch):
         drift_one, drift_two = swept(10 ** 6, tolerance), swept(2, tolerance)
         assert isinstance(drift_one, passage.Drift) and isinstance(drift_two, passage.Drift)
         assert drift_two.at == drift_one.at
+
+
+class Broken:
+    """A copy of a part's HiGHS that fails when it solves."""
+
+    def __init__(self, h):
+        self.h = h
+
+    def run(self):
+        raise RuntimeError("the copy failed")
+
+    def __getattr__(self, name):
+        return getattr(self.h, name)
+
+
+def test_a_split_sweep_whose_copy_fails_raises(monkeypatch):
+    """The second run's error reaches the caller: its steps were never taken, so the
+    bounds without them would be no bounds."""
+    milp = first_milp(crossing())
+    found = passage.passages(milp.encoder)
+    real_copy = passage._copy
+    monkeypatch.setattr(passage, "_copy", lambda h: Broken(real_copy(h)))
+    monkeypatch.setattr(passage.os, "cpu_count", lambda: 2)
+    monkeypatch.setattr(passage, "SPLIT", 2)
+    monkeypatch.setattr(passage, "BLOCK", 2)
+    with pytest.raises(RuntimeError, match="the copy failed"):
+        passage.sweep(milp, found, share=1e12)
 
 
 DRIFT = """
