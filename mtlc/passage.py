@@ -24,7 +24,6 @@ passage"; tests/test_passage.py compares optima with and without).
 from __future__ import annotations
 
 import dataclasses
-import os
 import threading
 import time
 from contextlib import contextmanager
@@ -36,7 +35,7 @@ import pulp
 from mtlc import lp
 from mtlc.config import SearchConfig
 from mtlc.solver import (SolveResult, Solver, Status, complete_start, cost_tolerance,
-                         make_solver, plan_pins, restore, snapshot)
+                         make_solver, plan_pins, restore, snapshot, usable_cores)
 
 # Off only to measure what the narrowing does (benchmarks, tests)
 CUTS = True
@@ -270,7 +269,7 @@ def sweep(milp, found: list, threads: int = 1, work: int = WORK,
                                max(root + tolerance,
                                    root / mine if (mine := _share(passage, share)) > 0
                                    else float("inf")),
-                               split=len(labels) >= SPLIT and (os.cpu_count() or 1) > 1)
+                               split=len(labels) >= SPLIT and usable_cores() > 1)
         if isinstance(found_bounds, tuple):
             out.append(Sweep(labels, found_bounds[0], root, found_bounds[1], passage.steps,
                              len(passage.cells)))

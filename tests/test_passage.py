@@ -265,7 +265,7 @@ def test_a_split_sweep_answers_as_one_in_step_order(text, ahead, monkeypatch):
     copies = []
     real_copy = passage._copy
     monkeypatch.setattr(passage, "_copy", lambda h: copies.append(h) or real_copy(h))
-    monkeypatch.setattr(passage.os, "cpu_count", lambda: 2)
+    monkeypatch.setattr(passage, "usable_cores", lambda: 2)
     monkeypatch.setattr(passage, "BLOCK", 2)
     if ahead:
         monkeypatch.setattr(passage.threading, "Thread", AheadThread)
@@ -306,7 +306,7 @@ def test_a_split_sweep_whose_copy_fails_raises(monkeypatch):
     found = passage.passages(milp.encoder)
     real_copy = passage._copy
     monkeypatch.setattr(passage, "_copy", lambda h: Broken(real_copy(h)))
-    monkeypatch.setattr(passage.os, "cpu_count", lambda: 2)
+    monkeypatch.setattr(passage, "usable_cores", lambda: 2)
     monkeypatch.setattr(passage, "SPLIT", 2)
     monkeypatch.setattr(passage, "BLOCK", 2)
     with pytest.raises(RuntimeError, match="the copy failed"):
