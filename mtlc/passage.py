@@ -45,10 +45,14 @@ CUTS = True
 # machine); a sweep not finished within it narrows nothing
 WORK = 150_000_000
 
-# A passage with this many labels has its steps swept in two halves side by side, on two
-# cores (_bounds): a long window's sweep is most of its sub-task's time, while the other
-# core waits for its plan; a short one's would gain less than copying its LPs costs
+# A passage with this many labels has its steps swept on two cores side by side (_bounds):
+# a long window's sweep is most of its sub-task's time, while the other core waits for its
+# plan; a short one's would gain less than copying its LPs costs
 SPLIT = 64
+
+# ... in blocks of this many steps to each copy of its LPs: each block's first LP starts from
+# the basis of a step a block away, the rest from the one before
+BLOCK = 16
 
 
 @dataclass(frozen=True)
@@ -348,11 +352,6 @@ def _bounds(parts, columns: list, labels: list, cells: list, used: list, iterati
     return sweep.answer()
 
 
-# The steps of a split sweep go to the two copies of its LPs in blocks of this many: each
-# block's first LP starts from the basis of a step a block away, the rest from the one before
-BLOCK = 16
-
-
 class _Steps:
     """The steps of one passage's sweep (:func:`_bounds`), in the order ``steps``, taken by
     one or two runs over positions in that order: each run takes its positions in order and
@@ -386,6 +385,8 @@ class _Steps:
                 self.end = (position, how)
 
     def run(self, parts, columns: list, used: list, positions) -> None:
+        """Take the steps at ``positions`` (in order) on the LPs ``parts``, counting their
+        iterations in ``used``."""
         known = self.known
         for position in positions:
             if position > self.end[0]:
