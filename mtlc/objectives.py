@@ -22,7 +22,7 @@ from mtlc.config import Budget
 from mtlc.errors import UsageError
 from mtlc.model import Settings, SubTask
 from mtlc.problem import PLAIN, Margin, SubtaskMILP, SubtaskProblem
-from mtlc.solver import (SolveResult, Solver, Status, complete_start, cost_tolerance,
+from mtlc.solver import (SolveResult, Solver, Status, below, complete_start, cost_tolerance,
                          make_solver, plan_pins, restore, snapshot)
 
 
@@ -126,7 +126,7 @@ def solve_from(milp: SubtaskMILP, solver: Solver, start, bound: float | None = N
     if bound is not None and cost <= bound + tolerance:
         return SolveResult(Status.OPTIMAL, cost, completing, "highs", bound=min(bound, cost))
     values = snapshot(milp.prob)
-    res = run.solve(milp.prob, warm_start=warm)
+    res = run.solve(milp.prob, warm_start=warm, **below(run, cost, tolerance))
     if not res.status.has_solution or res.objective > cost:
         restore(milp.prob, values)  # (an optimum above the start is one to tolerance)
         status = Status.OPTIMAL if res.status is Status.OPTIMAL else Status.FEASIBLE

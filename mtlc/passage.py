@@ -34,7 +34,7 @@ import pulp
 
 from mtlc import lp
 from mtlc.config import SearchConfig
-from mtlc.solver import (SolveResult, Solver, Status, complete_start, cost_tolerance,
+from mtlc.solver import (SolveResult, Solver, Status, below, complete_start, cost_tolerance,
                          make_solver, plan_pins, restore, snapshot, usable_cores)
 
 # Off only to measure what the narrowing does (benchmarks, tests)
@@ -547,7 +547,7 @@ def solve_narrowed(milp, solver: Solver) -> SolveResult | None:
         return dataclasses.replace(res, seconds=res.seconds + spent)
     kept, cost = (snapshot(prob), prob.status, prob.sol_status), first.objective
     with narrowed(prob, sweeps, cost, floor):
-        res = within(spent).solve(prob)
+        res = within(spent).solve(prob, **below(solver, cost, tolerance))
     spent += res.seconds
     if res.status.has_solution and res.objective <= cost:
         return dataclasses.replace(res, seconds=spent)

@@ -93,8 +93,11 @@ class Race(Solver):
         out.relief = self.large[0]
         return out
 
+    takes_cutoff = True  # (handed to the entrants that take one)
+
     def solve(self, prob: pulp.LpProblem, search: str = "effort",
-              time_limit: float | None = None, warm_start: bool = False) -> SolveResult:
+              time_limit: float | None = None, warm_start: bool = False,
+              cutoff: float | None = None) -> SolveResult:
         variables = prob.variables()  # (each call walks every row)
         if not any(v.cat == pulp.const.LpInteger and v.lowBound != v.upBound
                    for v in variables):
@@ -119,7 +122,7 @@ class Race(Solver):
         if entrants is self.entrants and search == "effort" and self.relief is not None:
             relief = (self.relief, self.config.relay_seconds)
         return race(prob, entrants, search, time_limit or self.time_limit, warm_start, hedge,
-                    relief)
+                    relief, cutoff)
 
 
 # An effort MILP with at least this many binaries is raced by CBC and SCIP (when
@@ -220,7 +223,8 @@ CORES = Cores(solver_mod.usable_cores())
 
 
 def race(prob: pulp.LpProblem, entrants, search: str, limit: float | None,
-         warm_start: bool = False, hedge: float = 0.0, relief=None) -> SolveResult:
+         warm_start: bool = False, hedge: float = 0.0, relief=None,
+         cutoff: float | None = None) -> SolveResult:
     """Solve ``prob`` with the solvers of ``entrants`` at once, the first always and the
     others on the cores free (see :class:`Race` and :class:`Cores`). ``hedge``: seconds
     the first runs alone before the others join (0: they start with it); they join at
@@ -240,6 +244,7 @@ def race(prob: pulp.LpProblem, entrants, search: str, limit: float | None,
             return _forkserver()
         return multiprocessing.get_context("fork")
 
+    # ``cutoff``: Solver.solve's, for the entrants that take one
     if any(s.name == "scip" for s in (*entrants, *(relief or ())[:1])):
         # once here (~0.15 s), not in every forked entrant
         importlib.import_module("pyscipopt")
@@ -260,7 +265,7 @@ def race(prob: pulp.LpProblem, entrants, search: str, limit: float | None,
         ctx = context(solver)
         recv, send = ctx.Pipe(duplex=False)
         p = ctx.Process(target=_entrant, args=(send, solver, prob, search, left, tmp,
-                                               warm_start), daemon=True)
+                                               warm_start, cutoff), daemon=True)
         with LIVE.lock:
             if LIVE.closing:  # the process is exiting: no new entrant
                 raise KeyboardInterrupt
@@ -403,7 +408,7 @@ def _main_unseen(ctx):
 
 
 def _entrant(conn, solver: Solver, prob: pulp.LpProblem, search: str, limit, tmp: str,
-             warm_start: bool = False) -> None:
+             warm_start: bool = False, cutoff: float | None = None) -> None:
     """One entrant's process: solve, send (result, values, PuLP statuses) back."""
     try:
         os.setpgid(0, 0)
@@ -413,7 +418,9 @@ def _entrant(conn, solver: Solver, prob: pulp.LpProblem, search: str, limit, tmp
     tempfile.tempdir = tmp
     os.environ["TMPDIR"] = tmp
     try:
-        res = (solver.solve(prob, search, limit, warm_start) if warm_start
+        kw = ({"cutoff": cutoff} if cutoff is not None and getattr(solver, "takes_cutoff", False)
+              else {})
+        res = (solver.solve(prob, search, limit, warm_start, **kw) if warm_start or kw
                else solver.solve(prob, search, limit))
         values = ({v.name: v.varValue for v in prob.variables()} if res.status.has_solution
                   else None)

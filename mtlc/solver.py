@@ -70,6 +70,8 @@ class Solver:
     # whether a run stopped by its time limit may report "infeasible" (CBC through PuLP,
     # stopped in its preprocessing, has: a MIP with a known feasible point, at 0.01 s)
     stops_infeasible = False
+    # whether :meth:`solve` takes a ``cutoff`` (searches only below a known plan's cost)
+    takes_cutoff = False
 
     def __init__(self, settings: SolveSettings | None = None, config: SearchConfig | None = None):
         self.settings = settings or SolveSettings()
@@ -107,18 +109,22 @@ class Solver:
         return type(self)(dataclasses.replace(self.settings, time_limit=seconds), self.config)
 
     def solve(self, prob: pulp.LpProblem, search: str = "effort",
-              time_limit: float | None = None, warm_start: bool = False) -> SolveResult:
+              time_limit: float | None = None, warm_start: bool = False,
+              cutoff: float | None = None) -> SolveResult:
         """Solve ``prob`` in place (its variables hold the plan found). ``search`` says what
         the objective is like, for solvers whose best settings differ: "effort" (a cost),
         "robustness" (a margin to raise) or "proof" (a small MILP to settle);
         ``time_limit`` replaces the settings' own for this run; ``warm_start``: the
-        variables' values are a feasible point to start from (a MIP start)."""
-        return self._run(prob, (), time_limit or self.time_limit, warm_start)
+        variables' values are a feasible point to start from (a MIP start); ``cutoff``
+        (where :attr:`takes_cutoff`): the caller holds a plan costing less, so the search
+        may leave out every node that cannot beat it (without a plan there, the run ends
+        with none)."""
+        return self._run(prob, (), time_limit or self.time_limit, warm_start, cutoff)
 
     def _run(self, prob: pulp.LpProblem, options: tuple, limit: float | None,
-             warm_start: bool = False) -> SolveResult:
+             warm_start: bool = False, cutoff: float | None = None) -> SolveResult:
         tolerance = cost_tolerance(prob, self.config.input_resolution)
-        with self._command(options, limit, warm_start, tolerance) as (cmd, bound_of):
+        with self._command(options, limit, warm_start, tolerance, cutoff) as (cmd, bound_of):
             t0 = time.perf_counter()
             try:
                 with warnings.catch_warnings():
@@ -140,7 +146,7 @@ class Solver:
         return SolveResult(status, obj, seconds, self.name, bound)
 
     def _command(self, options: tuple, limit: float | None, warm_start: bool = False,
-                 tolerance: float | None = None):
+                 tolerance: float | None = None, cutoff: float | None = None):
         """A context giving the PuLP command for one run and a function reading the best
         bound of that run when it stopped early (None if unknown). ``tolerance``: the
         absolute gap the run proves its cost to (None: the solver's own)."""
@@ -168,6 +174,7 @@ class CBC(Solver):
     install_hint = ("mtlc uses the CBC binary bundled with PuLP 3.x; reinstall with "
                     "`pip install 'pulp>=3.3,<4'`")
     stops_infeasible = True
+    takes_cutoff = True
 
     def available(self) -> bool:
         with warnings.catch_warnings():
@@ -175,7 +182,7 @@ class CBC(Solver):
             return pulp.PULP_CBC_CMD(msg=False).available()
 
     def solve(self, prob, search: str = "effort", time_limit: float | None = None,
-              warm_start: bool = False):
+              warm_start: bool = False, cutoff: float | None = None):
         """Two legs (mtlc.config.CBC_LEGS): the first for at most first_leg_seconds, the
         second, from scratch, with the rest when the first ends without a verdict. The
         better plan of the two is kept: a second leg that ends unproven with a worse plan,
@@ -189,7 +196,7 @@ class CBC(Solver):
         first_opts, second_opts = cfg.legs[search]
         total = time_limit or self.time_limit or float("inf")
         first = min(cfg.first_leg_seconds, total)
-        r1 = self._run(prob, first_opts, first)
+        r1 = self._run(prob, first_opts, first, cutoff=cutoff)
         if (r1.status in (Status.OPTIMAL, Status.INFEASIBLE, Status.ERROR)
                 or r1.seconds < first * cfg.gave_up_fraction):
             return r1
@@ -201,7 +208,7 @@ class CBC(Solver):
         # optimum (hop's `go` under the paper encoding; tests/test_solve.py caught it).
         kept = ((snapshot(prob), prob.status, prob.sol_status) if r1.status.has_solution
                 else None)
-        r2 = self._run(prob, second_opts, rest)
+        r2 = self._run(prob, second_opts, rest, cutoff=cutoff)
         seconds = r1.seconds + r2.seconds
         if kept is not None and r2.status is not Status.OPTIMAL and (
                 not r2.status.has_solution
@@ -215,7 +222,7 @@ class CBC(Solver):
 
     @contextmanager
     def _command(self, options: tuple, limit: float | None, warm_start: bool = False,
-                 tolerance: float | None = None):
+                 tolerance: float | None = None, cutoff: float | None = None):
         s = self.settings
         # `-threads 1` is not CBC's serial search but its parallel one with one worker, and
         # CBC 2.10 there once called a plan 0.16 % above the optimum optimal (q1/CF's
@@ -227,6 +234,8 @@ class CBC(Solver):
             # must beat the incumbent by that much, so left alone it, not `allow`, decides
             # how far from the optimum CBC's "optimal" may be
             kw["options"].append(f"increment {tolerance:.6g}")
+        if cutoff is not None:  # (what a MIP start would tell it, where it takes none)
+            kw["options"].append(f"cutoff {cutoff:.12g}")
         log = None
         if not s.msg:  # the log is where the best bound of an early stop is read from
             fd, log = tempfile.mkstemp(prefix="mtlc-cbc-", suffix=".log")
@@ -242,6 +251,16 @@ class CBC(Solver):
         finally:
             if log is not None and os.path.exists(log):
                 os.remove(log)
+
+
+def below(solver: "Solver", cost: float, tolerance: float | None) -> dict:
+    """The keywords of ``solver.solve`` for a caller that holds a plan of ``cost``: a cutoff
+    where the solver takes one, twice ``tolerance`` above the cost (one tolerance is CBC's
+    increment), so the run itself finds a plan as good and proves it, rather than ending
+    with none and the plan held unproven."""
+    if not getattr(solver, "takes_cutoff", False) or not tolerance:
+        return {}
+    return {"cutoff": cost + 2.0 * tolerance}
 
 
 def snapshot(prob: pulp.LpProblem) -> dict:
@@ -375,7 +394,7 @@ class HiGHS(Solver):
 
     @contextmanager
     def _command(self, options: tuple, limit: float | None, warm_start: bool = False,
-                 tolerance: float | None = None):
+                 tolerance: float | None = None, cutoff: float | None = None):
         global highs_ran_here
         highs_ran_here = True
         # HiGHS's thread pool is process-wide and made by the first run: a later run that
@@ -485,7 +504,7 @@ class SCIP(Solver):
 
     @contextmanager
     def _command(self, options: tuple, limit: float | None, warm_start: bool = False,
-                 tolerance: float | None = None):
+                 tolerance: float | None = None, cutoff: float | None = None):
         self.require()
         kw = _pulp_options(self.settings, limit, tolerance)
         kw.pop("threads", None)  # SCIP's search is single-threaded

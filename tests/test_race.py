@@ -356,7 +356,7 @@ def test_cbc_keeps_the_first_legs_plan_when_the_second_does_worse(monkeypatch):
         prob = knapsack()
         runs = iter([(Status.FEASIBLE, 40.0, 1.0), (*second, 2.0)])
 
-        def fake_run(self, p, options, limit, warm_start=False):
+        def fake_run(self, p, options, limit, warm_start=False, cutoff=None):
             status, obj, mark = next(runs)
             for v in p.variables():
                 v.varValue = mark  # which leg set the values

@@ -653,3 +653,25 @@ def test_a_stopped_plan_shows_its_gap_absolute_as_well_as_relative():
     proven = SimpleNamespace(result=SolveResult(Status.OPTIMAL, 0.5, 1.0, "cbc", bound=0.5),
                              objective_kind="effort")
     assert _status_cell(proven) == "optimal"
+
+
+def test_a_cutoff_above_the_optimum_keeps_it_and_one_below_leaves_no_plan():
+    """CBC given a cutoff (a plan held by the caller, mtlc.solver.below) finds the optimum
+    it finds without one; with a cutoff under the optimum there is no plan to find."""
+    from mtlc.solver import below, cost_tolerance
+    from conftest import first_milp
+    from test_passage import crossing  # (a crossing through a wall's window: branching)
+
+    cbc = make_solver("cbc")
+    plain = cbc.solve(first_milp(crossing()).prob)
+    assert plain.status is Status.OPTIMAL and plain.objective > 0
+    prob = first_milp(crossing()).prob
+    tol = cost_tolerance(prob, cbc.config.input_resolution)
+    above = cbc.solve(prob, **below(cbc, plain.objective, tol))
+    assert above.status is Status.OPTIMAL
+    assert above.objective == pytest.approx(plain.objective, abs=2 * tol)
+    under = cbc.solve(first_milp(crossing()).prob, cutoff=plain.objective * 0.5)
+    assert not under.status.has_solution
+    # (only where the solver takes one, and a cost has a tolerance to stand above it by)
+    assert below(make_solver("highs"), 1.0, tol) == {} and below(cbc, 1.0, None) == {}
+    assert below(make_solver("race"), 1.0, tol) == {"cutoff": 1.0 + 2 * tol}
