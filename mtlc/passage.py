@@ -313,7 +313,8 @@ def _bounds(parts, columns: list, labels: list, cells: list, used: list, iterati
     # from the basis of the one a step before it in the same window, not from a path
     # through the other window
     order = sorted(range(n), key=lambda i: (cells[i], i))
-    middle = order[n // 2] if len(set(cells)) > 1 else n // 2
+    windows = sorted(set(cells))
+    middle = order[n // 2] if len(windows) > 1 else n // 2
     steps = [middle, *(i for i in order if i != middle)]
     sweep = _Steps(steps, known, iterations, binaries, useless)
     if not split:
@@ -321,7 +322,6 @@ def _bounds(parts, columns: list, labels: list, cells: list, used: list, iterati
         return sweep.answer()
     # in blocks of steps; several windows: a window's steps one block (each LP warm from
     # the step before it in the same window, as in one run)
-    windows = sorted(set(cells))
     block = [windows.index(cells[i]) if len(windows) > 1 else k // BLOCK
              for k, i in enumerate(steps)]
     mine = [k for k in range(n) if block[k] % 2 == 0]

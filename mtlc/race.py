@@ -59,6 +59,7 @@ class Race(Solver):
     name = "race"
     install_hint = "`--solver race` needs both CBC (PuLP 3.x) and HiGHS (highspy)"
     entrant_names = ("cbc", "highs")
+    takes_cutoff = True  # (handed to the entrants that take one)
 
     def __init__(self, settings: SolveSettings | None = None, config: SearchConfig | None = None):
         super().__init__(settings, config)
@@ -92,8 +93,6 @@ class Race(Solver):
         out = type(self)(self.settings, self.config)
         out.relief = self.large[0]
         return out
-
-    takes_cutoff = True  # (handed to the entrants that take one)
 
     def solve(self, prob: pulp.LpProblem, search: str = "effort",
               time_limit: float | None = None, warm_start: bool = False,
@@ -229,7 +228,8 @@ def race(prob: pulp.LpProblem, entrants, search: str, limit: float | None,
     others on the cores free (see :class:`Race` and :class:`Cores`). ``hedge``: seconds
     the first runs alone before the others join (0: they start with it); they join at
     once if it answers unproven sooner. ``relief``: (solver, seconds): the second entrant,
-    if still running then, is stopped after that long and the solver takes its core."""
+    if still running then, is stopped after that long and the solver takes its core.
+    ``cutoff``: :meth:`Solver.solve`'s, for the entrants that take one."""
     t0 = time.perf_counter()
     # Forking is the cheap start (the problem is not copied), but HiGHS's thread pool does
     # not survive a fork: once HiGHS has run in this process, a HiGHS entrant comes from a
@@ -244,7 +244,6 @@ def race(prob: pulp.LpProblem, entrants, search: str, limit: float | None,
             return _forkserver()
         return multiprocessing.get_context("fork")
 
-    # ``cutoff``: Solver.solve's, for the entrants that take one
     if any(s.name == "scip" for s in (*entrants, *(relief or ())[:1])):
         # once here (~0.15 s), not in every forked entrant
         importlib.import_module("pyscipopt")
