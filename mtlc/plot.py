@@ -50,6 +50,18 @@ def _piece_faces(A, b, lo, hi):
     return [pts[s] for s in hull.simplices]
 
 
+def _speeds(vehicle: dict, P: np.ndarray, dt: float) -> np.ndarray:
+    """Speed at each step: from the velocity states where the model has them (quadrotor,
+    double integrator: `vx`, `vy`, `vz`), else the mean speed of the step after it from
+    the positions (a `linear` model's states are whatever its matrices say)."""
+    names = vehicle.get("state_names") or []
+    axes = [names.index(a) for a in ("vx", "vy", "vz")[:P.shape[1]] if a in names]
+    if len(axes) == P.shape[1]:
+        return np.linalg.norm(np.array([r["state"] for r in vehicle["trajectory"]])[:, axes], axis=1)
+    step = np.linalg.norm(np.diff(P, axis=0), axis=1) / dt
+    return np.append(step, step[-1] if len(step) else 0.0)
+
+
 def _flown(result: dict, name: str) -> dict | None:
     sim = result.get("simulation")
     return next((v for v in sim["vehicles"] if v["name"] == name), None) if sim else None
@@ -161,9 +173,7 @@ def plot(result: dict, path: str | Path) -> Path:
             ax.plot(*seg.T, color=c, lw=2, label=f"{v['name']}/{st['name']}")
             draw_tube(ax, seg, subtask_margin(st), c, three_d)  # the clearance it keeps
         # waiting: one ring per step spent hovering at (almost) rest
-        states = [r["state"] for r in traj]
-        vel = np.array([s[len(P[0]):2 * len(P[0])] for s in states])
-        speed = np.linalg.norm(vel, axis=1)
+        speed = _speeds(v, P, dt)
         waiting = [i for i, r in enumerate(traj) if r["mode"] == "hover" and r["subtask"]
                    and speed[i] < 0.02]
         if waiting:

@@ -176,6 +176,21 @@ def test_clearance_is_in_the_json_and_drawn_as_a_tube(tmp_path):
     plt.close("all")
 
 
+def test_the_speed_drawn_is_the_velocity_states_or_the_steps_of_the_path():
+    """A `linear` model's states are its matrices' (a single integrator has positions only):
+    its speed is the steps' length over dt, not states that are not velocities."""
+    import numpy as np
+
+    from mtlc.plot import _speeds
+
+    P = np.array([[0.0, 0.0], [0.3, 0.4], [0.3, 0.4]])
+    single = {"state_names": ["x0", "x1"], "trajectory": [{"state": list(p)} for p in P]}
+    assert np.allclose(_speeds(single, P, 0.5), [1.0, 0.0, 0.0])
+    di = {"state_names": ["x", "y", "vx", "vy"],
+          "trajectory": [{"state": [*p, 3.0, 4.0]} for p in P]}
+    assert np.allclose(_speeds(di, P, 0.5), [5.0, 5.0, 5.0])
+
+
 def test_quiet_solve_with_highs_prints_no_solver_banner(tmp_path):
     """HiGHS prints a banner from C++ on its first run in a process; `-q` keeps stdout to
     mtlc's own report (a subprocess: the banner comes once per process)."""
