@@ -33,7 +33,7 @@ from mtlc.memo import Memo
 from mtlc.milp import end_rows, ends_at_rest, kept_out_from_start, step0_obligation
 from mtlc.model import F, Mission, Op, SubTask, Vehicle
 from mtlc.objectives import Clearance, Effort, Outcome, objective_for, solve_from
-from mtlc.problem import Handoff, SubtaskProblem
+from mtlc.problem import Handoff, SubtaskProblem, step_runs
 from mtlc.race import Race, planning_rank
 from mtlc.solver import CBC, SolveResult, Status, cost_tolerance, make_solver, usable_cores
 
@@ -491,8 +491,10 @@ class Composer:
         full, cfg = problem.separation, self.solver.config
         share = None if limit is None else cfg.separation_share * limit
         kept: set = set()
+        steps: dict = {}  # a dropped avoid item -> the steps it is kept out of all the same
+        spans = {key: (lo, hi) for key, _r, lo, hi in problem.avoid_items()}
         entries = sum(len(polys) for polys in full.values())
-        for r in range(cfg.separation_rounds + len(dropped)):
+        for r in range(cfg.separation_rounds + cfg.avoid_rounds * len(dropped)):
             left = None if share is None else share - clock.elapsed()
             if left is not None and left <= 0:
                 break
@@ -509,7 +511,8 @@ class Composer:
                 out = self._from_start(problem.relaxed(dropped=dropped), objective, start, left,
                                        warm=False)
             else:
-                trial = problem.relaxed(separation=_entries(full, kept), dropped=dropped)
+                trial = problem.relaxed(separation=_entries(full, kept), dropped=dropped,
+                                        kept=_ranges(steps, dropped))
                 out = objective.solve(trial, self.solver.limited(left), None)
             if not out.result.status.has_solution:
                 if out.result.status is Status.INFEASIBLE:
@@ -530,9 +533,19 @@ class Composer:
             kept |= _neighbours(full, broken, cfg.separation_reach)
             if broken and dropped:  # pushed off the others, the plan moves by about the
                 # separation: what it passed that close to comes back as well
-                entered = problem.relaxed(dropped=dropped).broken_avoid(
+                near = problem.relaxed(dropped=dropped).broken_avoid(
                     states, near=self.mission.settings.min_separation)
-            dropped = dropped - set(entered)
+                entered = {key: sorted({*near[key], *entered.get(key, ())}) for key in near}
+            for key, at in entered.items():  # the steps it entered at, and their neighbours
+                lo, hi = spans[key]
+                if problem.crossed(key, states, at):
+                    dropped = dropped - {key}  # it can cross at any other time as well
+                    continue
+                steps.setdefault(key, set()).update(
+                    s for k in at for s in range(max(lo, k - cfg.avoid_reach),
+                                                 min(hi, k + 1 + cfg.avoid_reach) + 1))
+                if len(steps[key]) == hi - lo + 1:  # every step: back as a whole
+                    dropped = dropped - {key}
         return _Rounds()
 
     def _whole(self, problem: SubtaskProblem, objective: Effort, milp, clean: Outcome | None,
@@ -831,6 +844,13 @@ def _entries(separation: dict, kept: set) -> dict:
     for k, j in sorted(kept):
         out.setdefault(k, []).append(separation[k][j])
     return out
+
+
+def _ranges(steps: dict, dropped: frozenset) -> tuple:
+    """((key, first, last), ...): the runs of consecutive steps each dropped avoid item is
+    kept out of all the same."""
+    return tuple((key, run[0], run[-1]) for key in sorted(steps, key=repr) if key in dropped
+                 for run in step_runs(steps[key]))
 
 
 def _neighbours(separation: dict, broken: list, reach: int) -> set:

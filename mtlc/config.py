@@ -65,6 +65,12 @@ class SearchConfig:
     # obstacles and `always not in R` it keeps out of, each added back when a plan enters
     # it; an obstacle the optimum does not touch then costs no labels at all
     regions_on_demand: bool = True
+    # an avoid item left out and then entered comes back at the steps it was entered at,
+    # this many steps each side (a plan kept out there would otherwise enter it a step
+    # away, a MILP at a time), in at most this many rounds per item left out; once it is
+    # kept at every step of its span it is whole again
+    avoid_reach: int = 5
+    avoid_rounds: int = 3
     # --- a tour's legs (mtlc.legs): at most this share of the sub-task's time limit for the
     # legs' plan its MILP starts from; 0: no legs
     tour_share: float = 0.25

@@ -150,8 +150,10 @@ class SubtaskProblem:
     include_formula: bool = True
     drop_conjuncts: frozenset = frozenset()
     without: frozenset = frozenset()  # regions taken out of the world (diagnosis)
-    # keys of avoid_items() not kept out of in this relaxation (regions on demand)
+    # keys of avoid_items() not kept out of in this relaxation (regions on demand), and of
+    # those the steps each is kept out of all the same: ((key, first, last), ...)
     dropped: frozenset = frozenset()
+    kept: tuple = ()
 
     @property
     def task(self) -> SubTask:
@@ -175,6 +177,7 @@ class SubtaskProblem:
                             [F(Op.NOT, F(Op.IN, region=r)) for r in keep]),)))
                     continue
             parts.append(g)
+        parts += [_kept_out_at(key[2], a, b) for key, a, b in self.kept if key[0] == "conjunct"]
         return and_all(parts)
 
     def avoid_items(self) -> list[tuple[tuple, str, int, int]]:
@@ -211,29 +214,64 @@ class SubtaskProblem:
                          if any(segment_meets(P, p0, q) for P in mission.regions[r].pieces
                                 for q in ends))
 
-    def broken_avoid(self, states: np.ndarray, near: float = 0.0) -> list[tuple]:
+    def broken_avoid(self, states: np.ndarray, near: float = 0.0) -> dict:
         """The dropped avoid items (:meth:`avoid_items`) whose rows in the whole MILP the
-        window's ``states`` would break: at each of the item's steps, some free-space cell of
-        each group of the region's pieces holds the position by epsilon (rule 4), and with
-        `segments safe` the cell of step k holds both ends of the segment to k + 1 by epsilon
-        plus how far the path may leave the chord (atoms.FreeSpace._segment). Where that
-        holds, the labels the whole MILP needs exist, so the plan is one of its plans.
+        window's ``states`` would break, each with the steps it breaks them at (a step k
+        whose segment to k + 1 breaks them counts as k): at each of the item's steps, some
+        free-space cell of each group of the region's pieces holds the position by epsilon
+        (rule 4), and with `segments safe` the cell of step k holds both ends of the segment
+        to k + 1 by epsilon plus how far the path may leave the chord
+        (atoms.FreeSpace._segment). Where that holds, the labels the whole MILP needs exist,
+        so the plan is one of its plans.
         ``near``: also the items the plan keeps out of by less than this many metres more."""
         if not self.dropped:
-            return []
+            return {}
         mission, mode = self.mission, self.vehicle.modes[self.task.mode]
         pidx = list(mode.dynamics.position)
         pos = states[:, pidx]
         eps = mission.settings.epsilon
         chord = self.memo.chord(mode, mission.dt) if mission.settings.segments == "safe" else None
         bounds = Polytope.box(mission.workspace_lo, mission.workspace_hi)
-        broken = []
+        broken = {}
         for key, r, lo, hi in self.avoid_items():
-            if key in self.dropped and not _kept_out(
-                    self.memo.outside_cells(mission.regions[r], bounds, eps), pos, lo, hi,
-                    eps + near, chord):
-                broken.append(key)
+            if key in self.dropped:
+                steps = _unkept(self.memo.outside_cells(mission.regions[r], bounds, eps), pos,
+                                lo, hi, eps + near, chord)
+                if steps:
+                    broken[key] = steps
         return broken
+
+    def crossed(self, key: tuple, states: np.ndarray, steps: list[int]) -> bool:
+        """Whether the window's ``states`` pass through avoid item ``key``'s region from one
+        side to another no step joins: for a run of the ``steps`` it is in, every free-space
+        cell holding the position before the run is apart from every one holding it after
+        (geometry.cells_apart), in a group of the region's cells. Such a plan can cross at
+        any other step just as well (a drift through an obstacle in the middle of a long
+        window), so the region comes back at every step; one that cuts a corner or an edge
+        (the cells before and after meet) only where it did."""
+        mission, mode = self.mission, self.vehicle.modes[self.task.mode]
+        region = next(r for k, r, *_ in self.avoid_items() if k == key)
+        pos = states[:, list(mode.dynamics.position)]
+        eps = mission.settings.epsilon
+        bounds = Polytope.box(mission.workspace_lo, mission.workspace_hi)
+        step = self.memo.max_step(mode.dynamics, mode)
+        runs = step_runs(steps)
+
+        def holding(cells, k):
+            return [C for C in cells if np.max(C.A @ pos[k] - C.b) <= DECIDE_TOL]
+
+        for cells in self.memo.outside_cells(mission.regions[region], bounds, eps):
+            for run in runs:
+                if run[-1] + 1 >= len(pos):
+                    continue
+                # (with segments safe a run starts at the step whose segment enters)
+                before = holding(cells, run[0]) or (
+                    holding(cells, run[0] - 1) if run[0] > 0 else [])
+                after = holding(cells, run[-1] + 1)
+                if before and after and all(self.memo.cells_apart(P, Q, step, bounds, eps)
+                                            for P in before for Q in after):
+                    return True
+        return False
 
     def without_region(self, name: str) -> "SubtaskProblem":
         """The problem in a world without region ``name``: not an obstacle, and `in name`
@@ -344,7 +382,8 @@ class SubtaskProblem:
 
     def _obstacle_formulas(self) -> list[Formula]:
         return [f for f in obstacle_formulas(self.mission)
-                if ("obstacle", f.args[0].args[0].region) not in self.dropped]
+                if ("obstacle", f.args[0].args[0].region) not in self.dropped] + [
+            _kept_out_at(key[1], a, b) for key, a, b in self.kept if key[0] == "obstacle"]
 
     def _encoder(self, prob, x, boxes, step, margin: Margin) -> FormulaEncoder:
         """The formula encoder on the window's positions, whose boxes are tightened backwards
@@ -457,19 +496,36 @@ def _avoided(f: Formula) -> tuple[str, ...] | None:
     return None if names is None else tuple(names)
 
 
-def _kept_out(groups, pos: np.ndarray, lo: int, hi: int, eps: float, chord) -> bool:
-    """Whether positions ``pos[lo..hi]`` are outside a region by ``eps`` as rule 4 keeps
-    them: at every step, in a cell of each group of its free-space cells (``groups``); with
+def _unkept(groups, pos: np.ndarray, lo: int, hi: int, eps: float, chord) -> list[int]:
+    """The steps of ``lo..hi`` whose positions ``pos`` are not outside a region by ``eps``
+    as rule 4 keeps them: in a cell of each group of its free-space cells (``groups``); with
     ``chord`` (per-axis deviation, segments safe), the same cell also holding the next
     step's position, both by eps plus the deviation along the cell's faces."""
+    out = set()
     for cells in groups:
         for k in range(lo, hi + 1):
             ends = pos[k:k + 2] if chord is not None and k < hi else pos[k:k + 1]
             if not any(np.max(ends @ C.A.T - C.b + eps + (np.abs(C.A) @ chord if len(ends) > 1
                                                             else 0.0)) <= DECIDE_TOL
                        for C in cells):
-                return False
-    return True
+                out.add(k)
+    return sorted(out)
+
+
+def step_runs(steps) -> list[list[int]]:
+    """``steps`` (distinct step numbers) as runs of consecutive ones, in order."""
+    runs: list[list[int]] = []
+    for k in sorted(steps):
+        if runs and k == runs[-1][-1] + 1:
+            runs[-1].append(k)
+        else:
+            runs.append([k])
+    return runs
+
+
+def _kept_out_at(region: str, first: int, last: int) -> Formula:
+    """`always [first, last] not in region`: an avoid item kept at some steps only."""
+    return F(Op.ALWAYS, F(Op.NOT, F(Op.IN, region=region)), lo=first, hi=last)
 
 
 def free_space_boxes(mission: Mission, mode, boxes, step, margin: float, memo: Memo):

@@ -16,7 +16,7 @@ from mtlc.memo import Memo
 from mtlc.objectives import Effort
 from mtlc.errors import Source
 from mtlc.parser import parse
-from mtlc.problem import SubtaskProblem, _kept_out
+from mtlc.problem import SubtaskProblem, _unkept
 from mtlc.solver import cost_tolerance
 from mtlc.verify import verify_plan
 
@@ -97,9 +97,9 @@ def test_a_segment_that_cuts_a_corner_is_entering(segments, broken):
     # both samples outside, by 5 cm, on two different faces: the chord crosses the corner
     pos = np.array([[2.95, 5.5], [3.5, 6.05]])
     chord = np.zeros(2) if segments == "safe" else None
-    assert _kept_out(groups, pos, 0, 1, 1e-3, chord) is not broken
-    assert _kept_out(groups, pos[:1], 0, 0, 1e-3, chord)
-    assert not _kept_out(groups, np.array([[4.0, 5.0]]), 0, 0, 1e-3, chord)
+    assert (_unkept(groups, pos, 0, 1, 1e-3, chord) == [0]) is broken  # its segment from 0
+    assert _unkept(groups, pos[:1], 0, 0, 1e-3, chord) == []
+    assert _unkept(groups, np.array([[4.0, 5.0]]), 0, 0, 1e-3, chord) == [0]
 
 
 def test_what_lies_in_the_straight_way_to_the_goal_is_kept_from_the_start():
@@ -179,9 +179,9 @@ def test_a_clean_plan_stopped_unproven_leaves_the_rest_of_the_time_to_the_whole_
 class Limits:
     """HiGHS, recording the time limit each solve was given."""
 
-    def __init__(self, limit=None, calls=None):
+    def __init__(self, limit=None, calls=None, config=None):
         from mtlc.solver import make_solver
-        self.real = make_solver("highs", time_limit=limit)
+        self.real = make_solver("highs", time_limit=limit, config=config)
         self.name, self.config, self.settings = self.real.name, self.real.config, self.real.settings
         self.time_limit, self.gap = limit, None
         self.calls = [] if calls is None else calls
@@ -193,7 +193,7 @@ class Limits:
         return self  # (the race's relief is not what these test)
 
     def limited(self, seconds):
-        return Limits(seconds, self.calls)
+        return Limits(seconds, self.calls, self.config)
 
     def solve(self, prob, search="effort", time_limit=None, warm_start=False):
         self.calls.append((prob.numVariables(), self.time_limit))
@@ -206,10 +206,62 @@ def test_once_everything_is_back_the_whole_milp_gets_all_the_time_left(monkeypat
     limit, not within the rounds' share (then again from scratch). Under a short limit
     that share was too little for missions/inspect.mtl's crossing to find any plan."""
     monkeypatch.setattr(SubtaskProblem, "in_the_way", lambda self: frozenset())
-    solver = Limits(30.0)
+    # (the steps it entered at and their neighbours: here every step of its span)
+    solver = Limits(30.0, config=dataclasses.replace(SEARCH["highs"], avoid_reach=1000))
     plan = Composer(load(MISSIONS / "reach_avoid.mtl"), solver=solver, pipeline=False).plan()
     # (the first MILP's plan may come from its witness start, without a call)
     whole_vars = max(n for n, _ in solver.calls)
     (whole_limit,) = [limit for n, limit in solver.calls if n == whole_vars]
     assert SEARCH["highs"].separation_share * 30.0 < whole_limit <= 30.0
     assert plan.vehicles[0].subpaths[0].result.status.value == "optimal"
+
+
+def test_an_obstacle_entered_comes_back_at_the_steps_it_was_entered_at(monkeypatch):
+    """Left out and entered, an obstacle is kept out of at the steps the plan entered it
+    and their neighbours (`avoid_reach`), not at every step of the window: the MILP that
+    proves the optimum is smaller than the whole one, and its optimum is the whole one's."""
+    monkeypatch.setattr(SubtaskProblem, "in_the_way", lambda self: frozenset())
+    m = load(MISSIONS / "reach_avoid.mtl")
+    solver = Limits(30.0)
+    c = Composer(m, solver=solver, pipeline=False)
+    v = m.vehicles[0]
+    problem = c.problem(v, 0, v.x0, 0, {})
+    whole = Effort().solve(problem, c.solver)
+    solver.calls.clear()
+    out = c.search(problem, Effort())
+    assert out.result.status.value == "optimal"  # (the first plan may need no call)
+    assert max(n for n, _ in solver.calls) < whole.milp.prob.numVariables()
+    tol = cost_tolerance(whole.milp.prob, SEARCH["highs"].input_resolution)
+    assert out.result.objective == pytest.approx(whole.result.objective, abs=tol)
+    # and the plan keeps out of it at every step all the same
+    assert not problem.relaxed(dropped=c.on_demand(problem, Effort())).broken_avoid(
+        out.milp.states())
+
+
+def test_a_plan_through_an_obstacle_brings_it_back_whole_and_one_cutting_its_corner_not():
+    """`SubtaskProblem.crossed`: in on one side, out on the opposite one, the plan could
+    cross at any other step as well, so the region comes back at every step; a corner cut
+    (in and out by faces that meet) only at the steps it was entered at."""
+    m = load(MISSIONS / "reach_avoid.mtl")  # obstacle [3, 5] x [4, 6]
+    c = Composer(m, solver="highs", pipeline=False)
+    v = m.vehicles[0]
+    problem = c.problem(v, 0, v.x0, 0, {})
+    key = ("obstacle", "obstacle")
+    problem = problem.relaxed(dropped=frozenset({key}))
+    nx = problem.vehicle.modes[problem.task.mode].dynamics.n
+
+    (_, _, lo, hi), = [item for item in problem.avoid_items() if item[0] == key]
+
+    def states(*points):  # the window's states: the points, then at rest at the last
+        out = np.zeros((hi + 1, nx))
+        out[:, :2] = points[-1]
+        out[:len(points), :2] = points
+        return out
+
+    through = states((2.0, 5.0), (4.0, 5.0), (6.0, 5.0))  # west face to east face
+    corner = states((2.9, 5.5), (3.2, 5.8), (3.5, 6.1))  # west face to north face
+    # (segments safe: a step whose segment to the next enters counts as well)
+    assert problem.broken_avoid(through) == {key: [0, 1]}
+    assert problem.crossed(key, through, [0, 1])
+    assert problem.broken_avoid(corner) == {key: [0, 1]}
+    assert not problem.crossed(key, corner, [0, 1])
