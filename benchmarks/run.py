@@ -621,7 +621,7 @@ def part_fleets(say, out: Path, sizes, deadline: float, limit: float) -> None:
 
 UNDESIGNED = ("patrol", "deliver", "watch", "survey", "hall", "bridge", "aisle", "inspect",
               "gate", "fetch", "response", "ring", "trio", "inventory", "relay", "corridor",
-              "spray", "crossroads", "permit")
+              "spray", "crossroads", "permit", "medic")
 
 
 def part_undesigned(say, out: Path, limit: float) -> None:
