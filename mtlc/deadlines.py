@@ -512,8 +512,8 @@ def deadline_hint(mission: Mission, v: Vehicle, task: SubTask, part: Formula,
                 ), False
     need = steps * mission.dt
     if steps <= last:
-        return (f"{away}; the {task.mode} mode's limits allow reaching it in {need:.1f} s at "
-                f"best, within the {have:g} s deadline"), True
+        return (f"{away}; the {task.mode} mode's limits rule out reaching it sooner than "
+                f"{need:.1f} s, within the {have:g} s deadline"), True
     return (f"{away}; at the {task.mode} mode's limits that takes at least {need:.1f} s, "
             f"{_deadline(part, last, mission)}"), False
 

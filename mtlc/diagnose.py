@@ -217,14 +217,36 @@ def _hint(problem: SubtaskProblem, solver: Solver, part: Formula) -> str | None:
     hint, met = deadline_hint(mission, v, task, part, problem.x0)
     if not met:
         return hint
+    # the bound is a relaxation: that it fits proves nothing, so first the part alone with
+    # nothing in the way, which fails when the dynamics (speeding up) are what does not fit
+    bare = _alone_in_the_open(problem, part)
+    if _any_plan(bare.build(PLAIN).prob, solver).status is Status.INFEASIBLE:
+        return (f"{hint}, but even alone, with nothing in the way, no trajectory from its "
+                "start state meets it: that bound counts top speed from the first step, "
+                "and speeding up (or turning) takes longer; give it more time")
     forbidden = [n.args[0].region for n in problem.formula.walk()
                  if n.op is Op.NOT and n.args[0].op is Op.IN and n.args[0].vehicle is None]
-    for name in dict.fromkeys([*mission.obstacles, *forbidden]):
-        if _feasible(problem.without_region(name), solver):
-            return (f"{hint}: the distance is not what fails; every path that meets it in "
-                    f"time enters {name}")
+    cuts = [name for name in dict.fromkeys([*mission.obstacles, *forbidden])
+            if _feasible(problem.without_region(name), solver)]
+    if len(cuts) == 1:
+        return (f"{hint}: the distance is not what fails; every path that meets it in "
+                f"time enters {cuts[0]}")
+    if cuts:
+        listed = ", ".join(cuts[:-1]) + f" and {cuts[-1]}"
+        return (f"{hint}: the distance is not what fails; {listed} together cut off every "
+                "path that meets it in time, and without any one of them it has a plan")
     return (f"{hint}: the distance is not what fails; the mode's dynamics along the whole "
             "path (speeding up, turning) or the rest of the formula rule it out")
+
+
+def _alone_in_the_open(problem: SubtaskProblem, part: Formula) -> SubtaskProblem:
+    """``problem`` with ``part`` its only formula (the other top-level conjuncts dropped),
+    in a world without obstacles."""
+    parts = conjuncts(problem.task.formula)
+    others = frozenset(j for j, p in enumerate(parts) if p is not part) if len(parts) > 1 \
+        else frozenset()
+    return problem.relaxed(mission=dataclasses.replace(problem.mission, obstacles=()),
+                           drop_conjuncts=problem.drop_conjuncts | others)
 
 
 def _until_hint(problem: SubtaskProblem, part: Formula) -> str | None:

@@ -320,9 +320,47 @@ vehicle c1 : cart {
     with pytest.raises(NoPlanError) as e:
         plan_mission(mission(text))
     hint = e.value.diagnostics[0].hint
-    assert "takes at least" not in hint and "6.5 s at best, within the 8 s deadline" in hint
+    assert "takes at least" not in hint
+    assert "rule out reaching it sooner than 6.5 s, within the 8 s deadline" in hint
     assert "enters wall" in hint
     solved(text.replace(" and always not in wall", ""))  # and without the wall it flies
+
+
+ROOMS = """
+workspace [0, 12] x [0, 6]
+timestep 0.5 s
+region east = box [9.5, 11.5] x [2, 4]
+region wallN = box [5, 7] x [3.5, 6]
+region wallS = box [5, 7] x [0, 2.5]
+obstacle wallN, wallS
+model bot = double_integrator { max_accel 1 m/s^2  max_speed 1.5 m/s }
+vehicle a : bot { start (1.5, 3)  task go : move { eventually [0, 15 s] in east } }
+"""
+
+
+def test_a_deadline_its_bound_fits_but_speeding_up_does_not_is_blamed_on_the_time():
+    """8 m at 1.5 m/s: the limits' bound (top speed from the first step) is 6 s, and the
+    deadline 6 s; speeding up at 1 m/s^2 takes longer, so no plan exists even with no wall
+    at all. The hint must not say the distance is not what fails, nor blame a wall."""
+    with pytest.raises(NoPlanError) as e:
+        plan_mission(mission(ROOMS.replace("[0, 15 s]", "[0, 6 s]")))
+    hint = e.value.diagnostics[0].hint
+    assert "sooner than 6.0 s, within the 6 s deadline" in hint
+    assert "even alone, with nothing in the way" in hint and "give it more time" in hint
+    assert "not what fails" not in hint and "wall" not in hint
+    solved(ROOMS.replace("[0, 15 s]", "[0, 7 s]"))
+
+
+def test_a_passage_closed_by_several_regions_names_them_all():
+    """A plug in the gap between two walls: removing any one of the three opens a way, so
+    the hint names the three together, not the first it tried."""
+    text = ROOMS.replace("obstacle wallN, wallS", "region plug = box [5.5, 6.5] x [2, 4]\n"
+                         "obstacle wallN, wallS, plug")
+    with pytest.raises(NoPlanError) as e:
+        plan_mission(mission(text))
+    hint = e.value.diagnostics[0].hint
+    assert "wallN, wallS and plug together cut off every path" in hint, hint
+    solved(ROOMS)
 
 
 def test_a_tour_no_order_of_which_fits_is_reported_without_a_solver():
