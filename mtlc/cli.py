@@ -296,6 +296,9 @@ def solve(mission: MissionArg,
     if plot_path is not None and plot_path.suffix.lower() not in (".png", ".svg", ".pdf"):
         _fail(_usage(f"cannot draw to `{plot_path.name}`", "use a .png, .svg or .pdf file name"))
     _run(_writable, json_path, plot_path)
+    if fly:  # known before any planning
+        from mtlc.simulate import require_flyable
+        _run(require_flyable, [(v.name, v.kind, v.physics is not None) for v in m.vehicles])
     if auto:
         return _auto_clearance(m, dist, opts, json_path, plot_path)
     try:

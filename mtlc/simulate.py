@@ -117,16 +117,24 @@ def fly(doc: dict, vehicle: dict, dist: Disturbances, rate: float, seed: int) ->
                  np.array(sat), S.p, g)
 
 
+def require_flyable(vehicles) -> None:
+    """Raise the usage error for a result with nothing to fly: ``vehicles`` as (name, kind,
+    has a nonlinear model), at least one of which must have one."""
+    if any(physics for _name, _kind, physics in vehicles):
+        return
+    exact = [name for name, _kind, _physics in vehicles]
+    kinds = ", ".join(sorted({kind for _name, kind, _physics in vehicles}))
+    raise UsageError(f"nothing to simulate: {', '.join(exact)} ({kinds}) "
+                     f"{'has' if len(exact) == 1 else 'have'} no nonlinear model",
+                     hint="a double integrator or `linear` vehicle is the model it was "
+                          "planned on: its plan is exact, and the monitor checks it")
+
+
 def simulate(doc: dict, dist: Disturbances = Disturbances(), rate: float = RATE_HZ) -> dict:
     """The ``"simulation"`` section of a result (docs/json.md) for result document ``doc``."""
     quads = [v for v in doc["vehicles"] if v.get("physics")]
     exact = [v["name"] for v in doc["vehicles"] if not v.get("physics")]
-    if not quads:
-        kinds = ", ".join(sorted({v["kind"] for v in doc["vehicles"]}))
-        raise UsageError(f"nothing to simulate: {', '.join(exact)} ({kinds}) "
-                         f"{'has' if len(exact) == 1 else 'have'} no nonlinear model",
-                         hint="a double integrator or `linear` vehicle is the model it was "
-                              "planned on: its plan is exact, and the monitor has checked it")
+    require_flyable([(v["name"], v["kind"], bool(v.get("physics"))) for v in doc["vehicles"]])
     if len(doc["workspace"]["min"]) < 3:
         raise UsageError("a quadrotor simulation needs a 3-D workspace",
                          hint="the result's workspace is 2-D: it was not written for a quadrotor")

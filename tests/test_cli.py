@@ -92,6 +92,14 @@ def test_an_output_that_cannot_be_written_is_refused_before_planning(tmp_path):
         plot(doc, tmp_path / "afile" / "p.png")
 
 
+def test_solve_simulate_with_nothing_to_fly_is_refused_before_planning():
+    """`--simulate` on a mission of double integrators only was refused after the whole
+    solve; it is known from the file, so the usage error (exit 2) comes before planning."""
+    res = runner.invoke(app, ["solve", str(MISSIONS / "reach_avoid.mtl"), "-q", "--simulate"])
+    assert res.exit_code == 2 and "nothing to simulate: r (double_integrator)" in res.output
+    assert "hint: " in res.output and "mission:" not in res.output, res.output
+
+
 def test_plot_of_a_non_result_is_a_usage_error(tmp_path):
     (tmp_path / "x.json").write_text("[1, 2]")
     res = runner.invoke(app, ["plot", str(tmp_path / "x.json")])
