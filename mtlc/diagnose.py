@@ -223,7 +223,7 @@ def _hint(problem: SubtaskProblem, solver: Solver, part: Formula) -> str | None:
     if _any_plan(bare.build(PLAIN).prob, solver).status is Status.INFEASIBLE:
         return (f"{hint}, but even alone, with nothing in the way, no trajectory from its "
                 "start state meets it: that bound counts top speed from the first step, "
-                "and speeding up (or turning) takes longer; give it more time")
+                "and speeding up, slowing down and turning take longer; give it more time")
     forbidden = [n.args[0].region for n in problem.formula.walk()
                  if n.op is Op.NOT and n.args[0].op is Op.IN and n.args[0].vehicle is None]
     cuts = [name for name in dict.fromkeys([*mission.obstacles, *forbidden])
