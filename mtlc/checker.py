@@ -882,9 +882,10 @@ class Checker:
             if v < lo[i] - 1e-9 or v > hi[i] + 1e-9:
                 where, side, b, p = (("below", "min_state", lo[i], lo_p) if v < lo[i]
                                      else ("above", "max_state", hi[i], hi_p))
-                self.error(f"state {i} starts at {v:g}, {where} the model's {side} {b:g}",
-                           span, f"the model (line {p.span.line}) allows state {i} in "
-                           f"[{lo[i]:g}, {hi[i]:g}]")
+                self.error(f"state[{i}] starts at {v:g}, {where} the model's {side} {b:g}",
+                           span, f"the model (line {p.span.line}) allows state[{i}] in "
+                           f"[{lo[i]:g}, {hi[i]:g}] (states counted from 0, as `position` "
+                           "counts them)")
                 return False
         return True
 
