@@ -287,6 +287,31 @@ def test_export_from_the_mission_file_solves_first(tmp_path, quiet):
     assert names == ["q.setpoints.csv", "q.waypoints", "q_go.lp", "q_up.lp"]
 
 
+def test_each_milp_file_is_read_back_by_highs_and_a_wrong_one_writes_nothing(tmp_path, monkeypatch):
+    """HiGHS's reader, not PuLP's writer, counts each lp/mps file's columns, rows and
+    integers against the model written; a file that reads back otherwise is mtlc's bug
+    (exit 4), and nothing is written."""
+    import pulp
+    hop = Path(__file__).parents[1] / "missions" / "hop.mtl"
+    res = runner.invoke(app, ["export", str(hop), "-f", "lp,mps", "-o", str(tmp_path / "ok"), "-q"])
+    assert res.exit_code == 0, res.output
+    assert res.output.count("read back by HiGHS: ") == 4, res.output
+    real = pulp.LpProblem.writeLP
+
+    def lossy(self, filename, *a, **k):  # a writer that drops the last constraint
+        out = real(self, filename, *a, **k)
+        text = Path(filename).read_text().splitlines()
+        at = next(i for i, line in enumerate(text) if line.startswith("Bounds"))
+        start = max(i for i in range(at) if ":" in text[i])
+        Path(filename).write_text("\n".join(text[:start] + text[at:]) + "\n")
+        return out
+
+    monkeypatch.setattr(pulp.LpProblem, "writeLP", lossy)
+    res = runner.invoke(app, ["export", str(hop), "-f", "lp", "-o", str(tmp_path / "bad"), "-q"])
+    assert res.exit_code == 4 and "reads back in HiGHS as" in res.output, res.output
+    assert _nothing_in(tmp_path / "bad")
+
+
 # ---------------------------------------------------------------- errors: nothing written
 
 def _nothing_in(d: Path) -> bool:

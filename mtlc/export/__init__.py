@@ -202,16 +202,26 @@ def _write_milps(m, formats, out: Path, solve_options: dict, monolithic: bool,
     if not formats:
         return written, None
     last = (m.vehicles[-1].name, m.vehicles[-1].tasks[-1].name) if m.vehicles else None
+    sizes: dict = {}  # file -> (columns, rows, integer columns) of the model written
 
     def write(prob, stem: str):
+        import pulp
+        size = (prob.numVariables(), prob.numConstraints(),
+                sum(v.cat == pulp.LpInteger for v in prob.variables()))
         for ext in formats:
             (prob.writeLP if ext == "lp" else prob.writeMPS)(str(out / f"{stem}.{ext}"))
             written.append(Written(Path(f"{stem}.{ext}")))
+            sizes[written[-1].path] = size
+
+    def read_back():  # once the solves are done: HiGHS is not started beside the race's forks
+        for i, w in enumerate(written):
+            written[i] = Written(w.path, _read_milp(out / w.path, sizes[w.path]))
 
     if monolithic:
         from mtlc.monolithic import build_monolithic
         milp = build_monolithic(m, encoding=solve_options.get("encoding"))
         write(milp.prob, file_stem(f"{m.name}_monolithic"))
+        read_back()
         return written, None
     from mtlc.compose import plan_mission
 
@@ -223,8 +233,32 @@ def _write_milps(m, formats, out: Path, solve_options: dict, monolithic: bool,
     try:
         plan = plan_mission(m, on_build=built, **solve_options)
     except _Built:
-        return written, None
+        plan = None
+    read_back()
     return written, plan
+
+
+def _read_milp(path: Path, size: tuple[int, int, int]) -> str:
+    """Read the lp/mps file at ``path`` back with HiGHS's reader (not PuLP's, which wrote
+    it) and check it holds the model's ``size`` (columns, rows, integer columns); the
+    note for the listing."""
+    import highspy
+
+    from mtlc.errors import InternalError
+
+    h = highspy.Highs()
+    h.setOptionValue("output_flag", False)
+    status = h.readModel(str(path))
+    lp = h.getLp()
+    integer = sum(1 for t in (lp.integrality_ or []) if t != highspy.HighsVarType.kContinuous)
+    got = (lp.num_col_, lp.num_row_, integer)
+    if status != highspy.HighsStatus.kOk or got != size:
+        raise InternalError(f"{path.name} reads back in HiGHS as {got[0]} columns, {got[1]} "
+                            f"rows and {got[2]} integers ({status}), not the {size[0]}, "
+                            f"{size[1]} and {size[2]} written",
+                            hint="this is a bug in mtlc's MILP export; please report it")
+    return (f"read back by HiGHS: {plural(size[0], 'column')}, {plural(size[1], 'row')}, "
+            f"{size[2]} integer")
 
 
 @dataclass
