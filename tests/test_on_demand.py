@@ -14,7 +14,7 @@ from mtlc.config import SEARCH
 from mtlc.geometry import Polytope, Region
 from mtlc.memo import Memo
 from mtlc.objectives import Effort
-from mtlc.errors import Source
+from mtlc.errors import MtlcError, Source
 from mtlc.parser import parse
 from mtlc.problem import SubtaskProblem, _unkept
 from mtlc.solver import cost_tolerance
@@ -265,3 +265,48 @@ def test_a_plan_through_an_obstacle_brings_it_back_whole_and_one_cutting_its_cor
     assert problem.crossed(key, through, [0, 1])
     assert problem.broken_avoid(corner) == {key: [0, 1]}
     assert not problem.crossed(key, corner, [0, 1])
+
+
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(obstacle=st.tuples(st.floats(2, 6), st.floats(2, 6), st.floats(0.5, 3), st.floats(0.5, 3)),
+       goal=st.tuples(st.floats(6, 9), st.floats(6, 9)), start=st.tuples(st.floats(0.5, 2),
+                                                                           st.floats(0.5, 2)),
+       zone=st.tuples(st.floats(0, 8), st.floats(0, 8), st.sampled_from([0, 3, 5, 8])),
+       deadline=st.sampled_from([10, 15, 20]))
+def test_on_demand_finds_the_whole_milps_optimum_on_missions_it_was_not_written_for(
+        obstacle, goal, start, zone, deadline):
+    """Random reach-avoid missions (a box obstacle, a no-fly zone for the first seconds or
+    none, a goal): the search with regions on demand (whole, per step, crossed) proves the
+    same optimum as the whole MILP, or both say there is none."""
+    (ox, oy, w, h), (gx, gy), (sx, sy), (fx, fy, closed) = obstacle, goal, start, zone
+    nofly = f" and always [0, {closed} s] not in zone" if closed else ""
+    m = load_text(f"""workspace [0, 10] x [0, 10]
+timestep 0.5 s
+region obstacle = box [{ox:.2f}, {ox + w:.2f}] x [{oy:.2f}, {oy + h:.2f}]
+region zone = box [{fx:.2f}, {fx + 1.5:.2f}] x [{fy:.2f}, {fy + 1.5:.2f}]
+region goal = box [{gx:.2f}, {gx + 0.8:.2f}] x [{gy:.2f}, {gy + 0.8:.2f}]
+obstacle obstacle
+model di = double_integrator {{ max_accel 0.5 m/s^2  max_speed 1.5 m/s }}
+vehicle r : di {{ start ({sx:.2f}, {sy:.2f})
+  task go : move {{ eventually [0, {deadline} s] in goal{nofly} }} }}
+""", "random.mtl")
+    outcomes = []
+    for config in (None, OFF):
+        try:
+            plan = Composer(m, solver="highs", pipeline=False, config=config).plan()
+        except MtlcError as e:
+            outcomes.append(type(e).__name__)
+            continue
+        sp = plan.vehicles[0].subpaths[0]
+        assert all(ch.ok for ch in verify_plan(plan))
+        outcomes.append((sp.result.status.value, sp.result.objective))
+    on, off = outcomes
+    if isinstance(on, str) or isinstance(off, str):
+        assert on == off
+        return
+    assert on[0] == off[0] == "optimal"
+    assert on[1] == pytest.approx(off[1], abs=1e-4)  # (costs of 1-5; tolerances below it)
