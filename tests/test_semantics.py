@@ -356,8 +356,8 @@ def test_a_passage_closed_by_several_regions_names_them_all():
     the hint names the three together, not the first it tried."""
     text = ROOMS.replace("obstacle wallN, wallS", "region plug = box [5.5, 6.5] x [2, 4]\n"
                          "obstacle wallN, wallS, plug")
-    with pytest.raises(NoPlanError) as e:
-        plan_mission(mission(text))
+    with pytest.raises(NoPlanError) as e:  # (CBC takes half a minute to prove it: HiGHS)
+        plan_mission(mission(text), solver="highs")
     hint = e.value.diagnostics[0].hint
     assert "wallN, wallS and plug together cut off every path" in hint, hint
     solved(ROOMS)
