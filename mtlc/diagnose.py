@@ -96,10 +96,25 @@ def second_opinion(milp: SubtaskMILP, first: Solver, res: SolveResult) -> SolveR
     return dataclasses.replace(out, solver=" and ".join(s.name for s in others))
 
 
+# What HiGHS gets first of a feasibility question when the mission's solver is CBC or SCIP:
+# it decides the diagnosis's relaxations in hundredths of a second where CBC took seconds
+# each (a passage closed by three regions: 14 s of questions under CBC)
+FIRST_ASK_SECONDS = 2.0
+
+
 def _any_plan(prob, solver: Solver) -> SolveResult:
     """Whether ``prob`` has a plan, asked as such: the objective dropped, so the first plan
-    found ends the search."""
+    found ends the search. Under CBC or SCIP, HiGHS is asked first, briefly; what it does
+    not decide in that time goes to ``solver``."""
     prob.setObjective(pulp.LpAffineExpression())
+    if solver.name in ("cbc", "scip"):
+        highs = SOLVERS["highs"](solver.settings)
+        if highs.available():
+            first = highs.limited(FIRST_ASK_SECONDS if solver.time_limit is None
+                                  else min(FIRST_ASK_SECONDS, solver.time_limit))
+            out = first.solve(prob, search="feasibility")
+            if out.status.has_solution or out.status is Status.INFEASIBLE:
+                return out
     return solver.solve(prob, search="feasibility")
 
 

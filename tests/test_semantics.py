@@ -351,6 +351,25 @@ def test_a_deadline_its_bound_fits_but_speeding_up_does_not_is_blamed_on_the_tim
     solved(ROOMS.replace("[0, 15 s]", "[0, 7 s]"))
 
 
+def test_under_cbc_the_diagnosis_asks_highs_first(monkeypatch):
+    """The diagnosis's questions (has this relaxation any plan?) go to HiGHS first, briefly,
+    when the mission's solver is CBC: CBC took seconds for each where HiGHS takes
+    hundredths. The verdict, its hint and its confirmation are unchanged."""
+    import mtlc.solver
+    asked = []
+    real = mtlc.solver.CBC.solve
+
+    def recorded(self, prob, search="effort", *a, **k):
+        asked.append(search)
+        return real(self, prob, search, *a, **k)
+
+    monkeypatch.setattr(mtlc.solver.CBC, "solve", recorded)
+    with pytest.raises(NoPlanError) as e:
+        plan_mission(mission(ROOMS.replace("[0, 15 s]", "[0, 6 s]")), solver="cbc")
+    assert "even alone, with nothing in the way" in e.value.diagnostics[0].hint
+    assert asked and "feasibility" not in asked, asked
+
+
 def test_a_passage_closed_by_several_regions_names_them_all():
     """A plug in the gap between two walls: removing any one of the three opens a way, so
     the hint names the three together, not the first it tried."""
