@@ -97,8 +97,9 @@ def second_opinion(milp: SubtaskMILP, first: Solver, res: SolveResult) -> SolveR
 
 
 # What HiGHS gets first of a feasibility question when the mission's solver is CBC or SCIP:
-# it decides the diagnosis's relaxations in hundredths of a second where CBC took seconds
-# each (a passage closed by three regions: 14 s of questions under CBC)
+# these questions are small MILPs, many of them infeasible, which HiGHS decides far sooner
+# than CBC (docs/performance.md, session 33); the mission's solver still has the last word
+# on what HiGHS leaves open
 FIRST_ASK_SECONDS = 2.0
 
 
