@@ -259,8 +259,8 @@ def _alone_in_the_open(problem: SubtaskProblem, part: Formula) -> SubtaskProblem
     """``problem`` with ``part`` its only formula (the other top-level conjuncts dropped),
     in a world without obstacles."""
     parts = conjuncts(problem.task.formula)
-    others = frozenset(j for j, p in enumerate(parts) if p is not part) if len(parts) > 1 \
-        else frozenset()
+    others = (frozenset(j for j, p in enumerate(parts) if p is not part)
+              if any(p is part for p in parts) else frozenset())  # (the whole formula: none)
     return problem.relaxed(mission=dataclasses.replace(problem.mission, obstacles=()),
                            drop_conjuncts=problem.drop_conjuncts | others)
 

@@ -203,9 +203,9 @@ def _write_milps(m, formats, out: Path, solve_options: dict, monolithic: bool,
         return written, None
     last = (m.vehicles[-1].name, m.vehicles[-1].tasks[-1].name) if m.vehicles else None
     sizes: dict = {}  # file -> (columns, rows, integer columns) of the model written
+    import pulp
 
     def write(prob, stem: str):
-        import pulp
         size = (prob.numVariables(), prob.numConstraints(),
                 sum(v.cat == pulp.LpInteger for v in prob.variables()))
         for ext in formats:
